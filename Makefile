@@ -1,0 +1,41 @@
+# Two commands a newcomer needs: `make demo` and `make test`. Both set up .venv first.
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+CLI    := $(VENV)/bin/uav-formation
+STAMP  := $(VENV)/.installed-stamp
+PYTEST_ARGS ?=
+
+.PHONY: setup demo test lint bench lock clean
+
+setup: $(STAMP)
+
+# Re-install whenever the dependency list or the pins change.
+$(STAMP): pyproject.toml constraints.txt
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check "pip==26.3"
+	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[ros,dev]"
+	@touch $(STAMP)
+
+demo: $(STAMP)
+	$(CLI) compare --config config/paper.yaml --mode inproc
+
+test: $(STAMP)
+	$(PY) -m ruff check src test benchmarks
+	$(PY) -m pytest $(PYTEST_ARGS)
+
+lint: $(STAMP)
+	$(PY) -m ruff check src test benchmarks
+
+bench: $(STAMP)
+	$(PY) benchmarks/engine_speed.py
+
+# Refresh constraints.txt from the current environment (after changing dependencies).
+lock: $(STAMP)
+	@echo "# Pinned versions of every package \`make\` installs (regenerate with \`make lock\`)." > constraints.txt
+	$(PY) -m pip freeze --exclude-editable | grep -v '^uav-formation' >> constraints.txt
+	@echo "pip==26.3" >> constraints.txt
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache .ruff_cache
+	find . -name __pycache__ -prune -exec rm -rf {} +

@@ -1,0 +1,22 @@
+# The paper scenario flown by the thesis quadrotor (petit2016 preset, thesis Table 5.2).
+name: thesis-line6
+vehicle: petit2016
+duration: 12.0          # s
+dt: 0.01                # control and communication period, s
+formation:              # r_rel,i in the reference frame, m (UAV 1 first)
+  - [0.0, 2.0, 0.0]
+  - [0.0, 1.2, 0.0]
+  - [0.0, 0.4, 0.0]
+  - [0.0, -0.4, 0.0]
+  - [0.0, -1.2, 0.0]
+  - [0.0, -2.0, 0.0]
+graph:
+  edges: [[1, 2], [1, 3], [1, 6], [6, 4], [4, 5]]   # undirected UAV-UAV links, 1-based
+  leader: [1]                                       # UAVs linked to the virtual leader
+reference:
+  start: [0, 0, 0, 0, 0, 0]                         # xi_r(0) = [x, y, z, alpha, beta, gamma]
+  accel:                                            # piecewise-constant xi_r'': [t_from, t_to, [6]]
+    - [0, 2, [0.5, 0, 1.5, 0, 0, 0]]
+    - [4, 5, [0, 0, 0, 1.5707963267948966, 0, 0]]
+    - [5, 6, [0, 0, 0, -1.5707963267948966, 0, 0]]
+    - [8, 10, [0, 0, -1.5, 0, 0, 0]]

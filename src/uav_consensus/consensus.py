@@ -1,0 +1,76 @@
+"""Reference-frame consensus laws, one step of each agent from its neighbours' last values.
+
+Discrete semantics (DESIGN.md section 3): the step to k reads the neighbours' values of
+step k-1 from `xi_prev`/`dxi_prev`, whose rows are agents (UAVs and, as the last row,
+the virtual leader). The engine passes the whole formation; a ROS node passes a small
+"world" made of itself and the neighbours it heard from. Both call these kernels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def ren_step(xi_prev: np.ndarray, dxi_prev: np.ndarray, rows: np.ndarray,
+             ptr: np.ndarray, idx: np.ndarray, w: np.ndarray, kappa: float, dt: float,
+             xi_out: np.ndarray, dxi_out: np.ndarray) -> None:
+    """Ren (2007) consensus tracking with a time-varying reference, explicit Euler.
+
+    xi_i' = (1/eta_i) sum_j a_ij (xi_j' - kappa (xi_i - xi_j)), the sum running over UAV
+    neighbours and the VL (eta_i = sum_j a_ij; the paper's 1/n on the VL term is a typo).
+    Agent rows[r] is updated from neighbour list r of the CSR (ptr, idx, w) and written
+    to row r of xi_out/dxi_out.
+    """
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        eta = 0.0
+        for q in range(ptr[r], ptr[r + 1]):
+            eta += w[q]
+        for c in range(6):
+            acc = 0.0
+            for q in range(ptr[r], ptr[r + 1]):
+                j = idx[q]
+                acc += w[q] * (dxi_prev[j, c] - kappa * (xi_prev[i, c] - xi_prev[j, c]))
+            rate = acc / eta
+            dxi_out[r, c] = rate
+            xi_out[r, c] = xi_prev[i, c] + dt * rate
+
+
+@njit(cache=True)
+def pinned_step(xi_prev: np.ndarray, rows: np.ndarray, ptr: np.ndarray, idx: np.ndarray,
+                w: np.ndarray, kappa: float, dt: float,
+                xi_out: np.ndarray, dxi_out: np.ndarray) -> None:
+    """First-order pinned consensus without rate feed-forward (the `traditional` variant).
+
+    xi_i' = -(kappa/eta_i) sum_j a_ij (xi_i - xi_j), same neighbours and normalisation as
+    ren_step, so the two differ only in the missing xi_j' terms.
+    """
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        eta = 0.0
+        for q in range(ptr[r], ptr[r + 1]):
+            eta += w[q]
+        for c in range(6):
+            acc = 0.0
+            for q in range(ptr[r], ptr[r + 1]):
+                j = idx[q]
+                acc += w[q] * (xi_prev[i, c] - xi_prev[j, c])
+            rate = -kappa * acc / eta
+            dxi_out[r, c] = rate
+            xi_out[r, c] = xi_prev[i, c] + dt * rate
+
+
+def exact_ren_rates(xi: np.ndarray, xi_c: np.ndarray, dxi_c: np.ndarray,
+                    adjacency: np.ndarray, leader_links: np.ndarray, kappa: float) -> np.ndarray:
+    """Continuous-time Ren rates solved jointly (every agent sees the others' *current* rates).
+
+    Solves (D + B - A) xi' = -kappa (L + B) xi + B 1 (xi_c' + kappa xi_c); used to check the
+    law's convergence at rate kappa, not by the step-wise engine.
+    """
+    a, b = adjacency, leader_links
+    m = np.diag(a.sum(axis=1) + b) - a
+    lb = np.diag(a.sum(axis=1)) - a + np.diag(b)
+    rhs = -kappa * lb @ xi + np.outer(b, dxi_c + kappa * xi_c)
+    return np.linalg.solve(m, rhs)

@@ -1,0 +1,77 @@
+"""QP correction c_a of the reference controller, solved with OSQP.
+
+min 1/2 c^T H c  s.t.  lo <= G (u_r + c) + h <= hi  for every extreme point,
+i.e. lo - G u_r - h <= G c <= hi - G u_r - h. The OSQP problem is set up once with a
+dense pattern and updated in place every solve (warm-started). When it is infeasible,
+a second, always-feasible problem with slack on every constraint gives the least-
+violating correction, and the step is flagged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+STATUS_INACTIVE = 0  # nothing near a limit: c_a = 0 without a solve
+STATUS_SOLVED = 1
+STATUS_RELAXED = 2  # infeasible: slack solution, flagged
+STATUS_FAILED = 3  # solver gave up on both problems: c_a = 0, flagged
+
+
+def _dense_csc(rows: int, cols: int) -> sp.csc_matrix:
+    """CSC matrix with every entry stored, so later updates may fill any entry."""
+    indptr = np.arange(0, rows * cols + 1, rows)
+    indices = np.tile(np.arange(rows), cols)
+    return sp.csc_matrix((np.ones(rows * cols), indices, indptr), shape=(rows, cols))
+
+
+@dataclass
+class QpResult:
+    c_a: np.ndarray
+    status: int
+    iterations: int
+
+
+class CorrectionQP:
+    """Warm-started OSQP solver for a fixed number of constraint rows."""
+
+    def __init__(self, weights: np.ndarray, n_rows: int, slack_weight: float = 1e4,
+                 eps: float = 1e-7, max_iter: int = 4000):
+        self.n_rows = n_rows
+        h = np.asarray(weights, dtype=float)
+        settings = dict(verbose=False, eps_abs=eps, eps_rel=eps, polish=False,
+                        max_iter=max_iter, warm_starting=True)
+        lo = -np.ones(n_rows)
+        hi = np.ones(n_rows)
+        self._main = osqp.OSQP()
+        self._main.setup(P=sp.diags(h).tocsc(), q=np.zeros(6), A=_dense_csc(n_rows, 6),
+                         l=lo, u=hi, **settings)
+        # Slack problem: variables [c (6), s (n_rows)], lo <= G c + s <= hi.
+        p_slack = sp.diags(np.concatenate([h, np.full(n_rows, slack_weight)])).tocsc()
+        a_slack = sp.hstack([_dense_csc(n_rows, 6), sp.identity(n_rows)]).tocsc()
+        self._slack_a = a_slack
+        self._slack = osqp.OSQP()
+        self._slack.setup(P=p_slack, q=np.zeros(6 + n_rows), A=a_slack, l=lo, u=hi, **settings)
+        self._slack_data = a_slack.data.copy()
+        # positions of G's entries inside the slack matrix's data (G block comes first per column)
+        self._slack_g_pos = np.concatenate(
+            [np.arange(a_slack.indptr[c], a_slack.indptr[c] + n_rows) for c in range(6)])
+
+    def solve(self, g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> QpResult:
+        """Correction for G c in [lo, hi]; g (n_rows, 6)."""
+        ax = g.ravel(order="F")
+        self._main.update(Ax=ax, l=lo, u=hi)
+        res = self._main.solve()
+        status = res.info.status_val
+        if status in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
+            return QpResult(np.array(res.x[:6]), STATUS_SOLVED, int(res.info.iter))
+        self._slack_data[self._slack_g_pos] = ax
+        self._slack.update(Ax=self._slack_data, l=lo, u=hi)
+        res = self._slack.solve()
+        status = res.info.status_val
+        if status in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
+            return QpResult(np.array(res.x[:6]), STATUS_RELAXED, int(res.info.iter))
+        return QpResult(np.zeros(6), STATUS_FAILED, int(res.info.iter))

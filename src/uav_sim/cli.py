@@ -1,0 +1,147 @@
+"""`uav-formation` command line: run one variant, compare all variants.
+
+Bad input (configs, overrides, paths) ends with one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from uav_sim.metrics import METRIC_KEYS, PAPER_TABLE2
+from uav_sim.scenario import ConfigError
+from uav_sim.variants import VARIANTS
+
+EXIT_BAD_INPUT = 2
+MODES = ("inproc",)
+
+
+def _json_value(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def run_inproc(config: str, variant: str, overrides: list[str], tuned: str | None) -> dict[str, Any]:
+    """Run one variant in-process and return the JSON record (metrics + run facts)."""
+    from uav_sim.engine import run
+    from uav_sim.metrics import score_trajectory
+    from uav_sim.variants import load_variant
+
+    scenario, tuned_used = load_variant(config, variant, overrides, tuned)
+    traj = run(scenario, variant)
+    metrics = score_trajectory(traj)
+    record: dict[str, Any] = {"variant": variant, "mode": "inproc", "scenario": scenario.name,
+                              "n_uavs": scenario.n, "steps": scenario.steps,
+                              "wall_s": traj.wall_s,
+                              "tuned": str(tuned_used) if tuned_used else None}
+    record.update({k: metrics[k] for k in METRIC_KEYS})
+    return record
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.4g}" if abs(v) < 1e4 else f"{v:.3e}"
+    return "-" if v is None else str(v)
+
+
+def _print_table(record: dict[str, Any]) -> None:
+    width = max(len(k) for k in record)
+    for k, v in record.items():
+        print(f"{k:<{width}}  {_fmt(v)}")
+
+
+COMPARE_COLUMNS = ("whole_time_s", "recovery_time_s", "max_interval_error_m", "min_separation_m",
+                   "J_total", "rms_error_m", "accel_violation_s", "qp_infeasible_steps")
+
+
+def comparison_markdown(records: list[dict[str, Any]]) -> str:
+    """Table-2-style markdown: our metrics, then the paper's numbers in their own columns."""
+    head = ["variant", *COMPARE_COLUMNS, "paper whole (s)", "paper recovery (s)", "paper max interval (m)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in records:
+        paper = PAPER_TABLE2.get(r["variant"], {})
+        cells = [r["variant"]]
+        for k in COMPARE_COLUMNS:
+            cell = _fmt(r[k])
+            if k == "whole_time_s" and not r["whole_time_settled"]:
+                cell += " (not settled)"
+            if k == "recovery_time_s" and not r["recovery_settled"]:
+                cell += " (not settled)"
+            cells.append(cell)
+        cells += [_fmt(paper.get(k)) for k in ("whole_time_s", "recovery_time_s", "max_interval_m")]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    record = run_inproc(args.config, args.variant, args.set, args.tuned)
+    if args.json:
+        print(json.dumps({k: _json_value(v) for k, v in record.items()}))
+    else:
+        _print_table(record)
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    records = []
+    for variant in tqdm(VARIANTS, desc="variants", unit="run", file=sys.stderr, disable=args.quiet):
+        records.append(run_inproc(args.config, variant, args.set, args.tuned))
+    if args.json:
+        print(json.dumps([{k: _json_value(v) for k, v in r.items()} for r in records]))
+        return 0
+    print(f"Scenario {records[0]['scenario']} ({args.config}), mode {args.mode}, "
+          f"{records[0]['n_uavs']} UAVs, {records[0]['steps']} steps\n")
+    print(comparison_markdown(records))
+    tuned = next((r["tuned"] for r in records if r["variant"] == "proposed"), None)
+    print("\nproposed: " + (f"tuned parameters from {tuned}" if tuned else
+                            "no tuned-parameter file, so it equals ref_pd"))
+    print("Paper columns: Huang et al. 2024, Table 2 (MATLAB, loosely defined; compare trends).")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="uav-formation", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    def common(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--config", required=True, help="scenario YAML file")
+        p.add_argument("--mode", choices=MODES, default="inproc",
+                       help="inproc: the in-process engine")
+        p.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
+                       help="override a scenario key (YAML value), e.g. consensus.kappa=8")
+        p.add_argument("--tuned", help="tuned-parameter file for --variant proposed")
+        p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
+
+    run = sub.add_parser("run", help="run one variant and print its metrics")
+    common(run)
+    run.add_argument("--variant", choices=VARIANTS, default="ref_pd")
+    run.set_defaults(func=_cmd_run)
+
+    cmp_ = sub.add_parser("compare", help="run every variant and print the Table-2 comparison")
+    common(cmp_)
+    cmp_.add_argument("--quiet", action="store_true", help="no progress bar")
+    cmp_.set_defaults(func=_cmd_compare)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ConfigError as exc:
+        print(f"uav-formation: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,454 @@
+"""Scenario files: YAML -> validated Scenario, with one-line errors naming file and key.
+
+Schema (keys marked * are required; the rest have the defaults shown in config/README.md):
+
+  name*, vehicle* (preset name or mapping), duration*, dt*, formation* (n x 3),
+  graph*: {edges*, leader*}, reference*: {start*, accel*},
+  sim: {substeps}, consensus: {law, kappa},
+  reference_ctrl: {enabled, kp, kd, ki, weights, extreme_points, rotate_offsets, include_origin,
+                   drag_at_point, limit_margin, trigger_margin},
+  scoring: {whole_tol, recovery_tol, separation_floor, disturbance_onset, adjacent_pairs}
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from uav_consensus.graph import FormationGraph, GraphError
+from uav_reference_ctrl.accel_model import EXTREME_POINT_MODES
+from uav_reference_ctrl.leader import ReferenceCtrlSettings
+from uav_reference_ctrl.trajectory import AccelSegment, ReferenceTrajectory
+from uav_sim.vehicle import VehicleParams
+
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
+CONSENSUS_LAWS = ("ren", "first_order", "leader_follower")
+
+
+class ConfigError(ValueError):
+    """A scenario or parameter file is unusable; str() is the one-line message for users."""
+
+    def __init__(self, source: str, key: str, problem: str):
+        self.source, self.key, self.problem = source, key, problem
+        where = f"{source}: {key}: " if key else f"{source}: "
+        super().__init__(where + problem)
+
+
+@dataclass(frozen=True)
+class ScoringSettings:
+    whole_tol: float = 0.1  # m, task-position tolerance of whole_time_s
+    recovery_tol: float | None = None  # m; None: 5 % of the smallest formation spacing
+    separation_floor: float = 0.2  # m
+    disturbance_onset: float | None = None  # s; None: first rotational reference segment
+    adjacent_pairs: tuple[tuple[int, int], ...] | None = None  # 0-based; None: nearest neighbours
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    source: str
+    vehicle: VehicleParams
+    duration: float
+    dt: float
+    formation: np.ndarray  # (n, 3) r_rel,i
+    graph: FormationGraph
+    reference: ReferenceTrajectory
+    substeps: int
+    law: str
+    kappa: float
+    ref_ctrl: ReferenceCtrlSettings
+    scoring: ScoringSettings
+
+    @property
+    def n(self) -> int:
+        return self.formation.shape[0]
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+
+class _Reader:
+    """Typed access to a YAML mapping that reports errors as 'file: key.path: problem'."""
+
+    def __init__(self, source: str, data: Any, path: str = ""):
+        self.source, self.data, self.path = source, data, path
+        if not isinstance(data, dict):
+            self.fail("expected a mapping, got " + type(data).__name__)
+        self.used: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f"{self.path}.{name}" if self.path else name
+
+    def fail(self, problem: str, name: str | None = None) -> None:
+        raise ConfigError(self.source, self.key(name) if name else self.path, problem)
+
+    def has(self, name: str) -> bool:
+        return name in self.data and self.data[name] is not None
+
+    def raw(self, name: str, default: Any = ..., required: bool = False) -> Any:
+        self.used.add(name)
+        if name not in self.data or self.data[name] is None:
+            if required or default is ...:
+                self.fail("missing required key", name)
+            return default
+        return self.data[name]
+
+    def sub(self, name: str, required: bool = False) -> "_Reader":
+        value = self.raw(name, None if not required else ..., required)
+        return _Reader(self.source, {} if value is None else value, self.key(name))
+
+    def number(self, name: str, default: Any = ..., *, positive: bool = False,
+               nonneg: bool = False, required: bool = False) -> float:
+        value = self.raw(name, default, required)
+        if value is None:
+            return value
+        return _number(self, name, value, positive, nonneg)
+
+    def integer(self, name: str, default: Any = ..., *, minimum: int = 1) -> int:
+        value = self.raw(name, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(f"expected an integer, got {value!r}", name)
+        if value < minimum:
+            self.fail(f"must be >= {minimum}, got {value}", name)
+        return value
+
+    def boolean(self, name: str, default: bool) -> bool:
+        value = self.raw(name, default)
+        if not isinstance(value, bool):
+            self.fail(f"expected true or false, got {value!r}", name)
+        return value
+
+    def string(self, name: str, default: Any = ..., choices: tuple[str, ...] | None = None) -> str:
+        value = self.raw(name, default)
+        if not isinstance(value, str):
+            self.fail(f"expected a string, got {value!r}", name)
+        if choices and value not in choices:
+            self.fail(f"unknown value {value!r} (expected one of: {', '.join(choices)})", name)
+        return value
+
+    def vector(self, name: str, length: int, default: Any = ..., *, nonneg: bool = False,
+               positive: bool = False, broadcast: bool = False) -> np.ndarray:
+        value = self.raw(name, default)
+        if broadcast and isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = [value] * length
+        return _vector(self, name, value, length, nonneg=nonneg, positive=positive)
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            self.fail("unknown key", unknown[0])
+
+
+def _number(r: _Reader, name: str, value: Any, positive: bool = False, nonneg: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        r.fail(f"expected a number, got {value!r}", name)
+    value = float(value)
+    if not math.isfinite(value):
+        r.fail(f"must be finite, got {value}", name)
+    if positive and value <= 0:
+        r.fail(f"must be > 0, got {value}", name)
+    if nonneg and value < 0:
+        r.fail(f"must be >= 0, got {value}", name)
+    return value
+
+
+def _vector(r: _Reader, name: str, value: Any, length: int, *, nonneg: bool = False,
+            positive: bool = False) -> np.ndarray:
+    if not isinstance(value, (list, tuple)) or len(value) != length:
+        r.fail(f"expected a list of {length} numbers, got {value!r}", name)
+    return np.array([_number(r, f"{name}[{i}]", v, positive, nonneg) for i, v in enumerate(value)])
+
+
+def load_yaml(path: str | Path) -> Any:
+    """Read a YAML file; unreadable or malformed files raise ConfigError."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(str(path), "", f"cannot read file ({exc.strerror or exc})") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or "syntax error"
+        raise ConfigError(str(path), "", f"invalid YAML{where}: {problem}") from None
+
+
+def _preset_path(name: str, scenario_dir: Path) -> Path | None:
+    for base in (scenario_dir / "vehicles", CONFIG_DIR / "vehicles"):
+        candidate = base / f"{name}.yaml"
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def available_presets(scenario_dir: Path) -> list[str]:
+    names = set()
+    for base in (scenario_dir / "vehicles", CONFIG_DIR / "vehicles"):
+        if base.is_dir():
+            names.update(p.stem for p in base.glob("*.yaml"))
+    return sorted(names)
+
+
+def _vehicle(r: _Reader, scenario_dir: Path) -> VehicleParams:
+    spec = r.raw("vehicle", required=True)
+    base: dict[str, Any] = {}
+    name = "custom"
+    if isinstance(spec, dict) and "preset" in spec:
+        spec = dict(spec)
+        preset = spec.pop("preset")
+        base, name = _read_preset(r, preset, scenario_dir, "vehicle.preset"), str(preset)
+    elif isinstance(spec, str):
+        base, name, spec = _read_preset(r, spec, scenario_dir, "vehicle"), spec, {}
+    elif not isinstance(spec, dict):
+        r.fail("expected a preset name or a mapping", "vehicle")
+    merged = {**base, **spec}
+    if isinstance(base.get("gains"), dict) and isinstance(spec.get("gains"), dict):
+        merged["gains"] = {**base["gains"], **spec["gains"]}
+    v = _Reader(r.source, merged, "vehicle")
+    gains = v.sub("gains")
+    params = VehicleParams(
+        mass=v.number("mass", positive=True),
+        gravity=v.number("gravity", positive=True),
+        drag_model=v.string("drag_model", choices=("linear", "quadratic")),
+        drag=tuple(v.vector("drag", 3, nonneg=True)),
+        tilt_max=tuple(v.vector("tilt_max", 2, positive=True)),
+        f_max=v.number("f_max", positive=True),
+        k1z=gains.number("k1z", 100.0, positive=True),
+        k2z=gains.number("k2z", 20.0, nonneg=True),
+        k1_angle=gains.number("k1_angle", 100.0, positive=True),
+        k2_angle=gains.number("k2_angle", 15.0, nonneg=True),
+        k1_pos=tuple(gains.vector("k1_pos", 2, [1.2, 1.2], positive=True, broadcast=True)),
+        k2_pos=tuple(gains.vector("k2_pos", 2, [1.0, 1.0], nonneg=True, broadcast=True)),
+        velocity_feedforward=gains.boolean("velocity_feedforward", True),
+        name=name,
+    )
+    gains.finish()
+    v.finish()
+    if max(params.tilt_max) >= math.pi / 2:
+        v.fail("tilt limits must be below pi/2 rad", "tilt_max")
+    if params.f_max <= params.mass * params.gravity:
+        v.fail(f"f_max {params.f_max} N cannot lift m g = {params.mass * params.gravity:.3g} N", "f_max")
+    return params
+
+
+def _read_preset(r: _Reader, name: Any, scenario_dir: Path, key: str) -> dict[str, Any]:
+    if not isinstance(name, str):
+        r.fail(f"expected a preset name, got {name!r}", key)
+    path = _preset_path(name, scenario_dir)
+    if path is None:
+        known = ", ".join(available_presets(scenario_dir)) or "none"
+        raise ConfigError(r.source, key, f"unknown vehicle preset {name!r} (known: {known})")
+    data = load_yaml(path)
+    if not isinstance(data, dict):
+        raise ConfigError(str(path), "", "expected a mapping")
+    return data
+
+
+def _formation(r: _Reader) -> np.ndarray:
+    rows = r.raw("formation", required=True)
+    if not isinstance(rows, list) or not rows:
+        r.fail("expected a non-empty list of [x, y, z] rows", "formation")
+    form = np.array([_vector(r, f"formation[{i}]", row, 3) for i, row in enumerate(rows)])
+    for i in range(len(form)):
+        for j in range(i + 1, len(form)):
+            if np.linalg.norm(form[i] - form[j]) < 1e-9:
+                r.fail(f"UAVs {i + 1} and {j + 1} share the same offset", "formation")
+    return form
+
+
+def _uav_id(r: _Reader, key: str, value: Any, n: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        r.fail(f"expected a UAV id (integer), got {value!r}", key)
+    if not 1 <= value <= n:
+        r.fail(f"UAV id {value} out of range 1..{n}", key)
+    return value - 1
+
+
+def _graph(r: _Reader, n: int) -> FormationGraph:
+    g = r.sub("graph", required=True)
+    edges_raw = g.raw("edges", required=True)
+    if not isinstance(edges_raw, list):
+        g.fail("expected a list of [i, j] pairs", "edges")
+    edges = []
+    for k, e in enumerate(edges_raw):
+        key = f"edges[{k}]"
+        if not isinstance(e, (list, tuple)) or len(e) != 2:
+            g.fail(f"expected a pair [i, j], got {e!r}", key)
+        i, j = (_uav_id(g, key, v, n) for v in e)
+        if i == j:
+            g.fail(f"self-loop on UAV {i + 1}", key)
+        edges.append((i, j))
+    leader_raw = g.raw("leader", required=True)
+    if not isinstance(leader_raw, list) or not leader_raw:
+        g.fail("expected a non-empty list of UAV ids", "leader")
+    leader = [_uav_id(g, f"leader[{k}]", v, n) for k, v in enumerate(leader_raw)]
+    g.finish()
+    try:
+        return FormationGraph.from_edges(n, edges, leader)
+    except GraphError as exc:
+        raise ConfigError(r.source, "graph", str(exc)) from None
+
+
+def _reference(r: _Reader, duration: float) -> ReferenceTrajectory:
+    ref = r.sub("reference", required=True)
+    start = ref.vector("start", 6)
+    segs_raw = ref.raw("accel", required=True)
+    if not isinstance(segs_raw, list):
+        ref.fail("expected a list of [t_from, t_to, [6 values]]", "accel")
+    segments = []
+    for k, seg in enumerate(segs_raw):
+        key = f"accel[{k}]"
+        if not isinstance(seg, (list, tuple)) or len(seg) != 3:
+            ref.fail(f"expected [t_from, t_to, [6 values]], got {seg!r}", key)
+        t0 = _number(ref, f"{key}[0]", seg[0], nonneg=True)
+        t1 = _number(ref, f"{key}[1]", seg[1], nonneg=True)
+        if t1 <= t0:
+            ref.fail(f"t_to ({t1}) must be after t_from ({t0})", key)
+        segments.append(AccelSegment(t0, t1, _vector(ref, f"{key}[2]", seg[2], 6)))
+    ref.finish()
+    return ReferenceTrajectory(start, segments)
+
+
+def _ref_ctrl(r: _Reader) -> ReferenceCtrlSettings:
+    c = r.sub("reference_ctrl")
+    d = ReferenceCtrlSettings()
+    out = ReferenceCtrlSettings(
+        enabled=c.boolean("enabled", d.enabled),
+        kp=c.vector("kp", 6, list(d.kp), nonneg=True, broadcast=True),
+        kd=c.vector("kd", 6, list(d.kd), nonneg=True, broadcast=True),
+        ki=c.vector("ki", 6, list(d.ki), nonneg=True, broadcast=True),
+        weights=c.vector("weights", 6, list(d.weights), positive=True, broadcast=True),
+        extreme_points=c.string("extreme_points", d.extreme_points, EXTREME_POINT_MODES),
+        rotate_offsets=c.boolean("rotate_offsets", d.rotate_offsets),
+        include_origin=c.boolean("include_origin", d.include_origin),
+        drag_at_point=c.boolean("drag_at_point", d.drag_at_point),
+        limit_margin=c.number("limit_margin", d.limit_margin, nonneg=True),
+        trigger_margin=c.number("trigger_margin", d.trigger_margin, nonneg=True),
+    )
+    if out.limit_margin >= 1:
+        c.fail("must be < 1 (fraction of the limit interval)", "limit_margin")
+    c.finish()
+    return out
+
+
+def _scoring(r: _Reader, n: int) -> ScoringSettings:
+    s = r.sub("scoring")
+    pairs_raw = s.raw("adjacent_pairs", None)
+    pairs = None
+    if pairs_raw is not None:
+        if not isinstance(pairs_raw, list) or not pairs_raw:
+            s.fail("expected a non-empty list of [i, j] pairs", "adjacent_pairs")
+        pairs = []
+        for k, p in enumerate(pairs_raw):
+            key = f"adjacent_pairs[{k}]"
+            if not isinstance(p, (list, tuple)) or len(p) != 2:
+                s.fail(f"expected a pair [i, j], got {p!r}", key)
+            pairs.append(tuple(_uav_id(s, key, v, n) for v in p))
+        pairs = tuple(pairs)
+    out = ScoringSettings(
+        whole_tol=s.number("whole_tol", 0.1, positive=True),
+        recovery_tol=s.number("recovery_tol", None, positive=True),
+        separation_floor=s.number("separation_floor", 0.2, nonneg=True),
+        disturbance_onset=s.number("disturbance_onset", None, nonneg=True),
+        adjacent_pairs=pairs,
+    )
+    s.finish()
+    return out
+
+
+def parse_scenario(data: Any, source: str, scenario_dir: Path | None = None) -> Scenario:
+    """Validate a scenario mapping (already read from YAML)."""
+    scenario_dir = scenario_dir or Path(".")
+    r = _Reader(source, data)
+    name = r.string("name")
+    vehicle = _vehicle(r, scenario_dir)
+    duration = r.number("duration", positive=True, required=True)
+    dt = r.number("dt", positive=True, required=True)
+    if dt > duration:
+        r.fail(f"dt ({dt}) is longer than the mission ({duration})", "dt")
+    steps = duration / dt
+    if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+        r.fail(f"duration {duration} is not a whole number of dt = {dt} steps", "duration")
+    formation = _formation(r)
+    graph = _graph(r, formation.shape[0])
+    reference = _reference(r, duration)
+    sim = r.sub("sim")
+    substeps = sim.integer("substeps", 4)
+    sim.finish()
+    cons = r.sub("consensus")
+    law = cons.string("law", "ren", CONSENSUS_LAWS)
+    kappa = cons.number("kappa", 5.0, positive=True)
+    cons.finish()
+    if kappa * dt >= 1.0:
+        raise ConfigError(source, "consensus.kappa", f"kappa * dt = {kappa * dt:.3g} must be < 1 for a stable step")
+    ref_ctrl = _ref_ctrl(r)
+    scoring = _scoring(r, formation.shape[0])
+    r.raw("tuned", None)  # resolved by load_scenario
+    r.finish()
+    return Scenario(name, source, vehicle, duration, dt, formation, graph, reference,
+                    substeps, law, kappa, ref_ctrl, scoring)
+
+
+def set_path(data: dict, dotted: str, value: Any, source: str = "--set") -> None:
+    """Apply one `key.path=value` override to a raw scenario mapping."""
+    keys = dotted.split(".")
+    if not all(keys):
+        raise ConfigError(source, dotted, "empty key in path")
+    node = data
+    for k in keys[:-1]:
+        if node.get(k) is None:
+            node[k] = {}
+        if not isinstance(node[k], dict):
+            raise ConfigError(source, dotted, f"{k!r} is not a mapping")
+        node = node[k]
+    node[keys[-1]] = value
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """'a.b=value' -> ('a.b', yaml-parsed value)."""
+    if "=" not in text:
+        raise ConfigError("--set", text, "expected key.path=value")
+    key, _, raw = text.partition("=")
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        raise ConfigError("--set", key, f"cannot parse value {raw!r}") from None
+    return key.strip(), value
+
+
+def merge_overrides(data: dict, overrides: dict[str, Any], source: str) -> None:
+    """Apply a flat {dotted.key: value} mapping (tuned files, variants) onto raw data."""
+    for key, value in overrides.items():
+        set_path(data, key, value, source)
+
+
+def load_raw(path: str | Path) -> dict:
+    data = load_yaml(path)
+    if not isinstance(data, dict):
+        raise ConfigError(str(path), "", "expected a mapping at the top level")
+    return data
+
+
+def load_scenario(path: str | Path, overrides: list[str] | None = None,
+                  extra: dict[str, Any] | None = None) -> Scenario:
+    """Read, override (`extra` first, then `--set` strings) and validate a scenario file."""
+    path = Path(path)
+    data = load_raw(path)
+    if extra:
+        merge_overrides(data, extra, str(path))
+    for text in overrides or []:
+        key, value = parse_override(text)
+        set_path(data, key, value)
+    return parse_scenario(data, str(path), path.parent)
+
+
+def with_settings(s: Scenario, **changes: Any) -> Scenario:
+    return replace(s, **changes)

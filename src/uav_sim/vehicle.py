@@ -1,0 +1,203 @@
+"""Quadrotor model, acceleration limits and cascaded PD controller (DESIGN.md section 4).
+
+Everything here is pure numpy/numba and ROS-free. The hot kernels work on a batch
+of UAVs (arrays with a leading UAV axis) so that the in-process engine steps all
+UAVs in one call and a ROS node steps its one UAV with the *same* kernel.
+
+State layout per UAV (12,): x y z, vx vy vz, phi theta psi, dphi dtheta dpsi.
+Input layout per UAV (4,): u1 (total thrust, N), u2 u3 u4 (angular accelerations).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+# Index layout of the packed parameter vector the kernels read.
+P_MASS, P_G, P_KX, P_KY, P_KZ, P_QUAD = 0, 1, 2, 3, 4, 5
+P_THMAX, P_PHMAX, P_FMAX = 6, 7, 8
+P_K1Z, P_K2Z, P_K1A, P_K2A = 9, 10, 11, 12
+P_K1X, P_K2X, P_K1Y, P_K2Y, P_VFF = 13, 14, 15, 16, 17
+N_PARAMS = 18
+
+STATE_DIM = 12
+INPUT_DIM = 4
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Physical constants and local-controller gains of one quadrotor type."""
+
+    mass: float
+    gravity: float
+    drag_model: str  # "linear" (D = k v) or "quadratic" (D = k |v| v)
+    drag: tuple[float, float, float]
+    tilt_max: tuple[float, float]  # (theta_max pitch, phi_max roll), rad
+    f_max: float  # total thrust limit, N
+    k1z: float = 100.0
+    k2z: float = 20.0
+    k1_angle: float = 100.0
+    k2_angle: float = 15.0
+    k1_pos: tuple[float, float] = (1.2, 1.2)
+    k2_pos: tuple[float, float] = (1.0, 1.0)
+    velocity_feedforward: bool = True
+    name: str = field(default="custom", compare=False)
+
+    def packed(self) -> np.ndarray:
+        """Parameter vector in the layout the numba kernels read."""
+        p = np.zeros(N_PARAMS)
+        p[P_MASS], p[P_G] = self.mass, self.gravity
+        p[P_KX:P_KZ + 1] = self.drag
+        p[P_QUAD] = 1.0 if self.drag_model == "quadratic" else 0.0
+        p[P_THMAX], p[P_PHMAX] = self.tilt_max
+        p[P_FMAX] = self.f_max
+        p[P_K1Z], p[P_K2Z] = self.k1z, self.k2z
+        p[P_K1A], p[P_K2A] = self.k1_angle, self.k2_angle
+        p[P_K1X], p[P_K1Y] = self.k1_pos
+        p[P_K2X], p[P_K2Y] = self.k2_pos
+        p[P_VFF] = 1.0 if self.velocity_feedforward else 0.0
+        return p
+
+    def hover_thrust(self) -> float:
+        return self.mass * self.gravity
+
+
+@njit(cache=True)
+def _drag(k: float, v: float, quadratic: bool) -> float:
+    return k * abs(v) * v if quadratic else k * v
+
+
+@njit(cache=True)
+def _derivative(s: np.ndarray, u: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
+    """Time derivative of one UAV's state under constant input u (DESIGN.md eq. of section 4)."""
+    m = p[P_MASS]
+    quad = p[P_QUAD] > 0.5
+    sphi, cphi = np.sin(s[6]), np.cos(s[6])
+    sth, cth = np.sin(s[7]), np.cos(s[7])
+    sps, cps = np.sin(s[8]), np.cos(s[8])
+    u1 = u[0]
+    out[0] = s[3]
+    out[1] = s[4]
+    out[2] = s[5]
+    out[3] = (u1 * (sphi * sps + cphi * cps * sth) - _drag(p[P_KX], s[3], quad)) / m
+    out[4] = (u1 * (cphi * sth * sps - cps * sphi) - _drag(p[P_KY], s[4], quad)) / m
+    out[5] = (u1 * cth * cphi - _drag(p[P_KZ], s[5], quad)) / m - p[P_G]
+    out[6] = s[9]
+    out[7] = s[10]
+    out[8] = s[11]
+    out[9] = u[1]
+    out[10] = u[2]
+    out[11] = u[3]
+
+
+@njit(cache=True)
+def _clip(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else (hi if x > hi else x)
+
+
+@njit(cache=True)
+def control_inputs(s: np.ndarray, r_d: np.ndarray, v_d: np.ndarray, p: np.ndarray,
+                   u: np.ndarray, angle_cmd: np.ndarray) -> None:
+    """Cascaded PD of one UAV: thrust by feedback linearisation, saturated tilt set-points.
+
+    Writes u = [u1, u2, u3, u4] and the saturated set-points angle_cmd = [phi_d, theta_d, psi_d].
+    With velocity feed-forward on, the damping acts on the velocity error v_d - v instead of
+    on -v; this removes the steady lag of a moving set-point (DESIGN.md's literal form is the
+    feed-forward-off case).
+    """
+    vff = p[P_VFF] > 0.5
+    ex, ey, ez = r_d[0] - s[0], r_d[1] - s[1], r_d[2] - s[2]
+    if vff:
+        evx, evy, evz = v_d[0] - s[3], v_d[1] - s[4], v_d[2] - s[5]
+    else:
+        evx, evy, evz = -s[3], -s[4], -s[5]
+    tilt = np.cos(s[7]) * np.cos(s[6])
+    u1 = (p[P_K1Z] * ez + p[P_K2Z] * evz + p[P_MASS] * p[P_G]) / tilt
+    u[0] = _clip(u1, 0.0, p[P_FMAX])
+    theta_d = _clip(p[P_K1X] * ex + p[P_K2X] * evx, -p[P_THMAX], p[P_THMAX])
+    phi_d = _clip(-(p[P_K1Y] * ey + p[P_K2Y] * evy), -p[P_PHMAX], p[P_PHMAX])
+    angle_cmd[0], angle_cmd[1], angle_cmd[2] = phi_d, theta_d, 0.0
+    k1a, k2a = p[P_K1A], p[P_K2A]
+    u[1] = k1a * (phi_d - s[6]) - k2a * s[9]
+    u[2] = k1a * (theta_d - s[7]) - k2a * s[10]
+    u[3] = k1a * (0.0 - s[8]) - k2a * s[11]
+
+
+@njit(cache=True)
+def rk4_step(s: np.ndarray, u: np.ndarray, p: np.ndarray, dt: float, substeps: int) -> None:
+    """Advance one UAV's state in place by dt with input u held constant, RK4 with substeps."""
+    h = dt / substeps
+    k1 = np.empty(STATE_DIM)
+    k2 = np.empty(STATE_DIM)
+    k3 = np.empty(STATE_DIM)
+    k4 = np.empty(STATE_DIM)
+    tmp = np.empty(STATE_DIM)
+    for _ in range(substeps):
+        _derivative(s, u, p, k1)
+        for j in range(STATE_DIM):
+            tmp[j] = s[j] + 0.5 * h * k1[j]
+        _derivative(tmp, u, p, k2)
+        for j in range(STATE_DIM):
+            tmp[j] = s[j] + 0.5 * h * k2[j]
+        _derivative(tmp, u, p, k3)
+        for j in range(STATE_DIM):
+            tmp[j] = s[j] + h * k3[j]
+        _derivative(tmp, u, p, k4)
+        for j in range(STATE_DIM):
+            s[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+@njit(cache=True)
+def step_vehicles(states: np.ndarray, r_d: np.ndarray, v_d: np.ndarray, p: np.ndarray,
+                  dt: float, substeps: int, u_out: np.ndarray, cmd_out: np.ndarray) -> None:
+    """One control period for a batch of UAVs: control from the current state, then RK4.
+
+    states (n, 12) is advanced in place; u_out (n, 4) and cmd_out (n, 3) receive the
+    inputs and saturated angle set-points that were held over the period.
+    """
+    for i in range(states.shape[0]):
+        control_inputs(states[i], r_d[i], v_d[i], p, u_out[i], cmd_out[i])
+        rk4_step(states[i], u_out[i], p, dt, substeps)
+
+
+@njit(cache=True)
+def accel_limits(v: np.ndarray, p: np.ndarray, a_pos: np.ndarray, a_neg: np.ndarray) -> None:
+    """Acceleration limits at velocities v (m, 3) (paper eqs. 38-43, DESIGN.md section 4).
+
+    The drag term shifts both bounds of an axis the same way (drag opposes motion whatever
+    the thrust), so a_neg_x = -g tan(theta_max) - D_x/m; at rest a_neg = -a_pos horizontally.
+    """
+    m, g = p[P_MASS], p[P_G]
+    quad = p[P_QUAD] > 0.5
+    ax = g * np.tan(p[P_THMAX])
+    ay = g * np.tan(p[P_PHMAX]) / np.cos(p[P_THMAX])
+    for i in range(v.shape[0]):
+        dx = _drag(p[P_KX], v[i, 0], quad) / m
+        dy = _drag(p[P_KY], v[i, 1], quad) / m
+        dz = _drag(p[P_KZ], v[i, 2], quad) / m
+        a_pos[i, 0] = ax - dx
+        a_neg[i, 0] = -ax - dx
+        a_pos[i, 1] = ay - dy
+        a_neg[i, 1] = -ay - dy
+        a_pos[i, 2] = p[P_FMAX] / m - dz - g
+        a_neg[i, 2] = -dz - g
+
+
+def limits_at(v: np.ndarray, params: VehicleParams) -> tuple[np.ndarray, np.ndarray]:
+    """Convenience wrapper: (a_pos, a_neg) for velocities of shape (m, 3) or (3,)."""
+    v2 = np.atleast_2d(np.asarray(v, dtype=float))
+    a_pos = np.empty_like(v2)
+    a_neg = np.empty_like(v2)
+    accel_limits(v2, params.packed(), a_pos, a_neg)
+    if np.ndim(v) == 1:
+        return a_pos[0], a_neg[0]
+    return a_pos, a_neg
+
+
+def hover_state(position: np.ndarray) -> np.ndarray:
+    """State of a UAV at rest, level, at the given position."""
+    s = np.zeros(STATE_DIM)
+    s[:3] = position
+    return s
