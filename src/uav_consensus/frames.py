@@ -67,21 +67,27 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def desired_states(xi: np.ndarray, dxi: np.ndarray, r_rel: np.ndarray,
-                   r_d: np.ndarray, v_d: np.ndarray) -> None:
-    """Desired position and velocity of each UAV from its own frame estimate (paper eq. 54).
+def desired_states(xi: np.ndarray, dxi: np.ndarray, ddxi: np.ndarray, r_rel: np.ndarray,
+                   r_d: np.ndarray, v_d: np.ndarray, a_d: np.ndarray) -> None:
+    """Desired position, velocity and acceleration of each UAV from its frame estimate.
 
-    r_d_i = r_c,i + R(delta_i) r_rel,i;  v_d_i = r_c,i' + omega_i x (R(delta_i) r_rel,i).
-    xi, dxi (n, 6), r_rel (n, 3); writes r_d, v_d (n, 3).
+    r_d_i = r_c,i + R(delta_i) r_rel,i (paper eq. 54), v_d_i = r_c,i' + omega_i x off_i,
+    a_d_i = r_c,i'' + omega_i' x off_i + omega_i x (omega_i x off_i), off_i = R(delta_i) r_rel,i.
+    xi, dxi, ddxi (n, 6), r_rel (n, 3); writes r_d, v_d, a_d (n, 3).
     """
     for i in range(xi.shape[0]):
-        rot = rotation(xi[i, 3:])
-        off = rot @ r_rel[i]
-        omega = euler_rate_matrix(xi[i, 3:]) @ dxi[i, 3:]
+        delta = xi[i, 3:]
+        off = rotation(delta) @ r_rel[i]
+        w = euler_rate_matrix(delta)
+        omega = w @ dxi[i, 3:]
+        omega_dot = w @ ddxi[i, 3:] + euler_rate_matrix_dot(delta, dxi[i, 3:]) @ dxi[i, 3:]
         w_off = cross(omega, off)
+        centripetal = cross(omega, w_off)
+        tangential = cross(omega_dot, off)
         for j in range(3):
             r_d[i, j] = xi[i, j] + off[j]
             v_d[i, j] = dxi[i, j] + w_off[j]
+            a_d[i, j] = ddxi[i, j] + tangential[j] + centripetal[j]
 
 
 def frame_positions(xi: np.ndarray, r_rel: np.ndarray) -> np.ndarray:

@@ -36,7 +36,7 @@ class FormationGraph:
     leader_links: np.ndarray
 
     @classmethod
-    def from_edges(cls, n: int, edges: list[tuple[int, int]], leader: list[int]) -> "FormationGraph":
+    def from_edges(cls, n: int, edges: list[tuple[int, int]], leader: list[int]) -> FormationGraph:
         """Build from 0-based undirected edges and the 0-based UAVs linked to the VL."""
         a = np.zeros((n, n))
         for i, j in edges:
@@ -114,7 +114,7 @@ class FormationGraph:
     def edges(self) -> list[tuple[int, int]]:
         """0-based undirected edges (i < j)."""
         i, j = np.nonzero(np.triu(self.adjacency, 1))
-        return list(zip(i.tolist(), j.tolist()))
+        return list(zip(i.tolist(), j.tolist(), strict=True))
 
     def consensus_csr(self) -> Csr:
         """Neighbour lists for reference consensus: UAV neighbours and the VL (index n)."""

@@ -38,6 +38,12 @@ def maxdist_step(zeta_prev: np.ndarray, rows: np.ndarray, ptr: np.ndarray, idx: 
                     zeta_out[r, c + 3] = zeta_prev[j, c + 3]
 
 
-def combine(zetas: np.ndarray) -> np.ndarray:
-    """Max/min merge of several zeta vectors (m, 6) -> (6,), as the VL does with its links."""
-    return np.concatenate([zetas[:, :3].max(axis=0), zetas[:, 3:].min(axis=0)])
+@njit(cache=True)
+def combine(zetas: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Max/min merge of zetas[rows] -> (6,), as the VL does with the UAVs linked to it."""
+    out = zetas[rows[0]].copy()
+    for r in rows[1:]:
+        for c in range(3):
+            out[c] = max(out[c], zetas[r, c])
+            out[c + 3] = min(out[c + 3], zetas[r, c + 3])
+    return out

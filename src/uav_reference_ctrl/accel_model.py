@@ -19,6 +19,22 @@ EXTREME_POINT_MODES = ("box8", "corners2")
 _BOX_SIGNS = np.array(list(itertools.product((0, 1), repeat=3)), dtype=np.int64)  # 8 x 3
 
 
+@njit(cache=True)
+def extreme_points_into(zeta: np.ndarray, box8: bool, include_origin: bool, out: np.ndarray) -> None:
+    """Kernel form of extreme_points: writes 8 (box8) or 2 (corners2) rows into out."""
+    if not box8:
+        for c in range(3):
+            out[0, c] = zeta[c]
+            out[1, c] = zeta[3 + c]
+        return
+    for p in range(8):
+        for c in range(3):
+            hi, lo = zeta[c], zeta[3 + c]
+            if include_origin:
+                hi, lo = max(hi, 0.0), min(lo, 0.0)
+            out[p, c] = hi if _BOX_SIGNS[p, c] == 1 else lo
+
+
 def extreme_points(zeta: np.ndarray, mode: str = "box8", include_origin: bool = False) -> np.ndarray:
     """Points in the reference frame that bound the formation, from zeta = [d_max; d_min].
 
@@ -29,14 +45,11 @@ def extreme_points(zeta: np.ndarray, mode: str = "box8", include_origin: bool = 
     knows only part of the box, and without this the QP can "fix" a known point by
     rotating the frame, which overloads the points it does not know yet.
     """
-    d_max, d_min = zeta[:3], zeta[3:]
-    if include_origin and mode == "box8":
-        d_max, d_min = np.maximum(d_max, 0.0), np.minimum(d_min, 0.0)
-    if mode == "corners2":
-        return np.vstack([d_max, d_min])
-    if mode == "box8":
-        return np.where(_BOX_SIGNS == 1, d_max, d_min).astype(float)
-    raise ValueError(f"unknown extreme_points mode {mode!r} (expected one of {EXTREME_POINT_MODES})")
+    if mode not in EXTREME_POINT_MODES:
+        raise ValueError(f"unknown extreme_points mode {mode!r} (expected one of {EXTREME_POINT_MODES})")
+    out = np.empty((8 if mode == "box8" else 2, 3))
+    extreme_points_into(np.asarray(zeta, dtype=float), mode == "box8", include_origin, out)
+    return out
 
 
 @njit(cache=True)
@@ -56,10 +69,7 @@ def affine_model(xi: np.ndarray, dxi: np.ndarray, d_rel: np.ndarray, rotate: boo
     wdd = wd @ ddelta
     rot = rotation(delta)
     for p in range(d_rel.shape[0]):
-        if rotate:
-            d = rot @ d_rel[p]
-        else:
-            d = d_rel[p].copy()
+        d = rot @ d_rel[p] if rotate else d_rel[p].copy()
         # -[d]x W : column k is -(d x W[:, k]) = W[:, k] x d
         base = 3 * p
         for r in range(3):

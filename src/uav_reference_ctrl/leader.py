@@ -11,8 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
-from uav_reference_ctrl.accel_model import affine_model, extreme_points
+from uav_reference_ctrl.accel_model import affine_model, extreme_points_into
 from uav_reference_ctrl.qp import STATUS_INACTIVE, CorrectionQP
 from uav_sim.vehicle import accel_limits
 
@@ -42,15 +43,68 @@ class LeaderOutput:
     status: int
 
 
-def shrink(lo: np.ndarray, hi: np.ndarray, fraction: float) -> tuple[np.ndarray, np.ndarray]:
+@njit(cache=True)
+def shrink(lo: float, hi: float, fraction: float) -> tuple[float, float]:
     """Keep `fraction` of the authority in each direction free for the UAVs' own tracking.
 
     Both ends move towards c = clip(0, lo, hi) (zero acceleration, or the feasible value
     nearest to it): lo + f (c - lo), hi - f (hi - c). Relative to zero, so an asymmetric
     interval such as [-g, f_max/m - g] keeps its scarce upward authority in proportion.
     """
-    c = np.clip(0.0, lo, hi)
+    c = min(max(0.0, lo), hi)
     return lo + fraction * (c - lo), hi - fraction * (hi - c)
+
+
+@njit(cache=True)
+def pd_command(xi_r: np.ndarray, dxi_r: np.ndarray, ddxi_r: np.ndarray, xi: np.ndarray,
+               dxi: np.ndarray, integral: np.ndarray, kp: np.ndarray, kd: np.ndarray,
+               ki: np.ndarray, u_r: np.ndarray) -> None:
+    """u_r = xi_r'' + k_d (xi_r' - xi_c') + k_p (xi_r - xi_c) + k_i int(xi_r - xi_c)."""
+    for c in range(6):
+        u_r[c] = (ddxi_r[c] + kd[c] * (dxi_r[c] - dxi[c]) + kp[c] * (xi_r[c] - xi[c])
+                  + ki[c] * integral[c])
+
+
+@njit(cache=True)
+def integrate(xi: np.ndarray, dxi: np.ndarray, integral: np.ndarray, xi_r: np.ndarray,
+              ddxi: np.ndarray, dt: float) -> None:
+    """Exact update of (xi_c, xi_c') for xi_c'' held over dt, and of the PD's integral."""
+    for c in range(6):
+        integral[c] += dt * (xi_r[c] - xi[c])
+        xi[c] += dt * dxi[c] + 0.5 * dt * dt * ddxi[c]
+        dxi[c] += dt * ddxi[c]
+
+
+@njit(cache=True)
+def correction_bounds(xi: np.ndarray, dxi: np.ndarray, zeta: np.ndarray, u_r: np.ndarray,
+                      p: np.ndarray, box8: bool, include_origin: bool, rotate: bool,
+                      drag_at_point: bool, limit_margin: float, trigger_margin: float,
+                      pts: np.ndarray, g: np.ndarray, h: np.ndarray, v: np.ndarray,
+                      a_pos: np.ndarray, a_neg: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Constraint rows of the correction QP, lo <= G c_a <= hi; True when any is near a limit.
+
+    G, h: affine model of the extreme points from zeta; limits at each point's velocity
+    (or at the frame centre's when not drag_at_point), shrunk by limit_margin.
+    """
+    extreme_points_into(zeta, box8, include_origin, pts)
+    affine_model(xi, dxi, pts, rotate, g, h, v)
+    if not drag_at_point:
+        for q in range(v.shape[0]):
+            v[q, 0], v[q, 1], v[q, 2] = dxi[0], dxi[1], dxi[2]
+    accel_limits(v, p, a_pos, a_neg)
+    active = False
+    for q in range(v.shape[0]):
+        for c in range(3):
+            r = 3 * q + c
+            a0 = h[r]
+            for j in range(6):
+                a0 += g[r, j] * u_r[j]
+            l, u = shrink(a_neg[q, c], a_pos[q, c], limit_margin)
+            lo[r] = l - a0
+            hi[r] = u - a0
+            if a0 < l + trigger_margin or a0 > u - trigger_margin:
+                active = True
+    return active
 
 
 class VirtualLeader:
@@ -71,6 +125,9 @@ class VirtualLeader:
         self._v = np.empty((m, 3))
         self._a_pos = np.empty((m, 3))
         self._a_neg = np.empty((m, 3))
+        self._pts = np.empty((m, 3))
+        self._lo = np.empty(3 * m)
+        self._hi = np.empty(3 * m)
         self.qp_solves = 0
         self.qp_infeasible = 0
 
@@ -83,31 +140,22 @@ class VirtualLeader:
              zeta: np.ndarray) -> LeaderOutput:
         """Advance (xi_c, xi_c') by dt from the reference at the start of the period."""
         s = self.settings
-        err = xi_r - self.xi
-        u_r = ddxi_r + s.kd * (dxi_r - self.dxi) + s.kp * err
-        if np.any(s.ki):
-            u_r = u_r + s.ki * self.integral
+        u_r = np.empty(6)
+        pd_command(xi_r, dxi_r, ddxi_r, self.xi, self.dxi, self.integral, s.kp, s.kd, s.ki, u_r)
         c_a, status = self._correction(u_r, zeta)
         ddxi_c = u_r + c_a
-        self.integral += dt * err
-        self.xi += dt * self.dxi + 0.5 * dt * dt * ddxi_c
-        self.dxi += dt * ddxi_c
+        integrate(self.xi, self.dxi, self.integral, xi_r, ddxi_c, dt)
         return LeaderOutput(ddxi_c, u_r, c_a, status)
 
     def _correction(self, u_r: np.ndarray, zeta: np.ndarray) -> tuple[np.ndarray, int]:
         s = self.settings
-        d_rel = extreme_points(zeta, s.extreme_points, s.include_origin)
-        affine_model(self.xi, self.dxi, d_rel, s.rotate_offsets, self._g, self._h, self._v)
-        if s.drag_at_point:
-            accel_limits(self._v, self.p, self._a_pos, self._a_neg)
-        else:
-            centre = np.tile(self.dxi[:3], (self._n_points, 1))
-            accel_limits(centre, self.p, self._a_pos, self._a_neg)
-        lo, hi = shrink(self._a_neg.ravel(), self._a_pos.ravel(), s.limit_margin)
-        a0 = self._g @ u_r + self._h
-        if np.all(a0 >= lo + s.trigger_margin) and np.all(a0 <= hi - s.trigger_margin):
+        active = correction_bounds(self.xi, self.dxi, zeta, u_r, self.p, self._n_points == 8,
+                                   s.include_origin, s.rotate_offsets, s.drag_at_point,
+                                   s.limit_margin, s.trigger_margin, self._pts, self._g, self._h,
+                                   self._v, self._a_pos, self._a_neg, self._lo, self._hi)
+        if not active:
             return np.zeros(6), STATUS_INACTIVE
-        res = self._qp_solver().solve(self._g, lo - a0, hi - a0)
+        res = self._qp_solver().solve(self._g, self._lo, self._hi)
         self.qp_solves += 1
         if res.status >= 2:
             self.qp_infeasible += 1

@@ -21,6 +21,9 @@ STATUS_RELAXED = 2  # infeasible: slack solution, flagged
 STATUS_FAILED = 3  # solver gave up on both problems: c_a = 0, flagged
 
 
+_OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+
+
 def _dense_csc(rows: int, cols: int) -> sp.csc_matrix:
     """CSC matrix with every entry stored, so later updates may fill any entry."""
     indptr = np.arange(0, rows * cols + 1, rows)
@@ -42,7 +45,7 @@ class CorrectionQP:
                  eps: float = 1e-7, max_iter: int = 4000):
         self.n_rows = n_rows
         h = np.asarray(weights, dtype=float)
-        settings = dict(verbose=False, eps_abs=eps, eps_rel=eps, polish=False,
+        settings = dict(verbose=False, eps_abs=eps, eps_rel=eps, polishing=False,
                         max_iter=max_iter, warm_starting=True)
         lo = -np.ones(n_rows)
         hi = np.ones(n_rows)
@@ -61,17 +64,25 @@ class CorrectionQP:
             [np.arange(a_slack.indptr[c], a_slack.indptr[c] + n_rows) for c in range(6)])
 
     def solve(self, g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> QpResult:
-        """Correction for G c in [lo, hi]; g (n_rows, 6)."""
+        """Correction for G c in [lo, hi]; g (n_rows, 6).
+
+        Talks to OSQP's compiled solver object directly: the Python wrapper's update()
+        costs as much as the solve itself here (derivative caches, constant look-ups).
+        """
         ax = g.ravel(order="F")
-        self._main.update(Ax=ax, l=lo, u=hi)
-        res = self._main.solve()
-        status = res.info.status_val
-        if status in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
-            return QpResult(np.array(res.x[:6]), STATUS_SOLVED, int(res.info.iter))
+        main = self._main._solver
+        main.update_data_vec(q=None, l=lo, u=hi)
+        main.update_data_mat(P_x=None, P_i=None, A_x=ax, A_i=None)
+        main.solve()
+        status = main.info.status_val
+        if status in _OK:
+            return QpResult(np.array(main.solution.x[:6]), STATUS_SOLVED, int(main.info.iter))
+        slack = self._slack._solver
         self._slack_data[self._slack_g_pos] = ax
-        self._slack.update(Ax=self._slack_data, l=lo, u=hi)
-        res = self._slack.solve()
-        status = res.info.status_val
-        if status in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
-            return QpResult(np.array(res.x[:6]), STATUS_RELAXED, int(res.info.iter))
-        return QpResult(np.zeros(6), STATUS_FAILED, int(res.info.iter))
+        slack.update_data_vec(q=None, l=lo, u=hi)
+        slack.update_data_mat(P_x=None, P_i=None, A_x=self._slack_data, A_i=None)
+        slack.solve()
+        status = slack.info.status_val
+        if status in _OK:
+            return QpResult(np.array(slack.solution.x[:6]), STATUS_RELAXED, int(slack.info.iter))
+        return QpResult(np.zeros(6), STATUS_FAILED, int(slack.info.iter))

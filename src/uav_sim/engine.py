@@ -100,6 +100,8 @@ def run(s: Scenario, variant: str = "custom") -> Trajectory:
 
     veh = np.array([hover_state(x) for x in initial_positions(s)])
     v_d = np.zeros((n, 3))
+    a_d = np.zeros((n, 3))
+    ddxi = np.zeros((n, 6))
     rd_now = np.zeros((n, 3))
     u = np.zeros((n, 4))
     cmd = np.zeros((n, 3))
@@ -118,7 +120,7 @@ def run(s: Scenario, variant: str = "custom") -> Trajectory:
     for k in range(1, K + 1):
         # Virtual leader: controlled reference for step k from its own state at k-1.
         if vl is not None:
-            out = vl.step(dt, xi_r[k - 1], dxi_r[k - 1], ddxi_r[k - 1], combine(zeta_prev[leader_ids]))
+            out = vl.step(dt, xi_r[k - 1], dxi_r[k - 1], ddxi_r[k - 1], combine(zeta_prev, leader_ids))
             xi_c[k], dxi_c[k] = vl.xi, vl.dxi
             ddxi_c[k], u_r[k], c_a[k], qp_status[k] = out.ddxi_c, out.u_r, out.c_a, out.status
         else:
@@ -133,14 +135,16 @@ def run(s: Scenario, variant: str = "custom") -> Trajectory:
         if s.law == "leader_follower":
             new_xi[:] = w_xi[n] + dt * w_dxi[n]
             new_dxi[:] = w_dxi[n]
-            desired_states(new_xi, new_dxi, r_rel, rd_now, v_d)
-            rd_now[lf_followers], v_d[lf_followers] = follower_setpoints(
+        # the estimate's acceleration, exact for the explicit Euler step of the laws
+        np.subtract(new_dxi, w_dxi[:n], out=ddxi)
+        ddxi /= dt
+        desired_states(new_xi, new_dxi, ddxi, r_rel, rd_now, v_d, a_d)
+        if s.law == "leader_follower":
+            rd_now[lf_followers], v_d[lf_followers], a_d[lf_followers] = follower_setpoints(
                 veh[lf_leader, :3], veh[lf_leader, 3:6], w_xi[lf_leader], w_dxi[lf_leader], lf_offsets)
-        else:
-            desired_states(new_xi, new_dxi, r_rel, rd_now, v_d)
         maxdist_step(zeta_prev, rows, ucsr.ptr, ucsr.idx, zeta_new)
 
-        step_vehicles(veh, rd_now, v_d, p, dt, s.substeps, u, cmd)
+        step_vehicles(veh, rd_now, v_d, a_d, p, dt, s.substeps, u, cmd)
 
         state[k] = veh
         r_d[k] = rd_now

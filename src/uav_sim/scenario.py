@@ -99,7 +99,7 @@ class _Reader:
             return default
         return self.data[name]
 
-    def sub(self, name: str, required: bool = False) -> "_Reader":
+    def sub(self, name: str, required: bool = False) -> _Reader:
         value = self.raw(name, None if not required else ..., required)
         return _Reader(self.source, {} if value is None else value, self.key(name))
 
@@ -228,6 +228,7 @@ def _vehicle(r: _Reader, scenario_dir: Path) -> VehicleParams:
         k1_pos=tuple(gains.vector("k1_pos", 2, [1.2, 1.2], positive=True, broadcast=True)),
         k2_pos=tuple(gains.vector("k2_pos", 2, [1.0, 1.0], nonneg=True, broadcast=True)),
         velocity_feedforward=gains.boolean("velocity_feedforward", True),
+        accel_feedforward=gains.boolean("accel_feedforward", True),
         name=name,
     )
     gains.finish()
@@ -443,6 +444,7 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None,
     path = Path(path)
     data = load_raw(path)
     if extra:
+        parse_scenario(data, str(path), path.parent)  # the file as written must be valid too
         merge_overrides(data, extra, str(path))
     for text in overrides or []:
         key, value = parse_override(text)

@@ -19,8 +19,8 @@ from numba import njit
 P_MASS, P_G, P_KX, P_KY, P_KZ, P_QUAD = 0, 1, 2, 3, 4, 5
 P_THMAX, P_PHMAX, P_FMAX = 6, 7, 8
 P_K1Z, P_K2Z, P_K1A, P_K2A = 9, 10, 11, 12
-P_K1X, P_K2X, P_K1Y, P_K2Y, P_VFF = 13, 14, 15, 16, 17
-N_PARAMS = 18
+P_K1X, P_K2X, P_K1Y, P_K2Y, P_VFF, P_AFF = 13, 14, 15, 16, 17, 18
+N_PARAMS = 19
 
 STATE_DIM = 12
 INPUT_DIM = 4
@@ -43,6 +43,7 @@ class VehicleParams:
     k1_pos: tuple[float, float] = (1.2, 1.2)
     k2_pos: tuple[float, float] = (1.0, 1.0)
     velocity_feedforward: bool = True
+    accel_feedforward: bool = True
     name: str = field(default="custom", compare=False)
 
     def packed(self) -> np.ndarray:
@@ -58,6 +59,7 @@ class VehicleParams:
         p[P_K1X], p[P_K1Y] = self.k1_pos
         p[P_K2X], p[P_K2Y] = self.k2_pos
         p[P_VFF] = 1.0 if self.velocity_feedforward else 0.0
+        p[P_AFF] = 1.0 if self.accel_feedforward else 0.0
         return p
 
     def hover_thrust(self) -> float:
@@ -98,26 +100,33 @@ def _clip(x: float, lo: float, hi: float) -> float:
 
 
 @njit(cache=True)
-def control_inputs(s: np.ndarray, r_d: np.ndarray, v_d: np.ndarray, p: np.ndarray,
-                   u: np.ndarray, angle_cmd: np.ndarray) -> None:
+def control_inputs(s: np.ndarray, r_d: np.ndarray, v_d: np.ndarray, a_d: np.ndarray,
+                   p: np.ndarray, u: np.ndarray, angle_cmd: np.ndarray) -> None:
     """Cascaded PD of one UAV: thrust by feedback linearisation, saturated tilt set-points.
 
     Writes u = [u1, u2, u3, u4] and the saturated set-points angle_cmd = [phi_d, theta_d, psi_d].
     With velocity feed-forward on, the damping acts on the velocity error v_d - v instead of
-    on -v; this removes the steady lag of a moving set-point (DESIGN.md's literal form is the
-    feed-forward-off case).
+    on -v; with acceleration feed-forward on, the set-point's acceleration a_d plus the drag
+    at v_d is added (as tilt a/g horizontally, as thrust m a vertically). Both remove the
+    lag of a moving set-point; DESIGN.md's literal form is the case with both off.
     """
-    vff = p[P_VFF] > 0.5
     ex, ey, ez = r_d[0] - s[0], r_d[1] - s[1], r_d[2] - s[2]
-    if vff:
+    if p[P_VFF] > 0.5:
         evx, evy, evz = v_d[0] - s[3], v_d[1] - s[4], v_d[2] - s[5]
     else:
         evx, evy, evz = -s[3], -s[4], -s[5]
+    fx = fy = fz = 0.0
+    if p[P_AFF] > 0.5:
+        m, quad = p[P_MASS], p[P_QUAD] > 0.5
+        fx = a_d[0] + _drag(p[P_KX], v_d[0], quad) / m
+        fy = a_d[1] + _drag(p[P_KY], v_d[1], quad) / m
+        fz = a_d[2] + _drag(p[P_KZ], v_d[2], quad) / m
+    g = p[P_G]
     tilt = np.cos(s[7]) * np.cos(s[6])
-    u1 = (p[P_K1Z] * ez + p[P_K2Z] * evz + p[P_MASS] * p[P_G]) / tilt
+    u1 = (p[P_K1Z] * ez + p[P_K2Z] * evz + p[P_MASS] * (g + fz)) / tilt
     u[0] = _clip(u1, 0.0, p[P_FMAX])
-    theta_d = _clip(p[P_K1X] * ex + p[P_K2X] * evx, -p[P_THMAX], p[P_THMAX])
-    phi_d = _clip(-(p[P_K1Y] * ey + p[P_K2Y] * evy), -p[P_PHMAX], p[P_PHMAX])
+    theta_d = _clip(p[P_K1X] * ex + p[P_K2X] * evx + fx / g, -p[P_THMAX], p[P_THMAX])
+    phi_d = _clip(-(p[P_K1Y] * ey + p[P_K2Y] * evy + fy / g), -p[P_PHMAX], p[P_PHMAX])
     angle_cmd[0], angle_cmd[1], angle_cmd[2] = phi_d, theta_d, 0.0
     k1a, k2a = p[P_K1A], p[P_K2A]
     u[1] = k1a * (phi_d - s[6]) - k2a * s[9]
@@ -150,15 +159,16 @@ def rk4_step(s: np.ndarray, u: np.ndarray, p: np.ndarray, dt: float, substeps: i
 
 
 @njit(cache=True)
-def step_vehicles(states: np.ndarray, r_d: np.ndarray, v_d: np.ndarray, p: np.ndarray,
-                  dt: float, substeps: int, u_out: np.ndarray, cmd_out: np.ndarray) -> None:
+def step_vehicles(states: np.ndarray, r_d: np.ndarray, v_d: np.ndarray, a_d: np.ndarray,
+                  p: np.ndarray, dt: float, substeps: int, u_out: np.ndarray,
+                  cmd_out: np.ndarray) -> None:
     """One control period for a batch of UAVs: control from the current state, then RK4.
 
     states (n, 12) is advanced in place; u_out (n, 4) and cmd_out (n, 3) receive the
     inputs and saturated angle set-points that were held over the period.
     """
     for i in range(states.shape[0]):
-        control_inputs(states[i], r_d[i], v_d[i], p, u_out[i], cmd_out[i])
+        control_inputs(states[i], r_d[i], v_d[i], a_d[i], p, u_out[i], cmd_out[i])
         rk4_step(states[i], u_out[i], p, dt, substeps)
 
 

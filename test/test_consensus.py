@@ -1,0 +1,136 @@
+"""Graph utilities, Ren consensus, first-order consensus and max-distance consensus."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from uav_consensus.consensus import exact_ren_rates, pinned_step, ren_step
+from uav_consensus.graph import FormationGraph, GraphError
+from uav_consensus.maxdist import global_zeta, initial_zeta, maxdist_step
+
+PAPER_EDGES = [(0, 1), (0, 2), (0, 5), (5, 3), (3, 4)]
+
+
+def paper_graph() -> FormationGraph:
+    return FormationGraph.from_edges(6, PAPER_EDGES, [0])
+
+
+def test_graph_matrices_of_the_paper_graph():
+    g = paper_graph()
+    lap = g.laplacian()
+    np.testing.assert_array_equal(lap.sum(axis=1), 0)
+    np.testing.assert_array_equal(np.diag(lap), [3, 1, 1, 2, 1, 2])
+    assert g.diameter() == 4  # 2-1-6-4-5
+    np.testing.assert_array_equal(g.eta(), [4, 1, 1, 2, 1, 2])
+    ext = g.extended_adjacency()
+    assert ext.shape == (7, 7) and ext[0, 6] == ext[6, 0] == 1 and ext[1:6, 6].sum() == 0
+    assert g.unreachable_from_leader() == []
+    assert sorted(g.edges()) == sorted(tuple(sorted(e)) for e in PAPER_EDGES)
+
+
+def test_graph_rejects_bad_wiring():
+    with pytest.raises(GraphError, match="self-loop"):
+        FormationGraph.from_edges(3, [(0, 0)], [0])
+    with pytest.raises(GraphError, match="out of range"):
+        FormationGraph.from_edges(3, [(0, 3)], [0])
+    with pytest.raises(GraphError, match=r"UAV\(s\) 3 have no path"):
+        FormationGraph.from_edges(3, [(0, 1)], [0])
+
+
+@pytest.mark.parametrize("edges,leader", [(PAPER_EDGES, [0]), ([(0, 1), (1, 2), (2, 3), (3, 4), (4, 5)], [5]),
+                                          ([(0, 1), (2, 3), (4, 5), (1, 2)], [0, 4])])
+def test_ren_with_exact_rates_converges_at_rate_kappa(edges, leader):
+    g = FormationGraph.from_edges(6, edges, leader)
+    kappa, dt = 2.0, 1e-3
+    rng = np.random.default_rng(3)
+    xi = rng.normal(size=(6, 6))
+
+    def leader_state(t):
+        return np.array([np.sin(t), t, 0.5 * t**2, 0.1 * t, np.cos(t), 0.0]), \
+            np.array([np.cos(t), 1.0, t, 0.1, -np.sin(t), 0.0])
+
+    xc, _ = leader_state(0.0)
+    e0 = np.abs(xi - xc).max()
+    t = 0.0
+    for _ in range(1000):  # RK2 (midpoint) on the exact continuous law
+        xc, dxc = leader_state(t)
+        k1 = exact_ren_rates(xi, xc, dxc, g.adjacency, g.leader_links, kappa)
+        xc2, dxc2 = leader_state(t + dt / 2)
+        k2 = exact_ren_rates(xi + dt / 2 * k1, xc2, dxc2, g.adjacency, g.leader_links, kappa)
+        xi = xi + dt * k2
+        t += dt
+    xc, _ = leader_state(t)
+    # every UAV's error decays as exp(-kappa t), whatever the graph
+    np.testing.assert_allclose(np.abs(xi - xc).max() / e0, np.exp(-kappa * t), rtol=1e-3)
+
+
+def test_discrete_ren_step_tracks_a_moving_reference():
+    g = paper_graph()
+    csr = g.consensus_csr()
+    n, kappa, dt = 6, 5.0, 0.01
+    world, dworld = np.zeros((n + 1, 6)), np.zeros((n + 1, 6))
+    new, dnew = np.zeros((n, 6)), np.zeros((n, 6))
+    rows = np.arange(n, dtype=np.int64)
+    rate = np.array([1.0, 0.0, 3.0, 0.2, 0.0, 0.0])
+    for k in range(1, 1001):
+        ren_step(world, dworld, rows, csr.ptr, csr.idx, csr.w, kappa, dt, new, dnew)
+        world[:n], dworld[:n] = new, dnew
+        world[n], dworld[n] = rate * k * dt, rate
+    # one-step-old rates make it lag a little, but it tracks and the rates agree
+    assert np.abs(world[:n] - world[n]).max() < 0.01
+    np.testing.assert_allclose(dworld[:n], np.tile(rate, (n, 1)), atol=1e-6)
+
+
+def test_first_order_consensus_lags_a_ramp_and_ren_does_not():
+    g = paper_graph()
+    csr = g.consensus_csr()
+    n, kappa, dt = 6, 5.0, 0.01
+    rows = np.arange(n, dtype=np.int64)
+    out = {}
+    for law in ("ren", "first_order"):
+        world, dworld = np.zeros((n + 1, 6)), np.zeros((n + 1, 6))
+        new, dnew = np.zeros((n, 6)), np.zeros((n, 6))
+        for k in range(1, 1001):
+            if law == "ren":
+                ren_step(world, dworld, rows, csr.ptr, csr.idx, csr.w, kappa, dt, new, dnew)
+            else:
+                pinned_step(world, rows, csr.ptr, csr.idx, csr.w, kappa, dt, new, dnew)
+            world[:n], dworld[:n] = new, dnew
+            world[n, 0], dworld[n, 0] = k * dt, 1.0
+        out[law] = world[n, 0] - world[:n, 0]
+    assert out["first_order"].min() > 0.15  # steady lag of a first-order law on a ramp
+    assert np.abs(out["ren"]).max() < 0.01
+
+
+@pytest.mark.parametrize("edges,leader", [
+    (PAPER_EDGES, [0]),
+    ([(i, i + 1) for i in range(7)], [0]),  # path graph: the bound is tight
+    ([(0, 1), (1, 2), (2, 3), (3, 0), (0, 4)], [2]),
+])
+def test_max_distance_reaches_global_zeta_in_diameter_steps(edges, leader):
+    n = max(max(e) for e in edges) + 1
+    g = FormationGraph.from_edges(n, edges, leader)
+    rng = np.random.default_rng(4)
+    r_rel = rng.normal(size=(n, 3))
+    target = global_zeta(r_rel)
+    csr = g.uav_csr()
+    rows = np.arange(n, dtype=np.int64)
+    zeta = initial_zeta(r_rel)
+    history = [zeta.copy()]
+    for _ in range(g.diameter()):
+        new = np.empty_like(zeta)
+        maxdist_step(zeta, rows, csr.ptr, csr.idx, new)
+        zeta = new
+        history.append(zeta.copy())
+    np.testing.assert_array_equal(zeta, np.tile(target, (n, 1)))
+    if edges[0] == (0, 1) and len(edges) == n - 1 and all(e == (i, i + 1) for i, e in enumerate(edges)):
+        # path with extremes placed at the two ends needs every one of the diameter steps
+        r_rel = np.zeros((n, 3))
+        r_rel[:, 0] = np.arange(n)
+        zeta = initial_zeta(r_rel)
+        for _ in range(g.diameter() - 1):
+            new = np.empty_like(zeta)
+            maxdist_step(zeta, rows, csr.ptr, csr.idx, new)
+            zeta = new
+        assert not np.array_equal(zeta, np.tile(global_zeta(r_rel), (n, 1)))

@@ -1,0 +1,69 @@
+"""Acceptance of issue 2 on every shipped scenario: ref_pd keeps the limits, no_ref does not."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from conftest import CONFIG
+from uav_sim.cli import run_inproc
+from uav_sim.metrics import METRIC_KEYS
+
+SCENARIOS = ["paper.yaml", "thesis.yaml", "examples/cube8_yaw_pitch.yaml", "examples/grid9_pitch.yaml"]
+
+
+@pytest.mark.parametrize("config", SCENARIOS)
+def test_reference_controller_keeps_the_formation_inside_the_limits(config):
+    ref = run_inproc(str(CONFIG / config), "ref_pd", [], None)
+    free = run_inproc(str(CONFIG / config), "no_ref", [], None)
+    assert ref["accel_violation_s"] <= 0.05
+    assert ref["min_separation_m"] >= 0.2
+    assert ref["J_total"] <= free["J_total"] / 3
+    assert ref["qp_infeasible_steps"] == 0
+    assert free["accel_violation_s"] > 1.0  # the uncorrected reference asks for too much
+
+
+def test_paper_variants_order_as_in_the_paper():
+    cfg = str(CONFIG / "paper.yaml")
+    r = {v: run_inproc(cfg, v, [], None) for v in ("no_ref", "ref_pd", "proposed")}
+    assert r["ref_pd"]["recovery_time_s"] < r["no_ref"]["recovery_time_s"]
+    assert r["ref_pd"]["max_interval_error_m"] < r["no_ref"]["max_interval_error_m"]
+    # without a tuned file, proposed is ref_pd
+    assert r["proposed"]["J_total"] == r["ref_pd"]["J_total"] and r["proposed"]["tuned"] is None
+
+
+def test_proposed_reads_a_tuned_file(tmp_path):
+    tuned = tmp_path / "tuned.yaml"
+    tuned.write_text("params:\n  consensus.kappa: 8.0\n  reference_ctrl.kp: 2.0\n")
+    cfg = str(CONFIG / "paper.yaml")
+    a = run_inproc(cfg, "proposed", [], str(tuned))
+    b = run_inproc(cfg, "ref_pd", ["consensus.kappa=8.0", "reference_ctrl.kp=2.0"], None)
+    assert a["tuned"] == str(tuned)
+    assert a["J_total"] == b["J_total"]
+
+
+def test_run_json_prints_exactly_one_object():
+    proc = subprocess.run([sys.executable, "-m", "uav_sim.cli", "run", "--config", str(CONFIG / "paper.yaml"),
+                           "--variant", "ref_pd", "--mode", "inproc", "--json"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    assert len(lines) == 1
+    record = json.loads(lines[0])
+    for key in (*METRIC_KEYS, "variant", "mode", "n_uavs", "steps", "wall_s"):
+        assert key in record
+    assert record["variant"] == "ref_pd" and record["mode"] == "inproc"
+    assert record["n_uavs"] == 6 and record["steps"] == 1200
+
+
+def test_compare_prints_the_table_with_paper_columns():
+    proc = subprocess.run([sys.executable, "-m", "uav_sim.cli", "compare", "--config", str(CONFIG / "paper.yaml"),
+                           "--quiet"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    for v in ("traditional", "no_ref", "ref_pd", "proposed", "leader_follower"):
+        assert f"| {v} |" in out
+    assert "paper whole (s)" in out and "| 10 | 2.98 | 0.65 |" in out
