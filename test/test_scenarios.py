@@ -67,3 +67,12 @@ def test_compare_prints_the_table_with_paper_columns():
     for v in ("traditional", "no_ref", "ref_pd", "proposed", "leader_follower"):
         assert f"| {v} |" in out
     assert "paper whole (s)" in out and "| 10 | 2.98 | 0.65 |" in out
+
+
+def test_overrides_reach_into_a_named_vehicle_preset():
+    cfg = str(CONFIG / "paper.yaml")
+    plain = run_inproc(cfg, "no_ref", [], None)
+    literal = run_inproc(cfg, "no_ref", ["vehicle.gains.accel_feedforward=false",
+                                         "vehicle.gains.velocity_feedforward=false"], None)
+    # DESIGN.md's literal controller (damping on -v, no feed-forward) lags a moving set-point
+    assert literal["J_total"] > 2 * plain["J_total"]

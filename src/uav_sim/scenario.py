@@ -407,6 +407,8 @@ def set_path(data: dict, dotted: str, value: Any, source: str = "--set") -> None
     for k in keys[:-1]:
         if node.get(k) is None:
             node[k] = {}
+        if node is data and k == "vehicle" and isinstance(node[k], str):
+            node[k] = {"preset": node[k]}  # override fields of a named preset
         if not isinstance(node[k], dict):
             raise ConfigError(source, dotted, f"{k!r} is not a mapping")
         node = node[k]
