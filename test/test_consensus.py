@@ -74,7 +74,8 @@ def test_discrete_ren_step_tracks_a_moving_reference():
     rows = np.arange(n, dtype=np.int64)
     rate = np.array([1.0, 0.0, 3.0, 0.2, 0.0, 0.0])
     for k in range(1, 1001):
-        ren_step(world, dworld, rows, csr.ptr, csr.idx, csr.w, kappa, dt, new, dnew)
+        ren_step(world, dworld, np.zeros_like(world), rows, csr.ptr, csr.idx, csr.w, kappa, dt, new, dnew,
+                 np.zeros_like(new))
         world[:n], dworld[:n] = new, dnew
         world[n], dworld[n] = rate * k * dt, rate
     # one-step-old rates make it lag a little, but it tracks and the rates agree
@@ -92,10 +93,11 @@ def test_first_order_consensus_lags_a_ramp_and_ren_does_not():
         world, dworld = np.zeros((n + 1, 6)), np.zeros((n + 1, 6))
         new, dnew = np.zeros((n, 6)), np.zeros((n, 6))
         for k in range(1, 1001):
+            acc = np.zeros_like(new)
             if law == "ren":
-                ren_step(world, dworld, rows, csr.ptr, csr.idx, csr.w, kappa, dt, new, dnew)
+                ren_step(world, dworld, np.zeros_like(world), rows, csr.ptr, csr.idx, csr.w, kappa, dt, new, dnew, acc)
             else:
-                pinned_step(world, rows, csr.ptr, csr.idx, csr.w, kappa, dt, new, dnew)
+                pinned_step(world, dworld, rows, csr.ptr, csr.idx, csr.w, kappa, dt, new, dnew, acc)
             world[:n], dworld[:n] = new, dnew
             world[n, 0], dworld[n, 0] = k * dt, 1.0
         out[law] = world[n, 0] - world[:n, 0]
@@ -134,3 +136,21 @@ def test_max_distance_reaches_global_zeta_in_diameter_steps(edges, leader):
             maxdist_step(zeta, rows, csr.ptr, csr.idx, new)
             zeta = new
         assert not np.array_equal(zeta, np.tile(global_zeta(r_rel), (n, 1)))
+
+
+def test_ren_acceleration_is_the_derivative_of_the_law():
+    """The fed-forward xi_i'' tracks a reference's acceleration (here a parabola in x)."""
+    g = paper_graph()
+    csr = g.consensus_csr()
+    n, kappa, dt = 6, 5.0, 0.001
+    rows = np.arange(n, dtype=np.int64)
+    world, dworld, ddworld = (np.zeros((n + 1, 6)) for _ in range(3))
+    new, dnew, ddnew = (np.zeros((n, 6)) for _ in range(3))
+    for k in range(1, 4001):
+        ren_step(world, dworld, ddworld, rows, csr.ptr, csr.idx, csr.w, kappa, dt, new, dnew, ddnew)
+        world[:n], dworld[:n], ddworld[:n] = new, dnew, ddnew
+        t = k * dt
+        world[n, 0], dworld[n, 0], ddworld[n, 0] = 0.25 * t * t, 0.5 * t, 0.5
+    # values of step k-1 lag the true acceleration by kappa dt a / 2 at most
+    np.testing.assert_allclose(ddworld[:n, 0], 0.5, atol=kappa * dt * 0.5 / 2 + 1e-9)
+    np.testing.assert_allclose(ddworld[:n, 1:], 0.0, atol=1e-12)

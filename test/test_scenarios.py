@@ -76,3 +76,15 @@ def test_overrides_reach_into_a_named_vehicle_preset():
                                          "vehicle.gains.velocity_feedforward=false"], None)
     # DESIGN.md's literal controller (damping on -v, no feed-forward) lags a moving set-point
     assert literal["J_total"] > 2 * plain["J_total"]
+
+
+@pytest.mark.parametrize("variant", ["ref_pd", "leader_follower", "traditional"])
+def test_scenario_round_trips_through_its_canonical_file(tmp_path, variant):
+    from uav_sim.engine import run
+    from uav_sim.scenario import dump_scenario, load_scenario
+    from uav_sim.variants import load_variant
+
+    s, _ = load_variant(CONFIG / "paper.yaml", variant, ["duration=1.0", "vehicle.gains.k1z=90"])
+    again = load_scenario(dump_scenario(s, tmp_path / "resolved.yaml"))
+    assert again.vehicle == s.vehicle and again.law == s.law and again.steps == s.steps
+    assert (run(again).pos == run(s).pos).all()

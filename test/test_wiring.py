@@ -24,27 +24,28 @@ def run_message_passing(s):
     pos = np.zeros((K + 1, n, 3))
 
     def published():
-        return {i: (g.xi[0].copy(), g.dxi[0].copy(), g.zeta[0].copy(), g.veh[0].copy())
+        return {i: (g.xi[0].copy(), g.dxi[0].copy(), g.ddxi[0].copy(), g.zeta[0].copy(), g.veh[0].copy())
                 for i, g in enumerate(groups)}
 
     last = published()
-    last_leader = (leader.xi_c.copy(), leader.dxi_c.copy())
+    last_leader = (leader.xi_c.copy(), leader.dxi_c.copy(), np.zeros(6))
     pos[0] = [g.veh[0, :3] for g in groups]
     linked = np.flatnonzero(s.graph.leader_links)
     for k in range(1, K + 1):
-        zetas = np.array([last[j][2] for j in linked])
-        leader.step(k, zetas, np.arange(len(linked), dtype=np.int64))
+        zetas = np.array([last[j][3] for j in linked])
+        out = leader.step(k, zetas, np.arange(len(linked), dtype=np.int64))
         for w, g in zip(wirings, groups, strict=True):
             rows = len(w.world)
-            wx, wd, wz, wv = np.zeros((rows, 6)), np.zeros((rows, 6)), np.zeros((rows, 6)), np.zeros((rows, 12))
+            wx, wd, wdd, wz = (np.zeros((rows, 6)) for _ in range(4))
+            wv = np.zeros((rows, 12))
             for r, agent in enumerate(w.world):
                 if agent == n:
-                    wx[r], wd[r] = last_leader
+                    wx[r], wd[r], wdd[r] = last_leader
                 else:
-                    wx[r], wd[r], wz[r], wv[r] = last[agent]
-            g.step(wx, wd, wz, wv)
+                    wx[r], wd[r], wdd[r], wz[r], wv[r] = last[agent]
+            g.step(wx, wd, wdd, wz, wv)
         last = published()
-        last_leader = (leader.xi_c.copy(), leader.dxi_c.copy())
+        last_leader = (leader.xi_c.copy(), leader.dxi_c.copy(), out.ddxi_c.copy())
         pos[k] = [g.veh[0, :3] for g in groups]
     return pos
 

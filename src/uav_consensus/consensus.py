@@ -13,15 +13,19 @@ from numba import njit
 
 
 @njit(cache=True)
-def ren_step(xi_prev: np.ndarray, dxi_prev: np.ndarray, rows: np.ndarray,
+def ren_step(xi_prev: np.ndarray, dxi_prev: np.ndarray, ddxi_prev: np.ndarray, rows: np.ndarray,
              ptr: np.ndarray, idx: np.ndarray, w: np.ndarray, kappa: float, dt: float,
-             xi_out: np.ndarray, dxi_out: np.ndarray) -> None:
+             xi_out: np.ndarray, dxi_out: np.ndarray, ddxi_out: np.ndarray) -> None:
     """Ren (2007) consensus tracking with a time-varying reference, explicit Euler.
 
     xi_i' = (1/eta_i) sum_j a_ij (xi_j' - kappa (xi_i - xi_j)), the sum running over UAV
     neighbours and the VL (eta_i = sum_j a_ij; the paper's 1/n on the VL term is a typo).
+    Its time derivative gives the estimate's acceleration from the neighbours' ones,
+    xi_i'' = (1/eta_i) sum_j a_ij (xi_j'' - kappa (xi_i' - xi_j')), all at step k-1, which
+    the local controller feeds forward; differencing xi_i' instead would amplify every
+    irregular update of realtime mode by 1/dt.
     Agent rows[r] is updated from neighbour list r of the CSR (ptr, idx, w) and written
-    to row r of xi_out/dxi_out.
+    to row r of the outputs.
     """
     for r in range(rows.shape[0]):
         i = rows[r]
@@ -36,16 +40,22 @@ def ren_step(xi_prev: np.ndarray, dxi_prev: np.ndarray, rows: np.ndarray,
             rate = acc / eta
             dxi_out[r, c] = rate
             xi_out[r, c] = xi_prev[i, c] + dt * rate
+            acc2 = 0.0
+            for q in range(ptr[r], ptr[r + 1]):
+                j = idx[q]
+                acc2 += w[q] * (ddxi_prev[j, c] - kappa * (dxi_prev[i, c] - dxi_prev[j, c]))
+            ddxi_out[r, c] = acc2 / eta
 
 
 @njit(cache=True)
-def pinned_step(xi_prev: np.ndarray, rows: np.ndarray, ptr: np.ndarray, idx: np.ndarray,
+def pinned_step(xi_prev: np.ndarray, dxi_prev: np.ndarray, rows: np.ndarray, ptr: np.ndarray, idx: np.ndarray,
                 w: np.ndarray, kappa: float, dt: float,
-                xi_out: np.ndarray, dxi_out: np.ndarray) -> None:
+                xi_out: np.ndarray, dxi_out: np.ndarray, ddxi_out: np.ndarray) -> None:
     """First-order pinned consensus without rate feed-forward (the `traditional` variant).
 
     xi_i' = -(kappa/eta_i) sum_j a_ij (xi_i - xi_j), same neighbours and normalisation as
-    ren_step, so the two differ only in the missing xi_j' terms.
+    ren_step, so the two differ only in the missing xi_j' terms; its derivative
+    xi_i'' = -(kappa/eta_i) sum_j a_ij (xi_i' - xi_j') is the acceleration.
     """
     for r in range(rows.shape[0]):
         i = rows[r]
@@ -60,6 +70,10 @@ def pinned_step(xi_prev: np.ndarray, rows: np.ndarray, ptr: np.ndarray, idx: np.
             rate = -kappa * acc / eta
             dxi_out[r, c] = rate
             xi_out[r, c] = xi_prev[i, c] + dt * rate
+            acc2 = 0.0
+            for q in range(ptr[r], ptr[r + 1]):
+                acc2 += w[q] * (dxi_prev[i, c] - dxi_prev[idx[q], c])
+            ddxi_out[r, c] = -kappa * acc2 / eta
 
 
 def exact_ren_rates(xi: np.ndarray, xi_c: np.ndarray, dxi_c: np.ndarray,

@@ -117,7 +117,7 @@ class VirtualLeader:
         self.xi = np.array(xi0, dtype=float)
         self.dxi = np.zeros(6) if dxi0 is None else np.array(dxi0, dtype=float)
         self.integral = np.zeros(6)
-        self._qp: CorrectionQP | None = None
+        self._qp: CorrectionQP | None = None  # built on first need: cheap runs never pay for OSQP
         self._n_points = 8 if settings.extreme_points == "box8" else 2
         m = self._n_points
         self._g = np.empty((3 * m, 6))
@@ -131,8 +131,12 @@ class VirtualLeader:
         self.qp_solves = 0
         self.qp_infeasible = 0
 
+    def prepare(self) -> None:
+        """Set OSQP up now (a node does this before its first, timed, step)."""
+        self._qp_solver()
+
     def _qp_solver(self) -> CorrectionQP:
-        if self._qp is None:  # built on first need: passthrough runs never pay for OSQP
+        if self._qp is None:
             self._qp = CorrectionQP(self.settings.weights, 3 * self._n_points)
         return self._qp
 

@@ -62,26 +62,26 @@ class UavGroup:
         self._dxi_new = np.empty((m, 6))
         self._zeta_new = np.empty((m, 6))
 
-    def step(self, w_xi: np.ndarray, w_dxi: np.ndarray, w_zeta: np.ndarray, w_veh: np.ndarray | None) -> None:
+    def step(self, w_xi: np.ndarray, w_dxi: np.ndarray, w_ddxi: np.ndarray, w_zeta: np.ndarray,
+             w_veh: np.ndarray | None) -> None:
         """Advance every UAV of the group from the world's values of step k-1.
 
-        w_xi, w_dxi, w_zeta (rows, 6): frame estimates, rates and max-distance states of
-        the agents the CSRs name (the leader's zeta row is unused); w_veh (rows, 12): true
-        states, read only by leader_follower.
+        w_xi, w_dxi, w_ddxi, w_zeta (rows, 6): frame estimates, their rates and
+        accelerations, and max-distance states of the agents the CSRs name (the leader's
+        zeta row is unused); w_veh (rows, 12): true states, read only by leader_follower.
         """
         dt = self.dt
         xi_new, dxi_new = self._xi_new, self._dxi_new
         rows, c = self.rows, self.ccsr
         if self.law == "ren":
-            ren_step(w_xi, w_dxi, rows, c.ptr, c.idx, c.w, self.kappa, dt, xi_new, dxi_new)
+            ren_step(w_xi, w_dxi, w_ddxi, rows, c.ptr, c.idx, c.w, self.kappa, dt, xi_new, dxi_new, self.ddxi)
         elif self.law == "first_order":
-            pinned_step(w_xi, rows, c.ptr, c.idx, c.w, self.kappa, dt, xi_new, dxi_new)
+            pinned_step(w_xi, w_dxi, rows, c.ptr, c.idx, c.w, self.kappa, dt, xi_new, dxi_new, self.ddxi)
         else:  # leader_follower: no consensus; the leader UAV follows the VL's prediction
-            xi_new[:] = w_xi[self.lf.vl_row] + dt * w_dxi[self.lf.vl_row]
-            dxi_new[:] = w_dxi[self.lf.vl_row]
-        # the estimate's acceleration, exact for the explicit Euler step of the laws
-        np.subtract(dxi_new, self.dxi, out=self.ddxi)
-        self.ddxi /= dt
+            vl = self.lf.vl_row
+            xi_new[:] = w_xi[vl] + dt * w_dxi[vl]
+            dxi_new[:] = w_dxi[vl]
+            self.ddxi[:] = w_ddxi[vl]
         desired_states(xi_new, dxi_new, self.ddxi, self.r_rel, self.r_d, self.v_d, self.a_d)
         if self.law == "leader_follower" and self.lf.followers.size:
             lr, f = self.lf.leader_row, self.lf.followers

@@ -17,7 +17,7 @@ from uav_sim.scenario import ConfigError
 from uav_sim.variants import VARIANTS
 
 EXIT_BAD_INPUT = 2
-MODES = ("inproc",)
+MODES = ("inproc", "lockstep", "realtime")
 
 
 def _json_value(v: Any) -> Any:
@@ -40,6 +40,31 @@ def run_inproc(config: str, variant: str, overrides: list[str], tuned: str | Non
                               "wall_s": traj.wall_s,
                               "tuned": str(tuned_used) if tuned_used else None}
     record.update({k: metrics[k] for k in METRIC_KEYS})
+    return record
+
+
+def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[str, Any]:
+    """Run one variant as a ROS 2 graph and score its bag (same record as run_inproc)."""
+    from pathlib import Path
+
+    from uav_sim.bagio import score_bag
+    from uav_sim.ros.orchestrator import run_mission
+    from uav_sim.variants import load_variant
+
+    scenario, tuned_used = load_variant(args.config, variant, args.set, args.tuned)
+    out = run_mission(scenario, args.mode, Path(bag), nodes_per_process=args.nodes_per_process,
+                      domain=args.domain, discovery=args.discovery, executor=args.executor,
+                      extra_info={"variant": variant, "config": str(args.config)})
+    metrics = score_bag(bag)
+    timing = out["timing"]
+    record: dict[str, Any] = {"variant": variant, "mode": args.mode, "scenario": scenario.name,
+                              "n_uavs": scenario.n, "steps": scenario.steps,
+                              "wall_s": timing.get("stepping_wall_s", timing.get("mission_wall_s")),
+                              "startup_s": timing.get("startup_s"), "bag": str(bag), "domain": out["domain"],
+                              "tuned": str(tuned_used) if tuned_used else None}
+    record.update({k: metrics[k] for k in METRIC_KEYS})
+    (Path(out["run_dir"]) / "result.json").write_text(json.dumps(
+        {k: _json_value(v) for k, v in record.items()} | {"reports": out["reports"]}, indent=2))
     return record
 
 
@@ -81,7 +106,12 @@ def comparison_markdown(records: list[dict[str, Any]]) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    record = run_inproc(args.config, args.variant, args.set, args.tuned)
+    if args.mode == "inproc":
+        record = run_inproc(args.config, args.variant, args.set, args.tuned)
+    else:
+        if not args.bag:
+            raise ConfigError("--bag", "", f"--mode {args.mode} records a bag: give --bag DIR")
+        record = run_distributed(args, args.variant, args.bag)
     if args.json:
         print(json.dumps({k: _json_value(v) for k, v in record.items()}))
     else:
@@ -108,6 +138,17 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def graph_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--nodes-per-process", type=int, default=1, metavar="K",
+                   help="pack K UAV nodes into one process and executor (default 1)")
+    p.add_argument("--domain", type=int, help="ROS_DOMAIN_ID (default: a free one)")
+    p.add_argument("--discovery", choices=("localhost", "subnet"), default="localhost",
+                   help="DDS discovery range (default localhost, so parallel runs never cross-talk)")
+    p.add_argument("--executor", choices=("single", "events"), default="single",
+                   help="rclpy executor of the worker processes (default single: the EventsExecutor "
+                        "busy-waits and starves other processes on a small machine)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="uav-formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -115,7 +156,7 @@ def build_parser() -> argparse.ArgumentParser:
     def common(p: argparse.ArgumentParser) -> None:
         p.add_argument("--config", required=True, help="scenario YAML file")
         p.add_argument("--mode", choices=MODES, default="inproc",
-                       help="inproc: the in-process engine")
+                       help="inproc: the in-process engine; lockstep / realtime: the ROS 2 node graph")
         p.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
                        help="override a scenario key (YAML value), e.g. consensus.kappa=8")
         p.add_argument("--tuned", help="tuned-parameter file for --variant proposed")
@@ -123,7 +164,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run one variant and print its metrics")
     common(run)
+    graph_options(run)
     run.add_argument("--variant", choices=VARIANTS, default="ref_pd")
+    run.add_argument("--bag", help="bag directory to record (lockstep, realtime); must not exist")
     run.set_defaults(func=_cmd_run)
 
     cmp_ = sub.add_parser("compare", help="run every variant and print the Table-2 comparison")
@@ -141,6 +184,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"uav-formation: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("uav-formation: interrupted; processes stopped, the bag was closed", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        from uav_sim.ros.orchestrator import MissionError
+
+        if isinstance(exc, MissionError):
+            print(f"uav-formation: mission failed: {exc}", file=sys.stderr)
+            return 1
+        raise
 
 
 if __name__ == "__main__":

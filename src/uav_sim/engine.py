@@ -99,15 +99,16 @@ def run(s: Scenario, variant: str = "custom") -> Trajectory:
     angle_cmd = np.zeros((K + 1, n, 3))
 
     # The world of step k-1: rows 0..n-1 UAVs, row n the virtual leader.
-    w_xi, w_dxi = np.zeros((n + 1, 6)), np.zeros((n + 1, 6))
+    w_xi, w_dxi, w_ddxi = np.zeros((n + 1, 6)), np.zeros((n + 1, 6)), np.zeros((n + 1, 6))
     w_zeta = np.zeros((n + 1, 6))
     w_veh = np.zeros((n + 1, STATE_DIM))
 
     def publish(k: int) -> None:
         state[k], r_d[k] = group.veh, group.r_d
         rec["xi"][k], rec["dxi"][k], rec["zeta"][k] = group.xi, group.dxi, group.zeta
-        w_xi[:n], w_dxi[:n], w_zeta[:n], w_veh[:n] = group.xi, group.dxi, group.zeta, group.veh
-        w_xi[n], w_dxi[n] = leader.xi_c, leader.dxi_c
+        w_xi[:n], w_dxi[:n], w_ddxi[:n] = group.xi, group.dxi, group.ddxi
+        w_zeta[:n], w_veh[:n] = group.zeta, group.veh
+        w_xi[n], w_dxi[n], w_ddxi[n] = leader.xi_c, leader.dxi_c, ddxi_c[k]
         xi_c[k], dxi_c[k] = leader.xi_c, leader.dxi_c
 
     publish(0)
@@ -115,7 +116,7 @@ def run(s: Scenario, variant: str = "custom") -> Trajectory:
     for k in range(1, K + 1):
         out = leader.step(k, w_zeta, leader_rows)
         ddxi_c[k], u_r[k], c_a[k], qp_status[k] = out.ddxi_c, out.u_r, out.c_a, out.status
-        group.step(w_xi, w_dxi, w_zeta, w_veh)
+        group.step(w_xi, w_dxi, w_ddxi, w_zeta, w_veh)
         thrust[k], angle_cmd[k] = group.u[:, 0], group.cmd
         publish(k)
     wall = time.perf_counter() - wall0

@@ -142,15 +142,19 @@ def score(t: np.ndarray, pos: np.ndarray, r_d: np.ndarray, xi_r: np.ndarray,
     }
 
 
-def score_trajectory(traj) -> dict[str, float]:
-    """Metrics of an in-process Trajectory, with the scenario's scoring settings."""
-    s = traj.scenario
+def score_scenario(s, t: np.ndarray, pos: np.ndarray, r_d: np.ndarray, xi_r: np.ndarray, xi_c: np.ndarray,
+                   dxi_c: np.ndarray, ddxi_c: np.ndarray, qp_status: np.ndarray) -> dict[str, float]:
+    """score() with the scenario's formation, vehicle and scoring settings."""
     sc = s.scoring
     onset = sc.disturbance_onset
     if onset is None:
         onset = s.reference.first_rotation_onset() or 0.0
-    return score(traj.t, traj.pos, traj.r_d, traj.xi_r, traj.xi_c, traj.dxi_c, traj.ddxi_c,
-                 traj.qp_status, s.formation, s.vehicle.packed(), whole_tol=sc.whole_tol,
-                 recovery_tol=sc.recovery_tol, separation_floor=sc.separation_floor,
-                 disturbance_onset=onset,
-                 pairs=list(sc.adjacent_pairs) if sc.adjacent_pairs else None)
+    return score(t, pos, r_d, xi_r, xi_c, dxi_c, ddxi_c, qp_status, s.formation, s.vehicle.packed(),
+                 whole_tol=sc.whole_tol, recovery_tol=sc.recovery_tol, separation_floor=sc.separation_floor,
+                 disturbance_onset=onset, pairs=list(sc.adjacent_pairs) if sc.adjacent_pairs else None)
+
+
+def score_trajectory(traj) -> dict[str, float]:
+    """Metrics of an in-process Trajectory."""
+    return score_scenario(traj.scenario, traj.t, traj.pos, traj.r_d, traj.xi_r, traj.xi_c, traj.dxi_c,
+                          traj.ddxi_c, traj.qp_status)

@@ -456,3 +456,58 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None,
 
 def with_settings(s: Scenario, **changes: Any) -> Scenario:
     return replace(s, **changes)
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return [float(x) for x in v.ravel()] if v.ndim == 1 else [_plain(r) for r in v]
+    if isinstance(v, tuple):
+        return [_plain(x) for x in v]
+    if isinstance(v, (np.floating, float)):
+        return float(v)
+    return v
+
+
+def scenario_to_dict(s: Scenario) -> dict[str, Any]:
+    """Self-contained mapping of a validated scenario (vehicle inlined, every option explicit).
+
+    parse_scenario() of it gives back an equal Scenario; nodes and bags carry this form.
+    """
+    v = s.vehicle
+    rc = s.ref_ctrl
+    sc = s.scoring
+    return {
+        "name": s.name,
+        "vehicle": {
+            "mass": v.mass, "gravity": v.gravity, "drag_model": v.drag_model, "drag": _plain(v.drag),
+            "tilt_max": _plain(v.tilt_max), "f_max": v.f_max,
+            "gains": {"k1z": v.k1z, "k2z": v.k2z, "k1_angle": v.k1_angle, "k2_angle": v.k2_angle,
+                      "k1_pos": _plain(v.k1_pos), "k2_pos": _plain(v.k2_pos),
+                      "velocity_feedforward": v.velocity_feedforward, "accel_feedforward": v.accel_feedforward},
+        },
+        "duration": s.duration,
+        "dt": s.dt,
+        "formation": _plain(s.formation),
+        "graph": {"edges": [[i + 1, j + 1] for i, j in s.graph.edges()],
+                  "leader": [int(i) + 1 for i in np.flatnonzero(s.graph.leader_links)]},
+        "reference": {"start": _plain(s.reference.start),
+                      "accel": [[seg.t_from, seg.t_to, _plain(seg.accel)] for seg in s.reference.segments]},
+        "sim": {"substeps": s.substeps},
+        "consensus": {"law": s.law, "kappa": s.kappa},
+        "reference_ctrl": {"enabled": rc.enabled, "kp": _plain(rc.kp), "kd": _plain(rc.kd), "ki": _plain(rc.ki),
+                           "weights": _plain(rc.weights), "extreme_points": rc.extreme_points,
+                           "rotate_offsets": rc.rotate_offsets, "include_origin": rc.include_origin,
+                           "drag_at_point": rc.drag_at_point, "limit_margin": rc.limit_margin,
+                           "trigger_margin": rc.trigger_margin},
+        "scoring": {"whole_tol": sc.whole_tol, "recovery_tol": sc.recovery_tol,
+                    "separation_floor": sc.separation_floor, "disturbance_onset": sc.disturbance_onset,
+                    "adjacent_pairs": None if sc.adjacent_pairs is None
+                    else [[i + 1, j + 1] for i, j in sc.adjacent_pairs]},
+    }
+
+
+def dump_scenario(s: Scenario, path: str | Path) -> Path:
+    """Write scenario_to_dict(s) as YAML (the file a node or a bag carries)."""
+    path = Path(path)
+    path.write_text(yaml.safe_dump(scenario_to_dict(s), sort_keys=False))
+    return path

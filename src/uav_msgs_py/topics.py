@@ -1,0 +1,58 @@
+"""Topic and node names of the formation graph (pure Python, no ROS imports).
+
+UAV i (1-based) lives under /uav_<i>/; the virtual leader under /leader/.
+
+| topic                 | type                        | content                                              |
+|-----------------------|-----------------------------|------------------------------------------------------|
+| /uav_<i>/state        | nav_msgs/msg/Odometry       | true state (pose, world velocity, Euler-angle rates) |
+| /uav_<i>/consensus    | sensor_msgs/msg/JointState  | frame estimate xi_i, xi_i', xi_i''                   |
+| /uav_<i>/maxdist      | sensor_msgs/msg/JointState  | zeta_i = [d_max; d_min]                              |
+| /uav_<i>/desired      | geometry_msgs/msg/PointStamped | desired position r_i^d                            |
+| /leader/reference     | sensor_msgs/msg/JointState  | controlled reference xi_c, xi_c', xi_c''             |
+| /leader/desired       | sensor_msgs/msg/JointState  | uncorrected reference xi_r, xi_r', xi_r''            |
+| /leader/correction    | sensor_msgs/msg/JointState  | c_a (position), u_r (velocity), QP status (7th entry)|
+| /clock                | rosgraph_msgs/msg/Clock     | simulated time (lockstep mode)                       |
+"""
+
+from __future__ import annotations
+
+ODOMETRY = "nav_msgs/msg/Odometry"
+JOINT_STATE = "sensor_msgs/msg/JointState"
+POINT_STAMPED = "geometry_msgs/msg/PointStamped"
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+
+UAV_KINDS = {"state": ODOMETRY, "consensus": JOINT_STATE, "maxdist": JOINT_STATE, "desired": POINT_STAMPED}
+LEADER_REFERENCE = "/leader/reference"
+LEADER_DESIRED = "/leader/desired"
+LEADER_CORRECTION = "/leader/correction"
+LEADER_TOPICS = {LEADER_REFERENCE: JOINT_STATE, LEADER_DESIRED: JOINT_STATE, LEADER_CORRECTION: JOINT_STATE}
+CLOCK = "/clock"
+
+LEADER_NODE = "virtual_leader"
+CLOCK_NODE = "clock"
+RECORDER_NODE = "recorder"
+
+XI_NAMES = ("x", "y", "z", "alpha", "beta", "gamma")
+ZETA_NAMES = ("d_max_x", "d_max_y", "d_max_z", "d_min_x", "d_min_y", "d_min_z")
+CORRECTION_NAMES = ("c_x", "c_y", "c_z", "c_alpha", "c_beta", "c_gamma", "qp_status")
+
+
+def uav_name(i: int) -> str:
+    """Node name of UAV i (0-based index -> 'uav_<i+1>')."""
+    return f"uav_{i + 1}"
+
+
+def uav_topic(i: int, kind: str) -> str:
+    """Topic of UAV i (0-based) of one of UAV_KINDS."""
+    if kind not in UAV_KINDS:
+        raise KeyError(f"unknown UAV topic kind {kind!r}")
+    return f"/{uav_name(i)}/{kind}"
+
+
+def all_topics(n: int, lockstep: bool) -> dict[str, str]:
+    """Every topic of a mission with n UAVs -> its type name (what the recorder records)."""
+    topics = {uav_topic(i, k): t for i in range(n) for k, t in UAV_KINDS.items()}
+    topics.update(LEADER_TOPICS)
+    if lockstep:
+        topics[CLOCK] = CLOCK_TYPE
+    return topics

@@ -1,0 +1,123 @@
+"""Read a mission bag back into arrays and score it, without any ROS install.
+
+Uses rosbags' pure-Python reader (AnyReader). The bag directory carries the resolved
+scenario (scenario.yaml) the mission ran, so a bag scores on its own.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from uav_msgs_py.topics import LEADER_CORRECTION, LEADER_DESIRED, LEADER_REFERENCE, uav_topic
+from uav_sim.scenario import ConfigError, Scenario, load_scenario
+
+SCENARIO_FILE = "scenario.yaml"
+
+
+class BagError(ValueError):
+    """A bag is missing, unreadable or incomplete; str() is the one-line message for users."""
+
+
+@dataclass
+class BagRecord:
+    """Per-step arrays of a recorded mission (index k = mission time k dt)."""
+
+    scenario: Scenario
+    t: np.ndarray
+    state: np.ndarray  # (K+1, n, 12)
+    r_d: np.ndarray  # (K+1, n, 3)
+    xi: np.ndarray  # (K+1, n, 6)
+    zeta: np.ndarray  # (K+1, n, 6)
+    xi_r: np.ndarray  # (K+1, 6)
+    xi_c: np.ndarray
+    dxi_c: np.ndarray
+    ddxi_c: np.ndarray
+    c_a: np.ndarray
+    qp_status: np.ndarray
+    counts: dict[str, int]
+
+    @property
+    def pos(self) -> np.ndarray:
+        return self.state[:, :, :3]
+
+
+def read_bag(bag: str | Path) -> BagRecord:
+    """Load every project topic of a bag into per-step arrays (BagError when incomplete)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    bag = Path(bag)
+    if not (bag / "metadata.yaml").is_file():
+        raise BagError(f"{bag}: not a bag directory (no metadata.yaml)")
+    try:
+        scenario = load_scenario(bag / SCENARIO_FILE)
+    except ConfigError as exc:
+        raise BagError(f"{bag}: cannot use the bag's scenario: {exc}") from None
+    n, K = scenario.n, scenario.steps
+    dt_ns = int(round(scenario.dt * 1e9))
+    state = np.full((K + 1, n, 12), np.nan)
+    r_d = np.full((K + 1, n, 3), np.nan)
+    xi = np.full((K + 1, n, 6), np.nan)
+    zeta = np.full((K + 1, n, 6), np.nan)
+    lead = {name: np.full((K + 1, 6), np.nan) for name in ("xi_r", "xi_c", "dxi_c", "ddxi_c", "c_a")}
+    qp_status = np.zeros(K + 1, dtype=np.int64)
+    where = {}
+    for i in range(n):
+        for kind in ("state", "desired", "consensus", "maxdist"):
+            where[uav_topic(i, kind)] = (kind, i)
+    where.update({LEADER_DESIRED: ("leader_desired", None), LEADER_REFERENCE: ("leader_reference", None),
+                  LEADER_CORRECTION: ("leader_correction", None)})
+    counts: dict[str, int] = {}
+    from uav_msgs_py.convert import quaternion_to_euler
+
+    try:
+        with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+            conns = [c for c in reader.connections if c.topic in where]
+            for conn, _, raw in reader.messages(connections=conns):
+                msg = reader.deserialize(raw, conn.msgtype)
+                kind, i = where[conn.topic]
+                k = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) // dt_ns
+                if not 0 <= k <= K:
+                    continue
+                counts[conn.topic] = counts.get(conn.topic, 0) + 1
+                if kind == "state":
+                    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+                    v, w = msg.twist.twist.linear, msg.twist.twist.angular
+                    state[k, i] = [p.x, p.y, p.z, v.x, v.y, v.z, *quaternion_to_euler(q.x, q.y, q.z, q.w),
+                                   w.x, w.y, w.z]
+                elif kind == "desired":
+                    r_d[k, i] = [msg.point.x, msg.point.y, msg.point.z]
+                elif kind == "consensus":
+                    xi[k, i] = msg.position
+                elif kind == "maxdist":
+                    zeta[k, i] = msg.position
+                elif kind == "leader_desired":
+                    lead["xi_r"][k] = msg.position
+                elif kind == "leader_reference":
+                    lead["xi_c"][k], lead["dxi_c"][k], lead["ddxi_c"][k] = msg.position, msg.velocity, msg.effort
+                else:
+                    lead["c_a"][k] = msg.position[:6]
+                    qp_status[k] = int(round(msg.position[6]))
+    except BagError:
+        raise
+    except Exception as exc:  # rosbags raises several types for damaged files
+        raise BagError(f"{bag}: cannot read the bag ({type(exc).__name__}: {exc})") from None
+    missing = [t for t in where if counts.get(t, 0) < K + 1]
+    if missing:
+        have = counts.get(missing[0], 0)
+        raise BagError(f"{bag}: incomplete bag: {missing[0]} has {have} of {K + 1} steps"
+                       + (f" (and {len(missing) - 1} more topics short)" if len(missing) > 1 else ""))
+    t = np.arange(K + 1) * scenario.dt
+    return BagRecord(scenario, t, state, r_d, xi, zeta, lead["xi_r"], lead["xi_c"], lead["dxi_c"],
+                     lead["ddxi_c"], lead["c_a"], qp_status, counts)
+
+
+def score_bag(bag: str | Path) -> dict:
+    """The metrics of uav_sim.metrics for a recorded mission."""
+    from uav_sim.metrics import score_scenario
+
+    r = read_bag(bag)
+    return score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)

@@ -1,0 +1,84 @@
+"""The mission's node graph on paper: which node publishes and subscribes to which topic.
+
+Derived from the scenario alone (never hard-coded), pure Python. The nodes use it to
+create their endpoints and to know how many subscribers each publisher must match
+before the mission may start; the inspection tools compare it with the live graph.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+from uav_msgs_py.topics import (
+    CLOCK,
+    CLOCK_NODE,
+    LEADER_CORRECTION,
+    LEADER_DESIRED,
+    LEADER_NODE,
+    LEADER_REFERENCE,
+    LEADER_TOPICS,
+    RECORDER_NODE,
+    UAV_KINDS,
+    all_topics,
+    uav_name,
+    uav_topic,
+)
+from uav_sim.scenario import Scenario
+from uav_sim.wiring import uav_wiring
+
+MODES = ("lockstep", "realtime")
+ROLES = ("uav", "leader", "clock", "recorder")
+
+
+@dataclass(frozen=True)
+class NodePlan:
+    name: str
+    role: str
+    uav: int | None  # 0-based UAV index for role "uav"
+    publishes: tuple[str, ...]
+    subscribes: tuple[str, ...]
+
+
+def uav_subscriptions(s: Scenario, i: int, lockstep: bool) -> tuple[str, ...]:
+    """Topics UAV i reads: its neighbours' estimates, the leader UAV (leader_follower), the VL."""
+    w = uav_wiring(s, i)
+    graph_nb = set(int(j) for j in s.graph.adjacency[i].nonzero()[0])
+    topics = []
+    for j in w.uav_inputs:
+        topics.append(uav_topic(j, "consensus"))
+        if j in graph_nb:
+            topics.append(uav_topic(j, "maxdist"))
+        if w.leader_follower is not None and j == w.world[w.leader_follower.leader_row]:
+            topics.append(uav_topic(j, "state"))
+    if w.hears_leader:
+        topics.append(LEADER_REFERENCE)
+    if lockstep:
+        topics.append(CLOCK)
+    return tuple(topics)
+
+
+def mission_plan(s: Scenario, mode: str) -> list[NodePlan]:
+    lockstep = mode == "lockstep"
+    plan = [NodePlan(uav_name(i), "uav", i, tuple(uav_topic(i, k) for k in UAV_KINDS),
+                     uav_subscriptions(s, i, lockstep)) for i in range(s.n)]
+    linked = [int(i) for i in s.graph.leader_links.nonzero()[0]]
+    plan.append(NodePlan(LEADER_NODE, "leader", None, (LEADER_DESIRED, LEADER_CORRECTION, LEADER_REFERENCE),
+                         tuple(uav_topic(j, "maxdist") for j in linked) + ((CLOCK,) if lockstep else ())))
+    if lockstep:
+        plan.append(NodePlan(CLOCK_NODE, "clock", None, (CLOCK,),
+                             tuple(uav_topic(i, "state") for i in range(s.n)) + (LEADER_REFERENCE,)))
+    plan.append(NodePlan(RECORDER_NODE, "recorder", None, (), tuple(all_topics(s.n, lockstep))))
+    return plan
+
+
+def expected_subscribers(plan: list[NodePlan]) -> Counter:
+    """topic -> number of subscriptions on it in the whole mission."""
+    return Counter(t for node in plan for t in node.subscribes)
+
+
+def topic_types(s: Scenario, mode: str) -> dict[str, str]:
+    return all_topics(s.n, mode == "lockstep")
+
+
+__all__ = ["MODES", "ROLES", "NodePlan", "mission_plan", "expected_subscribers", "topic_types", "LEADER_TOPICS"]

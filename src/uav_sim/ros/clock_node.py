@@ -1,0 +1,81 @@
+"""Lockstep clock: publishes /clock = k dt, and k+1 only once every node has published step k.
+
+It watches each UAV's state topic and the leader's reference (the last message each
+node publishes in a step), so the mission runs as fast as the slowest node allows and
+is deterministic.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from typing import Any
+
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from uav_msgs_py import convert
+from uav_msgs_py.qos import profile_for
+from uav_msgs_py.topics import CLOCK, CLOCK_NODE, LEADER_REFERENCE, uav_topic
+from uav_sim.plan import expected_subscribers, mission_plan
+from uav_sim.scenario import load_scenario
+
+
+class ClockNode(Node):
+    role = "clock"
+
+    def __init__(self, name: str = CLOCK_NODE, **kwargs: Any):
+        super().__init__(name, **kwargs)
+        self.declare_parameter("scenario_file", "")
+        self.declare_parameter("mode", "lockstep")
+        self.scenario = load_scenario(self.get_parameter("scenario_file").value)
+        self.steps = self.scenario.steps
+        self.dt_ns = convert.dt_ns(self.scenario.dt)
+        self._expected = expected_subscribers(mission_plan(self.scenario, "lockstep"))[CLOCK]
+        self.pub = self.create_publisher(Clock, CLOCK, profile_for(CLOCK))
+        watched = [uav_topic(i, "state") for i in range(self.scenario.n)] + [LEADER_REFERENCE]
+        self.n_watched = len(watched)
+        self._seen: dict[int, set[str]] = defaultdict(set)
+        self._watch_subs = []
+        for topic in watched:
+            msg_type = Odometry if topic.endswith("/state") else JointState
+            self._watch_subs.append(self.create_subscription(
+                msg_type, topic, lambda m, t=topic: self._on_step(t, m), profile_for(topic)))
+        self.k = -1
+        self.done = False
+        self.started = False
+        self.t_first = self.t_last = None
+        self.sent = 0
+
+    def matched(self) -> bool:
+        return self.pub.get_subscription_count() >= self._expected and all(
+            s.get_publisher_count() >= 1 for s in self._watch_subs)
+
+    def start(self) -> None:
+        self.started = True
+        self.t_first = time.monotonic()
+        self._tick(0)
+
+    def _tick(self, k: int) -> None:
+        self.k = k
+        self.pub.publish(convert.clock_msg(k * self.dt_ns))
+        self.sent += 1
+
+    def _on_step(self, topic: str, msg: Any) -> None:
+        k = convert.stamp_ns(msg.header.stamp) // self.dt_ns
+        seen = self._seen[k]
+        seen.add(topic)
+        while self.started and not self.done and len(self._seen.get(self.k, ())) == self.n_watched:
+            del self._seen[self.k]
+            if self.k >= self.steps:
+                self.done = True
+                self.t_last = time.monotonic()
+                return
+            self._tick(self.k + 1)
+
+    def report(self) -> dict[str, Any]:
+        wall = (self.t_last - self.t_first) if self.t_last and self.t_first else None
+        return {"node": self.get_name(), "role": self.role, "steps": self.k, "sent": {CLOCK: self.sent},
+                "stepping_wall_s": wall}

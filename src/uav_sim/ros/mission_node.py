@@ -1,0 +1,201 @@
+"""Shared machinery of the mission nodes: parameters, inputs per step, lockstep and realtime.
+
+A node declares ROS parameters `scenario_file` (the resolved scenario YAML the
+orchestrator writes) and `mode` (lockstep | realtime). Everything else, identity and
+wiring included, follows from the scenario.
+
+lockstep: the node computes step k once /clock has reached k*dt *and* it holds the
+messages of step k-1 of every input; messages may arrive in any order, so they wait in
+a per-step inbox. realtime: a wall-clock timer at 1/dt steps with the latest values.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from uav_msgs_py import convert
+from uav_msgs_py.qos import profile_for
+from uav_msgs_py.topics import CLOCK
+from uav_sim.plan import expected_subscribers, mission_plan
+from uav_sim.scenario import Scenario, load_scenario
+
+Parser = Callable[[Any], tuple | None]  # message -> payload, or None when invalid
+
+
+class MissionNode(Node):
+    """Base class: subclasses declare inputs and outputs, and implement compute(k)."""
+
+    role = "node"
+    #: take rclpy's message info (source/receive timestamps: latency statistics) with each
+    #: message; the EventsExecutor cannot deliver it, so the worker turns this off there
+    with_message_info = True
+
+    def __init__(self, name: str, **kwargs: Any):
+        super().__init__(name, **kwargs)
+        self.declare_parameter("scenario_file", "")
+        self.declare_parameter("mode", "lockstep")
+        path = self.get_parameter("scenario_file").value
+        self.mode = self.get_parameter("mode").value
+        self.scenario: Scenario = load_scenario(path)
+        self.steps = self.scenario.steps
+        self.dt_ns = convert.dt_ns(self.scenario.dt)
+        plan = mission_plan(self.scenario, self.mode)
+        self._expected_subs = expected_subscribers(plan)
+        self.k = -1  # last step published
+        self.clock_k = -1
+        self.done = False
+        self.sent: dict[str, int] = defaultdict(int)
+        self.rejected: dict[str, int] = defaultdict(int)
+        self.received: dict[str, int] = defaultdict(int)
+        self._inbox: dict[str, dict[int, tuple]] = {}
+        self._latest: dict[str, tuple] = {}
+        self._parsers: dict[str, Parser] = {}
+        self._mission_pubs: list = []
+        self._mission_subs: list = []
+        self._timer = None
+        self.t0_wall = None
+        self.step_wall: list[float] = []  # realtime: wall time of each step (jitter statistics)
+        self.latencies_ns: list[int] = []  # source -> receive time of input messages
+        if self.mode == "lockstep":
+            self._mission_subs.append(self.create_subscription(Clock, CLOCK, self._on_clock, profile_for(CLOCK)))
+
+    # --- endpoints --------------------------------------------------------------------------
+    def output(self, msg_type: type, topic: str):
+        pub = self.create_publisher(msg_type, topic, profile_for(topic))
+        self._mission_pubs.append(pub)
+        return pub
+
+    def publish(self, pub, msg) -> None:
+        pub.publish(msg)
+        self.sent[pub.topic_name] += 1
+
+    def input(self, msg_type: type, topic: str, parser: Parser) -> None:
+        self._parsers[topic] = parser
+        self._inbox[topic] = {}
+        if self.with_message_info:
+            def callback(msg, info, t=topic):
+                self._on_input(t, msg, info)
+        else:
+            def callback(msg, t=topic):
+                self._on_input(t, msg, None)
+        self._mission_subs.append(self.create_subscription(msg_type, topic, callback, profile_for(topic)))
+
+    def matched(self) -> bool:
+        """Every publisher sees all its planned subscribers and every input has a publisher."""
+        for pub in self._mission_pubs:
+            if pub.get_subscription_count() < self._expected_subs.get(pub.topic_name, 0):
+                return False
+        return all(sub.get_publisher_count() >= 1 for sub in self._mission_subs)
+
+    # --- inputs -----------------------------------------------------------------------------
+    def _on_input(self, topic: str, msg: Any, info: dict) -> None:
+        header = msg.header
+        payload = self._parsers[topic](msg)
+        if payload is None:
+            self.rejected[topic] += 1
+            return
+        self.received[topic] += 1
+        src = info.get("source_timestamp") if info else None
+        if src:
+            self.latencies_ns.append(int(info["received_timestamp"]) - int(src))
+        step = convert.stamp_ns(header.stamp) // self.dt_ns
+        if self.mode == "lockstep":
+            self._inbox[topic][step] = payload
+            self.advance()
+        else:
+            self._latest[topic] = (step, payload)
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.clock_k = max(self.clock_k, convert.stamp_ns(msg.clock) // self.dt_ns)
+        self.advance()
+
+    def inputs_of(self, k: int) -> dict[str, tuple] | None:
+        """lockstep: {topic: (k, payload)} of step k (all inputs), or None while one is missing."""
+        out = {}
+        for topic, box in self._inbox.items():
+            if k not in box:
+                return None
+            out[topic] = (k, box[k])
+        return out
+
+    def _drop_before(self, k: int) -> None:
+        for box in self._inbox.values():
+            for old in [s for s in box if s < k]:
+                del box[old]
+
+    # --- stepping ---------------------------------------------------------------------------
+    def advance(self) -> None:
+        """lockstep: publish every step that the clock and the inbox allow."""
+        while not self.done and self.k < self.clock_k:
+            k = self.k + 1
+            if k == 0:
+                self.publish_step(0)
+            else:
+                inputs = self.inputs_of(k - 1)
+                if inputs is None:
+                    return
+                self.compute(k, inputs)
+                self._drop_before(k)
+                self.publish_step(k)
+            self.k = k
+            self.done = self.k >= self.steps
+
+    def start_realtime(self, t0_wall: float) -> None:
+        """Publish step 0 now; a timer at 1/dt then keeps step k at wall time t0 + k dt."""
+        self.t0_wall = t0_wall
+        self._t0_mono = time.monotonic() - (time.time() - t0_wall)
+        self.publish_step(0)
+        self.k = 0
+        self.catch_up_steps = 0
+        self.step_wall.append(time.monotonic())
+        self._timer = self.create_timer(self.scenario.dt, self._tick)
+
+    def _tick(self) -> None:
+        """Step to the wall clock: a late tick runs the missed steps at once (counted), so
+        every node keeps mission time = wall time and no node drifts behind its neighbours."""
+        if self.done:
+            return
+        target = min(self.steps, int((time.monotonic() - self._t0_mono) / self.scenario.dt + 1e-6))
+        target = max(target, self.k + 1)
+        self.catch_up_steps += target - self.k - 1
+        while self.k < target:
+            k = self.k + 1
+            self.compute(k, dict(self._latest))
+            self.publish_step(k)
+            self.k = k
+        self.step_wall.append(time.monotonic())
+        if self.k >= self.steps:
+            self.done = True
+            self._timer.cancel()
+
+    def compute(self, k: int, inputs: dict[str, tuple]) -> None:  # pragma: no cover - abstract
+        """Step k from {topic: (step of the message, payload)}: step k-1 in lockstep, the
+        latest received in realtime."""
+        raise NotImplementedError
+
+    def publish_step(self, k: int) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def report(self) -> dict[str, Any]:
+        """What the node says about its run at shutdown (counts, timing)."""
+        out: dict[str, Any] = {"node": self.get_name(), "role": self.role, "steps": self.k,
+                               "sent": dict(self.sent), "received": dict(self.received),
+                               "rejected": dict(self.rejected)}
+        if self.latencies_ns:
+            lat = np.array(self.latencies_ns) / 1e6
+            out["latency_ms"] = {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
+                                 "n": int(lat.size)}
+        if len(self.step_wall) > 2:
+            periods = np.diff(self.step_wall) * 1e3
+            out["period_ms"] = {"mean": float(periods.mean()), "std": float(periods.std()),
+                                "min": float(periods.min()), "max": float(periods.max()),
+                                "p99": float(np.percentile(periods, 99))}
+            out["missed_periods"] = int(getattr(self, "catch_up_steps", 0))
+        return out

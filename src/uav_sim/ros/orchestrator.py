@@ -1,0 +1,303 @@
+"""Orchestrator: start the mission's worker processes, run it, stop everything, score the bag.
+
+Layout on disk for `--bag runs/x`:
+  runs/x/        the rosbag2 bag (metadata.yaml, x.mcap, scenario.yaml)
+  runs/x.run/    the run directory: scenario.yaml, params.yaml (ROS parameter file of every
+                 node), run.json (domain id, processes, mode), logs/<worker>.log, result.json
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import queue
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from uav_msgs_py.topics import CLOCK_NODE, LEADER_NODE, RECORDER_NODE, uav_name
+from uav_sim.plan import mission_plan
+from uav_sim.scenario import ConfigError, Scenario, dump_scenario
+
+READY_TIMEOUT_S = 120.0  # discovery of every endpoint (slow on a loaded 2-core machine)
+STALL_TIMEOUT_S = 60.0  # no event from any worker for this long = the mission is stuck
+STOP_TIMEOUT_S = 15.0
+
+
+class MissionError(RuntimeError):
+    """The mission could not run to the end (a node failed, stalled or was interrupted)."""
+
+
+@dataclass
+class Worker:
+    name: str
+    nodes: list[str]
+    proc: subprocess.Popen
+    events: queue.Queue = field(default_factory=queue.Queue)
+    log: Path | None = None
+    ready: bool = False
+    done: bool = False
+    recorded: bool = False
+    reports: list[dict] = field(default_factory=list)
+    errors: list[str] = field(default_factory=list)
+
+    def send(self, line: str) -> None:
+        with contextlib.suppress(BrokenPipeError, OSError, ValueError):
+            self.proc.stdin.write(line + "\n")
+            self.proc.stdin.flush()
+
+
+def run_directory(bag: Path) -> Path:
+    return bag.with_name(bag.name + ".run")
+
+
+def node_groups(s: Scenario, mode: str, nodes_per_process: int) -> list[list[str]]:
+    """UAV nodes packed K per process; the leader, clock and recorder each in their own."""
+    uavs = [uav_name(i) for i in range(s.n)]
+    groups = [uavs[i:i + nodes_per_process] for i in range(0, len(uavs), nodes_per_process)]
+    groups.append([LEADER_NODE])
+    if mode == "lockstep":
+        groups.append([CLOCK_NODE])
+    groups.append([RECORDER_NODE])
+    return groups
+
+
+def write_params(s: Scenario, run_dir: Path, mode: str, bag: Path) -> Path:
+    """ROS 2 parameter file with one section per node."""
+    scenario_file = str((run_dir / "scenario.yaml").resolve())
+    common = {"scenario_file": scenario_file, "mode": mode}
+    params: dict[str, Any] = {}
+    for node in mission_plan(s, mode):
+        p = dict(common)
+        if node.role == "uav":
+            p["uav_id"] = node.uav + 1
+            nb = [int(j) + 1 for j in s.graph.adjacency[node.uav].nonzero()[0]]
+            if nb:
+                p["neighbours"] = nb
+        if node.role == "recorder":
+            p["bag"] = str(bag.resolve())
+        params[f"/{node.name}"] = {"ros__parameters": p}
+    path = run_dir / "params.yaml"
+    path.write_text(yaml.safe_dump(params, sort_keys=False))
+    return path
+
+
+def ros_environment(domain: int, discovery: str) -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST" if discovery == "localhost" else "SUBNET"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+@contextlib.contextmanager
+def reserved_domain(domain: int | None) -> Iterator[int]:
+    """The given ROS_DOMAIN_ID, or a free one held for the duration (domain_coordinator)."""
+    if domain is not None:
+        yield domain
+        return
+    from domain_coordinator import domain_id
+
+    with domain_id() as d:
+        yield d
+
+
+def _pump(worker: Worker, sink: queue.Queue) -> None:
+    for line in worker.proc.stdout:
+        line = line.strip()
+        if not line:
+            continue
+        try:
+            event = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        sink.put((worker, event))
+    sink.put((worker, {"event": "exit"}))
+
+
+class Mission:
+    """One distributed run: processes, their events, and a guaranteed clean-up."""
+
+    def __init__(self, s: Scenario, mode: str, bag: Path, *, nodes_per_process: int = 1,
+                 domain: int = 0, discovery: str = "localhost", executor: str = "single",
+                 extra_info: dict | None = None):
+        self.s, self.mode, self.bag = s, mode, bag
+        self.run_dir = run_directory(bag)
+        self.nodes_per_process = max(1, nodes_per_process)
+        self.domain, self.discovery, self.executor = domain, discovery, executor
+        self.workers: list[Worker] = []
+        self.events: queue.Queue = queue.Queue()
+        self.extra_info = extra_info or {}
+        self.timing: dict[str, float] = {}
+
+    # --- set-up -----------------------------------------------------------------------------
+    def prepare(self) -> Path:
+        if self.bag.exists():
+            raise ConfigError("--bag", "", f"{self.bag} exists already; choose a new bag directory")
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        (self.run_dir / "logs").mkdir(exist_ok=True)
+        dump_scenario(self.s, self.run_dir / "scenario.yaml")
+        return write_params(self.s, self.run_dir, self.mode, self.bag)
+
+    def spawn(self, params: Path) -> None:
+        env = ros_environment(self.domain, self.discovery)
+        for nodes in node_groups(self.s, self.mode, self.nodes_per_process):
+            name = "+".join(nodes) if len(nodes) <= 3 else f"{nodes[0]}..{nodes[-1]}"
+            log = self.run_dir / "logs" / f"{nodes[0]}.log"
+            cmd = [sys.executable, "-m", "uav_sim.ros.worker", "--nodes", ",".join(nodes),
+                   "--executor", self.executor, "--ros-args", "--params-file", str(params)]
+            with open(log, "w") as log_file:
+                proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log_file,
+                                        text=True, env=env, start_new_session=True)
+            w = Worker(name, nodes, proc, log=log)
+            threading.Thread(target=_pump, args=(w, self.events), daemon=True).start()
+            self.workers.append(w)
+        info = {"domain": self.domain, "mode": self.mode, "discovery": self.discovery, "bag": str(self.bag),
+                "executor": self.executor, "pids": {w.name: w.proc.pid for w in self.workers},
+                "nodes": {w.name: w.nodes for w in self.workers}, **self.extra_info}
+        (self.run_dir / "run.json").write_text(json.dumps(info, indent=2))
+
+    # --- events -----------------------------------------------------------------------------
+    def _wait(self, predicate, timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise MissionError(f"timed out after {timeout:.0f} s waiting for {what}")
+            try:
+                worker, event = self.events.get(timeout=min(remaining, 1.0))
+            except queue.Empty:
+                continue
+            self._handle(worker, event)
+
+    def _handle(self, w: Worker, event: dict) -> None:
+        kind = event.get("event")
+        if kind == "ready":
+            w.ready = True
+        elif kind == "done":
+            w.done = True
+        elif kind == "recorded":
+            w.recorded = True
+        elif kind == "report":
+            w.reports.append(event)
+        elif kind == "error":
+            w.errors.append(event.get("message", "unknown error"))
+            raise MissionError(f"worker {w.name} failed: {w.errors[-1]} (log: {w.log})")
+        elif kind == "exit":
+            code = w.proc.wait()
+            if not (w.done or w.recorded) or code != 0:
+                tail = _log_tail(w.log)
+                raise MissionError(f"worker {w.name} exited with code {code} before the end"
+                                   + (f": {tail}" if tail else f" (log: {w.log})"))
+
+    def _mission_workers(self) -> list[Worker]:
+        return [w for w in self.workers if RECORDER_NODE not in w.nodes]
+
+    def _recorder(self) -> Worker:
+        return next(w for w in self.workers if RECORDER_NODE in w.nodes)
+
+    # --- run --------------------------------------------------------------------------------
+    def run(self) -> dict[str, Any]:
+        t0 = time.monotonic()
+        params = self.prepare()
+        self.spawn(params)
+        self._wait(lambda: all(w.ready for w in self.workers), READY_TIMEOUT_S, "every endpoint to match")
+        self.timing["startup_s"] = time.monotonic() - t0
+        start_at = time.time() + (0.3 if self.mode == "realtime" else 0.0)
+        for w in self.workers:
+            w.send(f"START {start_at:.6f}")
+        t1 = time.monotonic()
+        limit = STALL_TIMEOUT_S + 10.0 * self.s.duration  # lockstep slower than 0.1x real time = stuck
+        self._wait(lambda: all(w.done for w in self._mission_workers()), limit, "the mission")
+        self.timing["mission_wall_s"] = time.monotonic() - t1
+        rec = self._recorder()
+        self._wait(lambda: rec.recorded, STALL_TIMEOUT_S, "the recorder to hold every message")
+        self.stop()
+        return self._reports()
+
+    def stop(self) -> None:
+        """STOP every worker, wait for their reports and exits; kill whatever is left."""
+        for w in self.workers:
+            if w.proc.poll() is None:
+                w.send("STOP")
+        deadline = time.monotonic() + STOP_TIMEOUT_S
+        for w in self.workers:
+            remaining = max(0.1, deadline - time.monotonic())
+            try:
+                w.proc.wait(timeout=remaining)
+            except subprocess.TimeoutExpired:
+                _kill_group(w.proc, signal.SIGKILL)
+                w.proc.wait()
+        # collect the reports still queued
+        while True:
+            try:
+                worker, event = self.events.get_nowait()
+            except queue.Empty:
+                break
+            if event.get("event") == "report":
+                worker.reports.append(event)
+
+    def terminate(self) -> None:
+        """Clean-up on failure or interrupt: SIGTERM (recorders close their bag), then SIGKILL."""
+        for w in self.workers:
+            if w.proc.poll() is None:
+                w.send("STOP")
+                _kill_group(w.proc, signal.SIGTERM)
+        deadline = time.monotonic() + STOP_TIMEOUT_S
+        for w in self.workers:
+            try:
+                w.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                _kill_group(w.proc, signal.SIGKILL)
+                w.proc.wait()
+        for w in self.workers:
+            _kill_group(w.proc, signal.SIGKILL)  # anything the worker itself started
+
+    def _reports(self) -> dict[str, Any]:
+        reports = [r for w in self.workers for r in w.reports]
+        clock = next((r for r in reports if r.get("role") == "clock"), None)
+        if clock and clock.get("stepping_wall_s"):
+            self.timing["stepping_wall_s"] = clock["stepping_wall_s"]
+        return {"reports": reports, "timing": dict(self.timing)}
+
+
+def _kill_group(proc: subprocess.Popen, sig: int) -> None:
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(proc.pid, sig)
+
+
+def _log_tail(log: Path | None) -> str:
+    if not log or not log.exists():
+        return ""
+    lines = [ln for ln in log.read_text(errors="replace").splitlines() if ln.strip()]
+    return lines[-1][:300] if lines else ""
+
+
+def run_mission(s: Scenario, mode: str, bag: Path, **kwargs: Any) -> dict[str, Any]:
+    """Run one distributed mission; clean up every process whatever happens."""
+    domain = kwargs.pop("domain", None)
+    with reserved_domain(domain) as d:
+        m = Mission(s, mode, bag, domain=d, **kwargs)
+        previous = signal.getsignal(signal.SIGTERM)
+        signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+        try:
+            out = m.run()
+        except BaseException:
+            m.terminate()
+            raise
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+        out["domain"] = d
+        out["run_dir"] = str(m.run_dir)
+        return out

@@ -1,0 +1,96 @@
+"""Recorder node: every project topic, as serialized messages, into a rosbag2 MCAP bag.
+
+The bag directory holds metadata.yaml, one zstd-chunked .mcap (rosbags' writer, with
+the message definitions and offered QoS of every topic) and scenario.yaml, the resolved
+scenario the mission ran, so a bag scores on its own. Log times are the messages'
+header stamps (mission time k dt), as `ros2 bag record --use-sim-time` would write them.
+"""
+
+from __future__ import annotations
+
+import shutil
+import struct
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from uav_msgs_py.qos import profile_for
+from uav_msgs_py.topics import RECORDER_NODE
+from uav_sim.plan import topic_types
+from uav_sim.ros.message_types import message_class
+from uav_sim.scenario import load_scenario
+
+SCENARIO_FILE = "scenario.yaml"
+_STAMP = struct.Struct("<iI")
+
+
+def bag_qos(topic: str) -> Qos:
+    """The rosbags form of the QoS the project offers on a topic."""
+    p = profile_for(topic)
+    zero = QosTime(0, 0)
+    return Qos(QosHistory[p.history.name], p.depth, QosReliability[p.reliability.name],
+               QosDurability[p.durability.name], zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+
+
+def header_stamp_ns(data: bytes | memoryview) -> int:
+    """Stamp of a serialized project message: every type starts with a builtin Time.
+
+    CDR: 4-byte encapsulation header, then int32 sec, uint32 nanosec (little endian for
+    the 0x0001 encapsulation every Fast DDS on x86/arm writes).
+    """
+    sec, nsec = _STAMP.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+class RecorderNode(Node):
+    role = "recorder"
+
+    def __init__(self, name: str = RECORDER_NODE, **kwargs: Any):
+        super().__init__(name, **kwargs)
+        self.declare_parameter("scenario_file", "")
+        self.declare_parameter("mode", "lockstep")
+        self.declare_parameter("bag", "")
+        scenario_file = self.get_parameter("scenario_file").value
+        self.mode = self.get_parameter("mode").value
+        self.scenario = load_scenario(scenario_file)
+        self.bag = Path(self.get_parameter("bag").value)
+        self.topics = topic_types(self.scenario, self.mode)
+        typestore = get_typestore(Stores.ROS2_JAZZY)
+        self.writer = Writer(self.bag, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        self.writer.open()
+        shutil.copyfile(scenario_file, self.bag / SCENARIO_FILE)
+        self.counts = {t: 0 for t in self.topics}
+        self._record_subs = []
+        for topic, type_name in self.topics.items():
+            conn = self.writer.add_connection(topic, type_name, typestore=typestore,
+                                              offered_qos_profiles=[bag_qos(topic)])
+            self._record_subs.append(self.create_subscription(
+                message_class(type_name), topic, lambda data, c=conn, t=topic: self._on_message(c, t, data),
+                profile_for(topic), raw=True))
+        self.closed = False
+
+    def _on_message(self, conn, topic: str, data: bytes) -> None:
+        if self.closed:
+            return
+        self.writer.write(conn, header_stamp_ns(data), data)
+        self.counts[topic] += 1
+
+    def matched(self) -> bool:
+        return all(s.get_publisher_count() >= 1 for s in self._record_subs)
+
+    def complete(self, expected_per_topic: int) -> bool:
+        return all(c >= expected_per_topic for c in self.counts.values())
+
+    def close(self) -> None:
+        """Finish the bag (idempotent): chunk index, summary, metadata.yaml."""
+        if not self.closed:
+            self.closed = True
+            self.writer.close()
+
+    def report(self) -> dict[str, Any]:
+        return {"node": self.get_name(), "role": self.role, "bag": str(self.bag), "recorded": dict(self.counts)}

@@ -1,0 +1,127 @@
+"""UAV node `uav_<i>`: one quadrotor, its frame consensus and its max-distance consensus.
+
+A thin adapter: it fills its local world from neighbour messages and calls
+uav_sim.agents.UavGroup.step, the function the in-process engine uses.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+
+from uav_consensus.frames import rotation
+from uav_msgs_py import convert
+from uav_msgs_py.topics import LEADER_REFERENCE, uav_name, uav_topic
+from uav_sim.agents import UavGroup
+from uav_sim.plan import uav_subscriptions
+from uav_sim.ros.mission_node import MissionNode
+from uav_sim.vehicle import STATE_DIM, hover_state
+from uav_sim.wiring import uav_group, uav_wiring
+
+
+def _parse_consensus(msg: JointState) -> tuple | None:
+    xi, dxi, ddxi = convert.vector_arrays(msg)
+    if xi.size != 6 or dxi.size != 6 or ddxi.size != 6 or not convert.all_finite(xi, dxi, ddxi):
+        return None
+    return xi, dxi, ddxi
+
+
+def _parse_maxdist(msg: JointState) -> tuple | None:
+    zeta, _, _ = convert.vector_arrays(msg)
+    if zeta.size != 6 or not convert.all_finite(zeta):
+        return None
+    return (zeta,)
+
+
+def _parse_state(msg: Odometry) -> tuple | None:
+    s = convert.odometry_to_state(msg)
+    return (s,) if convert.all_finite(s) else None
+
+
+class UavNode(MissionNode):
+    role = "uav"
+
+    def __init__(self, name: str, **kwargs: Any):
+        super().__init__(name, **kwargs)
+        self.declare_parameter("uav_id", 0)
+        self.declare_parameter("neighbours", [0])
+        uav_id = self.get_parameter("uav_id").value
+        s = self.scenario
+        if not 1 <= uav_id <= s.n or uav_name(uav_id - 1) != name:
+            raise ValueError(f"node {name}: uav_id {uav_id} does not name a UAV of the scenario (1..{s.n})")
+        i = uav_id - 1
+        declared = sorted(int(j) for j in self.get_parameter("neighbours").value if j)
+        graph_nb = sorted(int(j) + 1 for j in np.flatnonzero(s.graph.adjacency[i]))
+        if declared and declared != graph_nb:
+            raise ValueError(f"node {name}: parameter neighbours {declared} differs from the scenario's {graph_nb}")
+        self.wiring = uav_wiring(s, i)
+        self.group: UavGroup = uav_group(s, self.wiring)
+        rows = len(self.wiring.world)
+        self.w_xi = np.tile(s.reference.start, (rows, 1))
+        self.w_dxi = np.zeros((rows, 6))
+        self.w_ddxi = np.zeros((rows, 6))
+        self.w_zeta = np.zeros((rows, 6))
+        self.w_veh = np.zeros((rows, STATE_DIM))
+        start_pos = s.reference.start[:3] + s.formation @ rotation(s.reference.start[3:]).T
+        for r, agent in enumerate(self.wiring.world):  # everyone's step-0 values are known
+            if agent < s.n:
+                self.w_zeta[r] = np.concatenate([s.formation[agent], s.formation[agent]])
+                self.w_veh[r] = hover_state(start_pos[agent])
+        self._row_of_topic: dict[str, tuple[int, str]] = {}
+        for topic in uav_subscriptions(s, i, self.mode == "lockstep"):
+            if topic == LEADER_REFERENCE:
+                self._row_of_topic[topic] = (self.wiring.row_of(s.n), "consensus")
+                self.input(JointState, topic, _parse_consensus)
+            elif topic.startswith("/uav_"):
+                agent = int(topic.split("/")[1].split("_")[1]) - 1
+                kind = topic.rsplit("/", 1)[1]
+                self._row_of_topic[topic] = (self.wiring.row_of(agent), kind)
+                parser = {"consensus": _parse_consensus, "maxdist": _parse_maxdist, "state": _parse_state}[kind]
+                self.input({"state": Odometry}.get(kind, JointState), topic, parser)
+        self.pub_consensus = self.output(JointState, uav_topic(i, "consensus"))
+        self.pub_maxdist = self.output(JointState, uav_topic(i, "maxdist"))
+        self.pub_desired = self.output(PointStamped, uav_topic(i, "desired"))
+        self.pub_state = self.output(Odometry, uav_topic(i, "state"))
+        self.msg_consensus = convert.new_consensus(name)
+        self.msg_maxdist = convert.new_maxdist(name)
+        self.msg_desired = convert.new_point(name)
+        self.msg_state = convert.new_odometry(name)
+        # compile/load every kernel now, not in the first (timed) step
+        uav_group(s, self.wiring).step(self.w_xi.copy(), self.w_dxi.copy(), self.w_ddxi.copy(), self.w_zeta.copy(),
+                                       self.w_veh.copy())
+
+    def compute(self, k: int, inputs: dict[str, tuple]) -> None:
+        g = self.group
+        self.w_xi[0], self.w_dxi[0], self.w_ddxi[0] = g.xi[0], g.dxi[0], g.ddxi[0]
+        self.w_zeta[0], self.w_veh[0] = g.zeta[0], g.veh[0]
+        for topic, (step, payload) in inputs.items():
+            row, kind = self._row_of_topic[topic]
+            # realtime: bring a message of another step to step k-1 along its own rates
+            # (in lockstep it is of step k-1 and nothing changes)
+            h = (k - 1 - step) * self.scenario.dt
+            if kind == "consensus":
+                xi, dxi, ddxi = payload
+                if h:
+                    xi, dxi = xi + h * dxi + 0.5 * h * h * ddxi, dxi + h * ddxi
+                self.w_xi[row], self.w_dxi[row], self.w_ddxi[row] = xi, dxi, ddxi
+            elif kind == "maxdist":
+                self.w_zeta[row] = payload[0]
+            else:
+                veh = payload[0]
+                if h:
+                    veh = veh.copy()
+                    veh[0:3] += h * veh[3:6]
+                self.w_veh[row] = veh
+        g.step(self.w_xi, self.w_dxi, self.w_ddxi, self.w_zeta, self.w_veh)
+
+    def publish_step(self, k: int) -> None:
+        g = self.group
+        t = k * self.dt_ns
+        self.publish(self.pub_consensus, convert.fill_vector(self.msg_consensus, t, g.xi[0], g.dxi[0], g.ddxi[0]))
+        self.publish(self.pub_maxdist, convert.fill_vector(self.msg_maxdist, t, g.zeta[0]))
+        self.publish(self.pub_desired, convert.fill_point(self.msg_desired, t, g.r_d[0]))
+        self.publish(self.pub_state, convert.fill_odometry(self.msg_state, t, g.veh[0]))  # last: the clock waits on it

@@ -1,0 +1,175 @@
+"""Worker process: one or more mission nodes in one executor, driven over stdin/stdout.
+
+    python -m uav_sim.ros.worker --nodes uav_1,uav_2 [--executor single|events] \
+        --ros-args --params-file RUN_DIR/params.yaml
+
+Every node reads its parameters (scenario file, mode, identity) from the ROS parameter
+file. The worker speaks JSON lines: it prints {"event": "ready"} once every publisher of
+its nodes has matched all planned subscribers (no fixed sleeps), {"event": "done"} when
+its mission nodes published the last step, {"event": "recorded"} when a recorder holds
+every message, and one {"event": "report", ...} per node at the end. It reads
+"START <t0_wall>" (realtime: first step at that time.time()) and "STOP" on stdin; SIGINT
+and SIGTERM act like STOP, so a recorder always closes its bag.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+import time
+import traceback
+from typing import Any
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+
+EXECUTORS = ("single", "events")
+
+
+def emit(event: str, **fields: Any) -> None:
+    sys.stdout.write(json.dumps({"event": event, **fields}) + "\n")
+    sys.stdout.flush()
+    if event == "error":  # the log keeps the whole story
+        sys.stderr.write(fields.get("trace", "") + "\n")
+        sys.stderr.flush()
+
+
+def make_node(name: str):
+    from uav_msgs_py.topics import CLOCK_NODE, LEADER_NODE, RECORDER_NODE
+
+    if name.startswith("uav_"):
+        from uav_sim.ros.uav_node import UavNode
+        return UavNode(name)
+    if name == LEADER_NODE:
+        from uav_reference_ctrl.leader_node import LeaderNode
+        return LeaderNode(name)
+    if name == CLOCK_NODE:
+        from uav_sim.ros.clock_node import ClockNode
+        return ClockNode(name)
+    if name == RECORDER_NODE:
+        from uav_sim.ros.recorder import RecorderNode
+        return RecorderNode(name)
+    raise ValueError(f"unknown node name {name!r}")
+
+
+def make_executor(kind: str):
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+class Control:
+    """Commands from stdin (and signals), read on a thread, acted on by the executor loop."""
+
+    def __init__(self, wake):
+        self.start_at: float | None = None
+        self.stop = False
+        self._wake = wake
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        for line in sys.stdin:
+            parts = line.split()
+            if not parts:
+                continue
+            if parts[0] == "START":
+                self.start_at = float(parts[1]) if len(parts) > 1 else time.time()
+            elif parts[0] == "STOP":
+                self.stop = True
+            self._wake()
+        self.stop = True  # orchestrator gone: stop rather than run headless
+        self._wake()
+
+    def on_signal(self, *_: Any) -> None:
+        self.stop = True
+        self._wake()
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
+    own = argv[: len(argv) - len(ros_args)]
+    ap = argparse.ArgumentParser(prog="uav_sim.ros.worker")
+    ap.add_argument("--nodes", required=True, help="comma-separated node names")
+    ap.add_argument("--executor", choices=EXECUTORS, default="single")
+    args = ap.parse_args(own)
+
+    rclpy.init(args=["worker", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    from uav_sim.ros.mission_node import MissionNode
+
+    MissionNode.with_message_info = args.executor != "events"
+    nodes = []
+    try:
+        nodes = [make_node(n) for n in args.nodes.split(",") if n]
+    except Exception as exc:  # a node that cannot start says why, in one line
+        emit("error", message=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc(limit=3))
+        rclpy.try_shutdown()
+        return 1
+    executor = make_executor(args.executor)
+    for node in nodes:
+        executor.add_node(node)
+    # a 20 ms wall-clock poll timer acts on commands, so no guard condition is needed (the
+    # EventsExecutor supports none)
+    control = Control(lambda: None)
+    signal.signal(signal.SIGTERM, control.on_signal)
+    signal.signal(signal.SIGINT, control.on_signal)
+
+    mission = [n for n in nodes if n.role in ("uav", "leader")]
+    clocks = [n for n in nodes if n.role == "clock"]
+    recorders = [n for n in nodes if n.role == "recorder"]
+    state = {"ready": False, "started": False, "done": False, "recorded": False}
+    finished = Future()
+
+    def poll() -> None:
+        """Every 20 ms of wall time: readiness, start, completion, stop (kept off the hot path)."""
+        if control.stop:
+            finished.set_result(True)
+            return
+        if not state["ready"] and all(n.matched() for n in nodes):
+            state["ready"] = True
+            emit("ready", nodes=[n.get_name() for n in nodes])
+        if state["ready"] and not state["started"] and control.start_at is not None:
+            state["started"] = True
+            delay = control.start_at - time.time()
+            if delay > 0:
+                time.sleep(delay)  # realtime: every process starts its timers at t0
+            for n in mission:
+                if n.mode == "realtime":
+                    n.start_realtime(control.start_at)
+            for c in clocks:
+                c.start()
+        if state["started"] and not state["done"] and mission + clocks and all(n.done for n in mission + clocks):
+            state["done"] = True
+            emit("done", nodes=[n.get_name() for n in mission + clocks])
+        if recorders and not state["recorded"] and all(r.complete(r.scenario.steps + 1) for r in recorders):
+            state["recorded"] = True
+            emit("recorded", counts=recorders[0].counts)
+
+    nodes[0].create_timer(0.02, poll)
+    code = 0
+    try:
+        while not finished.done():  # finite timeouts: the EventsExecutor hangs on infinite ones
+            executor.spin_once(timeout_sec=0.1)
+    except Exception as exc:
+        emit("error", message=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc(limit=5))
+        code = 1
+    finally:
+        for r in recorders:
+            r.close()
+        for n in nodes:
+            emit("report", **n.report())
+        executor.shutdown(timeout_sec=1.0)
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

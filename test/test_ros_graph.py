@@ -1,0 +1,156 @@
+"""The ROS 2 node graph: real rclpy + Fast DDS processes, each test on its own domain.
+
+Every mission picks a free ROS_DOMAIN_ID (domain_coordinator) and keeps discovery on
+localhost; the `no_strays` fixture kills whatever a failed test left behind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import CONFIG
+from uav_msgs_py.topics import all_topics
+from uav_sim.bagio import read_bag, score_bag
+from uav_sim.cli import main, run_inproc
+from uav_sim.engine import run
+from uav_sim.metrics import METRIC_KEYS
+from uav_sim.variants import load_variant
+
+LINE3 = CONFIG / "examples" / "line3.yaml"
+PAPER = CONFIG / "paper.yaml"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is gone for every purpose but its process-table entry
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.fixture
+def no_strays(tmp_path):
+    """Yield a bag path; afterwards assert no process of the run is left (and kill any)."""
+    bag = tmp_path / "bag"
+    yield bag
+    info = bag.with_name("bag.run") / "run.json"
+    if info.exists():
+        pids = json.loads(info.read_text())["pids"].values()
+        strays = [p for p in pids if _alive(p)]
+        for p in strays:
+            os.killpg(p, signal.SIGKILL)
+        assert not strays, f"processes left running: {strays}"
+
+
+def run_graph(capsys, mode: str, config: Path, variant: str, bag: Path, *extra: str) -> dict:
+    code = main(["run", "--mode", mode, "--config", str(config), "--variant", variant, "--bag", str(bag),
+                 "--json", *extra])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def test_lockstep_bag_has_every_topic_and_message(capsys, no_strays):
+    record = run_graph(capsys, "lockstep", LINE3, "ref_pd", no_strays)
+    s, _ = load_variant(LINE3, "ref_pd")
+    expected = all_topics(s.n, lockstep=True)
+    steps = s.steps + 1
+
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    counts: dict[str, int] = {}
+    with AnyReader([no_strays], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        assert {c.topic: c.msgtype for c in reader.connections} == expected
+        for conn, _, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+    assert counts == {t: steps for t in expected}  # one message per node per step on each topic
+
+    from mcap_ros2.reader import read_ros2_messages
+
+    decoded = 0
+    for m in read_ros2_messages(str(next(no_strays.glob("*.mcap")))):
+        assert m.ros_msg is not None
+        decoded += 1
+    assert decoded == steps * len(expected)
+    meta = (no_strays / "metadata.yaml").read_text()
+    assert "storage_identifier: mcap" in meta and "reliability: reliable" in meta and "depth: 1000" in meta
+    from mcap.reader import make_reader
+
+    with open(next(no_strays.glob("*.mcap")), "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
+    for key in (*METRIC_KEYS, "variant", "mode", "n_uavs", "steps", "wall_s"):
+        assert key in record
+
+
+@pytest.mark.parametrize("variant", ["no_ref", "ref_pd"])
+def test_lockstep_equals_the_engine(capsys, no_strays, variant):
+    """The proof that the graph implements the same algorithm: same trajectories, same metrics."""
+    args = ["duration=5.0"]
+    record = run_graph(capsys, "lockstep", PAPER, variant, no_strays, *sum((["--set", a] for a in args), []))
+    s, _ = load_variant(PAPER, variant, args)
+    engine = run(s, variant)
+    bag = read_bag(no_strays)
+    assert np.abs(bag.pos - engine.pos).max() <= 1e-9
+    assert np.abs(bag.r_d - engine.r_d).max() <= 1e-9
+    inproc = run_inproc(str(PAPER), variant, args, None)
+    for key in METRIC_KEYS:
+        assert record[key] == pytest.approx(inproc[key], abs=1e-9), key
+
+
+def test_nodes_packed_per_process_give_the_same_run(capsys, no_strays):
+    record = run_graph(capsys, "lockstep", LINE3, "ref_pd", no_strays, "--nodes-per-process", "3")
+    inproc = run_inproc(str(LINE3), "ref_pd", [], None)
+    assert record["J_total"] == pytest.approx(inproc["J_total"], abs=1e-12)
+    info = json.loads(no_strays.with_name("bag.run").joinpath("run.json").read_text())
+    assert ["uav_1", "uav_2", "uav_3"] in info["nodes"].values()
+
+
+def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays):
+    record = run_graph(capsys, "realtime", PAPER, "ref_pd", no_strays)
+    inproc = run_inproc(str(PAPER), "ref_pd", [], None)
+    assert record["J_total"] == pytest.approx(inproc["J_total"], rel=0.10)
+    assert score_bag(no_strays)["J_total"] == record["J_total"]
+    assert record["accel_violation_s"] <= 0.05
+
+
+def test_sigint_mid_run_leaves_a_readable_bag(tmp_path):
+    bag = tmp_path / "bag"
+    proc = subprocess.Popen([sys.executable, "-m", "uav_sim.cli", "run", "--mode", "realtime", "--config", str(PAPER),
+                             "--variant", "ref_pd", "--bag", str(bag)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    run_json = bag.with_name("bag.run") / "run.json"
+    try:
+        deadline = time.monotonic() + 120
+        while not (bag / "metadata.yaml").exists() and not (bag.exists() and list(bag.glob("*.mcap"))):
+            assert time.monotonic() < deadline and proc.poll() is None, proc.stderr.read() if proc.poll() else "slow"
+            time.sleep(0.1)
+        time.sleep(4.0)  # well into the 12 s mission
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as reader:
+        n = sum(1 for _ in reader.messages())
+    assert 0 < n < 28 * 1201  # some, not all: the mission was cut short
+    pids = json.loads(run_json.read_text())["pids"].values()
+    assert not [p for p in pids if _alive(p)]
