@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml constraints.txt
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(CLI) compare --config config/paper.yaml --mode inproc
+	$(CLI) compare --config config/paper.yaml --mode lockstep --runs runs --overwrite
 
 test: $(STAMP)
 	$(PY) -m ruff check src test benchmarks

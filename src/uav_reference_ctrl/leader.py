@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from uav_reference_ctrl.accel_model import affine_model, extreme_points_into
-from uav_reference_ctrl.qp import STATUS_INACTIVE, CorrectionQP
+from uav_reference_ctrl.qp import STATUS_INACTIVE, CorrectionQP  # osqp itself loads on first use
 from uav_sim.vehicle import accel_limits
 
 

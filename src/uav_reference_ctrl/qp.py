@@ -10,10 +10,12 @@ violating correction, and the step is flagged.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import osqp
-import scipy.sparse as sp
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
 
 STATUS_INACTIVE = 0  # nothing near a limit: c_a = 0 without a solve
 STATUS_SOLVED = 1
@@ -21,11 +23,10 @@ STATUS_RELAXED = 2  # infeasible: slack solution, flagged
 STATUS_FAILED = 3  # solver gave up on both problems: c_a = 0, flagged
 
 
-_OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
-
-
 def _dense_csc(rows: int, cols: int) -> sp.csc_matrix:
     """CSC matrix with every entry stored, so later updates may fill any entry."""
+    import scipy.sparse as sp
+
     indptr = np.arange(0, rows * cols + 1, rows)
     indices = np.tile(np.arange(rows), cols)
     return sp.csc_matrix((np.ones(rows * cols), indices, indptr), shape=(rows, cols))
@@ -43,6 +44,10 @@ class CorrectionQP:
 
     def __init__(self, weights: np.ndarray, n_rows: int, slack_weight: float = 1e4,
                  eps: float = 1e-7, max_iter: int = 4000):
+        import osqp  # imported here: only the virtual leader pays for OSQP and scipy.sparse
+        import scipy.sparse as sp
+
+        self._ok = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
         self.n_rows = n_rows
         h = np.asarray(weights, dtype=float)
         settings = dict(verbose=False, eps_abs=eps, eps_rel=eps, polishing=False,
@@ -75,7 +80,7 @@ class CorrectionQP:
         main.update_data_mat(P_x=None, P_i=None, A_x=ax, A_i=None)
         main.solve()
         status = main.info.status_val
-        if status in _OK:
+        if status in self._ok:
             return QpResult(np.array(main.solution.x[:6]), STATUS_SOLVED, int(main.info.iter))
         slack = self._slack._solver
         self._slack_data[self._slack_g_pos] = ax
@@ -83,6 +88,6 @@ class CorrectionQP:
         slack.update_data_mat(P_x=None, P_i=None, A_x=self._slack_data, A_i=None)
         slack.solve()
         status = slack.info.status_val
-        if status in _OK:
+        if status in self._ok:
             return QpResult(np.array(slack.solution.x[:6]), STATUS_RELAXED, int(slack.info.iter))
         return QpResult(np.zeros(6), STATUS_FAILED, int(slack.info.iter))

@@ -19,7 +19,7 @@ from uav_consensus.frames import desired_states, rotation
 from uav_consensus.graph import Csr
 from uav_consensus.leader_follower import follower_setpoints
 from uav_consensus.maxdist import combine, maxdist_step
-from uav_reference_ctrl.leader import ReferenceCtrlSettings, VirtualLeader
+from uav_reference_ctrl.leader import ReferenceCtrlSettings
 from uav_reference_ctrl.qp import STATUS_INACTIVE
 from uav_reference_ctrl.trajectory import ReferenceTrajectory
 from uav_sim.vehicle import hover_state, step_vehicles
@@ -112,8 +112,11 @@ class LeaderAgent:
         self.dt = dt
         t = np.arange(steps + 1) * dt
         self.xi_r, self.dxi_r, self.ddxi_r = reference.sample(t)
-        self.controller = VirtualLeader(settings, vehicle_packed, self.xi_r[0], self.dxi_r[0]) \
-            if settings.enabled else None
+        self.controller = None
+        if settings.enabled:
+            from uav_reference_ctrl.leader import VirtualLeader  # OSQP: only the leader loads it
+
+            self.controller = VirtualLeader(settings, vehicle_packed, self.xi_r[0], self.dxi_r[0])
         self.xi_c, self.dxi_c = self.xi_r[0].copy(), self.dxi_r[0].copy()
 
     def step(self, k: int, zetas: np.ndarray, rows: np.ndarray) -> LeaderOutputs:

@@ -51,6 +51,10 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
     from uav_sim.ros.orchestrator import run_mission
     from uav_sim.variants import load_variant
 
+    if args.domain is not None and not 0 <= args.domain <= 232:
+        raise ConfigError("--domain", "", f"ROS_DOMAIN_ID must be in 0..232, got {args.domain}")
+    if args.nodes_per_process < 1:
+        raise ConfigError("--nodes-per-process", "", f"must be >= 1, got {args.nodes_per_process}")
     scenario, tuned_used = load_variant(args.config, variant, args.set, args.tuned)
     out = run_mission(scenario, args.mode, Path(bag), nodes_per_process=args.nodes_per_process,
                       domain=args.domain, discovery=args.discovery, executor=args.executor,
@@ -111,6 +115,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         if not args.bag:
             raise ConfigError("--bag", "", f"--mode {args.mode} records a bag: give --bag DIR")
+        prepare_bag(args.bag, args.overwrite)
         record = run_distributed(args, args.variant, args.bag)
     if args.json:
         print(json.dumps({k: _json_value(v) for k, v in record.items()}))
@@ -119,12 +124,43 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def prepare_bag(bag: str, overwrite: bool) -> None:
+    """Refuse an existing bag directory unless --overwrite, and then remove only what a
+    previous run of ours wrote there (a bag with our scenario.yaml, and its .run folder)."""
+    import shutil
+    from pathlib import Path
+
+    from uav_sim.ros.orchestrator import run_directory
+
+    path = Path(bag)
+    run_dir = run_directory(path)
+    if not path.exists() and not run_dir.exists():
+        return
+    if not overwrite:
+        raise ConfigError("--bag", "", f"{path} exists already (give --overwrite to replace it)")
+    for target, marker in ((path, "scenario.yaml"), (run_dir, "run.json")):
+        if target.exists():
+            if not (target / marker).exists():
+                raise ConfigError("--bag", "", f"{target} exists and is not a run of uav-formation; not removing it")
+            shutil.rmtree(target)
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from tqdm import tqdm
 
+    from uav_sim.variants import load_variant
+
     records = []
+    name = load_variant(args.config, "ref_pd", args.set, args.tuned)[0].name
     for variant in tqdm(VARIANTS, desc="variants", unit="run", file=sys.stderr, disable=args.quiet):
-        records.append(run_inproc(args.config, variant, args.set, args.tuned))
+        if args.mode == "inproc":
+            records.append(run_inproc(args.config, variant, args.set, args.tuned))
+        else:
+            bag = str(Path(args.runs) / name / f"{variant}-{args.mode}")
+            prepare_bag(bag, args.overwrite)
+            records.append(run_distributed(args, variant, bag))
     if args.json:
         print(json.dumps([{k: _json_value(v) for k, v in r.items()} for r in records]))
         return 0
@@ -135,6 +171,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     print("\nproposed: " + (f"tuned parameters from {tuned}" if tuned else
                             "no tuned-parameter file, so it equals ref_pd"))
     print("Paper columns: Huang et al. 2024, Table 2 (MATLAB, loosely defined; compare trends).")
+    if args.mode != "inproc":
+        print("\nBags (score one again with `uav-formation score BAG`):")
+        for r in records:
+            print(f"  {r['variant']:<16} {r['bag']}   (stepping {r['wall_s']:.2f} s, start-up {r['startup_s']:.2f} s)")
     return 0
 
 
@@ -142,11 +182,30 @@ def graph_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--nodes-per-process", type=int, default=1, metavar="K",
                    help="pack K UAV nodes into one process and executor (default 1)")
     p.add_argument("--domain", type=int, help="ROS_DOMAIN_ID (default: a free one)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing bag of a previous run")
     p.add_argument("--discovery", choices=("localhost", "subnet"), default="localhost",
                    help="DDS discovery range (default localhost, so parallel runs never cross-talk)")
-    p.add_argument("--executor", choices=("single", "events"), default="single",
-                   help="rclpy executor of the worker processes (default single: the EventsExecutor "
-                        "busy-waits and starves other processes on a small machine)")
+    p.add_argument("--executor", choices=("single", "events"), default="events",
+                   help="rclpy executor of the worker processes (default events: the EventsExecutor "
+                        "keeps realtime periods steady; single also measures message latency)")
+
+
+def _cmd_score(args: argparse.Namespace) -> int:
+    from uav_sim.bagio import BagError, read_bag
+    from uav_sim.metrics import score_scenario
+
+    try:
+        r = read_bag(args.bag)
+    except BagError as exc:
+        raise ConfigError(str(args.bag), "", str(exc).removeprefix(f"{args.bag}: ")) from None
+    metrics = score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
+    record = {"bag": str(args.bag), "scenario": r.scenario.name, "n_uavs": r.scenario.n,
+              "steps": r.scenario.steps, **{k: metrics[k] for k in METRIC_KEYS}}
+    if args.json:
+        print(json.dumps({k: _json_value(v) for k, v in record.items()}))
+    else:
+        _print_table(record)
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -171,8 +230,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     cmp_ = sub.add_parser("compare", help="run every variant and print the Table-2 comparison")
     common(cmp_)
+    graph_options(cmp_)
+    cmp_.add_argument("--runs", default="runs", help="folder for the bags of lockstep/realtime runs (default runs)")
     cmp_.add_argument("--quiet", action="store_true", help="no progress bar")
     cmp_.set_defaults(func=_cmd_compare)
+
+    score = sub.add_parser("score", help="metrics of a recorded bag (no ROS needed)")
+    score.add_argument("bag", help="bag directory written by a lockstep or realtime run")
+    score.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    score.set_defaults(func=_cmd_score)
     return parser
 
 

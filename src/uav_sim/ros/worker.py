@@ -171,5 +171,22 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
+def profiled_main() -> int:
+    """main(), under cProfile when UAV_FORMATION_PROFILE names a directory (for benchmarks)."""
+    import os
+
+    out = os.environ.get("UAV_FORMATION_PROFILE")
+    if not out:
+        return main()
+    import cProfile
+
+    prof = cProfile.Profile()
+    try:
+        return prof.runcall(main)
+    finally:
+        names = next((a for a in sys.argv if "," in a or a.startswith(("uav_", "virtual", "clock", "recorder"))), "w")
+        prof.dump_stats(os.path.join(out, f"{names.split(',')[0]}.prof"))
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(profiled_main())
