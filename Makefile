@@ -19,6 +19,8 @@ $(STAMP): pyproject.toml constraints.txt
 
 demo: $(STAMP)
 	$(CLI) compare --config config/paper.yaml --mode lockstep --runs runs --overwrite
+	$(CLI) report runs/paper-line6/*-lockstep --out runs/paper-line6/report
+	@echo "Report: runs/paper-line6/report/report.md"
 
 test: $(STAMP)
 	$(PY) -m ruff check src test benchmarks
@@ -28,7 +30,8 @@ lint: $(STAMP)
 	$(PY) -m ruff check src test benchmarks
 
 bench: $(STAMP)
-	$(PY) benchmarks/engine_speed.py
+	$(PY) benchmarks/engine_speed.py --out benchmarks/results/engine_speed.md
+	$(PY) benchmarks/graph_speed.py --out benchmarks/results/graph_speed.md
 
 # Refresh constraints.txt from the current environment (after changing dependencies).
 lock: $(STAMP)

@@ -11,7 +11,7 @@ from sensor_msgs.msg import JointState
 
 from uav_msgs_py import convert
 from uav_msgs_py.qos import DATA_QOS, describe, profile_for
-from uav_msgs_py.topics import CLOCK, LEADER_REFERENCE, UAV_KINDS, all_topics, uav_name, uav_topic
+from uav_msgs_py.topics import CLOCK, LEADER_REFERENCE, MARKERS, UAV_KINDS, all_topics, uav_name, uav_topic
 
 rng = np.random.default_rng(7)
 
@@ -72,7 +72,8 @@ def test_non_finite_values_are_detected():
 def test_topic_names_and_qos():
     assert uav_name(0) == "uav_1" and uav_topic(2, "state") == "/uav_3/state"
     topics = all_topics(6, lockstep=True)
-    assert len(topics) == 6 * len(UAV_KINDS) + 3 + 1 and topics[CLOCK] == "rosgraph_msgs/msg/Clock"
+    assert len(topics) == 6 * len(UAV_KINDS) + 3 + 1 + 1 and topics[CLOCK] == "rosgraph_msgs/msg/Clock"
+    assert topics[MARKERS] == "visualization_msgs/msg/MarkerArray"
     assert CLOCK not in all_topics(6, lockstep=False)
     assert topics[LEADER_REFERENCE] == "sensor_msgs/msg/JointState"
     assert describe(profile_for("/uav_1/state")) == describe(DATA_QOS)

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from conftest import CONFIG
-from uav_msgs_py.topics import all_topics
+from uav_msgs_py.topics import all_topics, expected_messages
 from uav_sim.bagio import read_bag, score_bag
 from uav_sim.cli import main, run_inproc
 from uav_sim.engine import run
@@ -62,11 +62,11 @@ def run_graph(capsys, mode: str, config: Path, variant: str, bag: Path, *extra: 
     return json.loads(out.strip().splitlines()[-1])
 
 
-def test_lockstep_bag_has_every_topic_and_message(capsys, no_strays):
-    record = run_graph(capsys, "lockstep", LINE3, "ref_pd", no_strays)
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_bag_has_every_topic_and_message(capsys, no_strays, mode):
+    record = run_graph(capsys, mode, LINE3, "ref_pd", no_strays)
     s, _ = load_variant(LINE3, "ref_pd")
-    expected = all_topics(s.n, lockstep=True)
-    steps = s.steps + 1
+    expected = all_topics(s.n, lockstep=mode == "lockstep")
 
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
@@ -77,7 +77,9 @@ def test_lockstep_bag_has_every_topic_and_message(capsys, no_strays):
         for conn, _, raw in reader.messages():
             reader.deserialize(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
-    assert counts == {t: steps for t in expected}  # one message per node per step on each topic
+    # one message per node per step on each topic; a formation view every MARKER_EVERY steps
+    assert counts == {t: expected_messages(t, s.steps) for t in expected}
+    assert counts["/formation/markers"] == s.steps // 10 + 1
 
     from mcap_ros2.reader import read_ros2_messages
 
@@ -85,7 +87,7 @@ def test_lockstep_bag_has_every_topic_and_message(capsys, no_strays):
     for m in read_ros2_messages(str(next(no_strays.glob("*.mcap")))):
         assert m.ros_msg is not None
         decoded += 1
-    assert decoded == steps * len(expected)
+    assert decoded == sum(counts.values())
     meta = (no_strays / "metadata.yaml").read_text()
     assert "storage_identifier: mcap" in meta and "reliability: reliable" in meta and "depth: 1000" in meta
     from mcap.reader import make_reader
@@ -95,6 +97,19 @@ def test_lockstep_bag_has_every_topic_and_message(capsys, no_strays):
     assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
     for key in (*METRIC_KEYS, "variant", "mode", "n_uavs", "steps", "wall_s"):
         assert key in record
+    assert record["mode"] == mode
+
+
+def test_bad_graph_options_exit_2(capsys, tmp_path):
+    base = ["run", "--mode", "lockstep", "--config", str(LINE3)]
+    assert main(base) == 2 and "give --bag DIR" in capsys.readouterr().err
+    assert main([*base, "--bag", str(tmp_path / "b"), "--domain", "300"]) == 2
+    assert "0..232" in capsys.readouterr().err
+    existing = tmp_path / "exists"
+    existing.mkdir()
+    assert main([*base, "--bag", str(existing)]) == 2 and "--overwrite" in capsys.readouterr().err
+    assert main([*base, "--bag", str(existing), "--overwrite"]) == 2
+    assert "not a run of uav-formation" in capsys.readouterr().err and existing.exists()
 
 
 @pytest.mark.parametrize("variant", ["no_ref", "ref_pd"])

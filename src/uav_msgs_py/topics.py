@@ -12,6 +12,7 @@ UAV i (1-based) lives under /uav_<i>/; the virtual leader under /leader/.
 | /leader/desired       | sensor_msgs/msg/JointState  | uncorrected reference xi_r, xi_r', xi_r''            |
 | /leader/correction    | sensor_msgs/msg/JointState  | c_a (position), u_r (velocity), QP status (7th entry)|
 | /clock                | rosgraph_msgs/msg/Clock     | simulated time (lockstep mode)                       |
+| /formation/markers    | visualization_msgs/msg/MarkerArray | UAVs, desired positions, links, frame axes    |
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ ODOMETRY = "nav_msgs/msg/Odometry"
 JOINT_STATE = "sensor_msgs/msg/JointState"
 POINT_STAMPED = "geometry_msgs/msg/PointStamped"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 
 UAV_KINDS = {"state": ODOMETRY, "consensus": JOINT_STATE, "maxdist": JOINT_STATE, "desired": POINT_STAMPED}
 LEADER_REFERENCE = "/leader/reference"
@@ -27,10 +29,14 @@ LEADER_DESIRED = "/leader/desired"
 LEADER_CORRECTION = "/leader/correction"
 LEADER_TOPICS = {LEADER_REFERENCE: JOINT_STATE, LEADER_DESIRED: JOINT_STATE, LEADER_CORRECTION: JOINT_STATE}
 CLOCK = "/clock"
+MARKERS = "/formation/markers"
+MARKER_EVERY = 10  # one formation view every 10 steps (10 Hz of mission time at dt = 0.01 s)
+WORLD_FRAME = "world"
 
 LEADER_NODE = "virtual_leader"
 CLOCK_NODE = "clock"
 RECORDER_NODE = "recorder"
+VIEW_NODE = "formation_view"
 
 XI_NAMES = ("x", "y", "z", "alpha", "beta", "gamma")
 ZETA_NAMES = ("d_max_x", "d_max_y", "d_max_z", "d_min_x", "d_min_y", "d_min_z")
@@ -53,6 +59,12 @@ def all_topics(n: int, lockstep: bool) -> dict[str, str]:
     """Every topic of a mission with n UAVs -> its type name (what the recorder records)."""
     topics = {uav_topic(i, k): t for i in range(n) for k, t in UAV_KINDS.items()}
     topics.update(LEADER_TOPICS)
+    topics[MARKERS] = MARKER_ARRAY
     if lockstep:
         topics[CLOCK] = CLOCK_TYPE
     return topics
+
+
+def expected_messages(topic: str, steps: int) -> int:
+    """Messages a complete mission of `steps` steps has on a topic (steps 0..steps)."""
+    return steps // MARKER_EVERY + 1 if topic == MARKERS else steps + 1

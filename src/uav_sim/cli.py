@@ -12,8 +12,9 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from uav_sim.metrics import METRIC_KEYS, PAPER_TABLE2
+from uav_sim.metrics import METRIC_KEYS
 from uav_sim.scenario import ConfigError
+from uav_sim.tables import comparison_markdown, fmt
 from uav_sim.variants import VARIANTS
 
 EXIT_BAD_INPUT = 2
@@ -72,41 +73,10 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
     return record
 
 
-def _fmt(v: Any) -> str:
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return f"{v:.4g}" if abs(v) < 1e4 else f"{v:.3e}"
-    return "-" if v is None else str(v)
-
-
 def _print_table(record: dict[str, Any]) -> None:
     width = max(len(k) for k in record)
     for k, v in record.items():
-        print(f"{k:<{width}}  {_fmt(v)}")
-
-
-COMPARE_COLUMNS = ("whole_time_s", "recovery_time_s", "max_interval_error_m", "min_separation_m",
-                   "J_total", "rms_error_m", "accel_violation_s", "qp_infeasible_steps")
-
-
-def comparison_markdown(records: list[dict[str, Any]]) -> str:
-    """Table-2-style markdown: our metrics, then the paper's numbers in their own columns."""
-    head = ["variant", *COMPARE_COLUMNS, "paper whole (s)", "paper recovery (s)", "paper max interval (m)"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in records:
-        paper = PAPER_TABLE2.get(r["variant"], {})
-        cells = [r["variant"]]
-        for k in COMPARE_COLUMNS:
-            cell = _fmt(r[k])
-            if k == "whole_time_s" and not r["whole_time_settled"]:
-                cell += " (not settled)"
-            if k == "recovery_time_s" and not r["recovery_settled"]:
-                cell += " (not settled)"
-            cells.append(cell)
-        cells += [_fmt(paper.get(k)) for k in ("whole_time_s", "recovery_time_s", "max_interval_m")]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+        print(f"{k:<{width}}  {fmt(v)}")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -166,7 +136,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         return 0
     print(f"Scenario {records[0]['scenario']} ({args.config}), mode {args.mode}, "
           f"{records[0]['n_uavs']} UAVs, {records[0]['steps']} steps\n")
-    print(comparison_markdown(records))
+    print(comparison_markdown([(r["variant"], r) for r in records]))
     tuned = next((r["tuned"] for r in records if r["variant"] == "proposed"), None)
     print("\nproposed: " + (f"tuned parameters from {tuned}" if tuned else
                             "no tuned-parameter file, so it equals ref_pd"))
@@ -208,6 +178,28 @@ def _cmd_score(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from uav_sim.analysis import load_bag
+    from uav_sim.bagio import BagError
+    from uav_sim.report import write_report
+
+    frames = []
+    for bag in args.bags:
+        try:
+            frames.append(load_bag(bag))
+        except BagError as exc:
+            raise ConfigError(str(bag), "", str(exc).removeprefix(f"{bag}: ")) from None
+    names = {f.scenario.name for f in frames}
+    if len(names) > 1:
+        listed = ", ".join(sorted(names))
+        raise ConfigError("report", "", f"bags of different scenarios ({listed}); report one scenario at a time")
+    files = write_report(frames, Path(args.out))
+    print(f"wrote {len(files)} files to {args.out}: report.md and {len(files) - 1} figures")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="uav-formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -239,6 +231,11 @@ def build_parser() -> argparse.ArgumentParser:
     score.add_argument("bag", help="bag directory written by a lockstep or realtime run")
     score.add_argument("--json", action="store_true", help="one JSON object on stdout")
     score.set_defaults(func=_cmd_score)
+
+    report = sub.add_parser("report", help="paper-style figures and a markdown report from bags")
+    report.add_argument("bags", nargs="+", help="bag directories (runs of one scenario)")
+    report.add_argument("--out", required=True, help="folder for report.md and the PNG figures")
+    report.set_defaults(func=_cmd_report)
     return parser
 
 

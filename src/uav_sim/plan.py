@@ -18,8 +18,10 @@ from uav_msgs_py.topics import (
     LEADER_NODE,
     LEADER_REFERENCE,
     LEADER_TOPICS,
+    MARKERS,
     RECORDER_NODE,
     UAV_KINDS,
+    VIEW_NODE,
     all_topics,
     uav_name,
     uav_topic,
@@ -28,7 +30,7 @@ from uav_sim.scenario import Scenario
 from uav_sim.wiring import uav_wiring
 
 MODES = ("lockstep", "realtime")
-ROLES = ("uav", "leader", "clock", "recorder")
+ROLES = ("uav", "leader", "clock", "recorder", "view")
 
 
 @dataclass(frozen=True)
@@ -68,6 +70,9 @@ def mission_plan(s: Scenario, mode: str) -> list[NodePlan]:
     if lockstep:
         plan.append(NodePlan(CLOCK_NODE, "clock", None, (CLOCK,),
                              tuple(uav_topic(i, "state") for i in range(s.n)) + (LEADER_REFERENCE,)))
+    plan.append(NodePlan(VIEW_NODE, "view", None, (MARKERS,),
+                         tuple(uav_topic(i, k) for i in range(s.n) for k in ("state", "desired"))
+                         + (LEADER_REFERENCE,)))
     plan.append(NodePlan(RECORDER_NODE, "recorder", None, (), tuple(all_topics(s.n, lockstep))))
     return plan
 

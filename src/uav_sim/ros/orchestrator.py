@@ -24,7 +24,7 @@ from typing import Any
 
 import yaml
 
-from uav_msgs_py.topics import CLOCK_NODE, LEADER_NODE, RECORDER_NODE, uav_name
+from uav_msgs_py.topics import CLOCK_NODE, LEADER_NODE, RECORDER_NODE, VIEW_NODE, uav_name
 from uav_sim.plan import mission_plan
 from uav_sim.scenario import ConfigError, Scenario, dump_scenario
 
@@ -61,13 +61,14 @@ def run_directory(bag: Path) -> Path:
 
 
 def node_groups(s: Scenario, mode: str, nodes_per_process: int) -> list[list[str]]:
-    """UAV nodes packed K per process; the leader, clock and recorder each in their own."""
+    """UAV nodes packed K per process; the leader and the clock each in their own; the
+    recorder with the formation view (the two observers)."""
     uavs = [uav_name(i) for i in range(s.n)]
     groups = [uavs[i:i + nodes_per_process] for i in range(0, len(uavs), nodes_per_process)]
     groups.append([LEADER_NODE])
     if mode == "lockstep":
         groups.append([CLOCK_NODE])
-    groups.append([RECORDER_NODE])
+    groups.append([RECORDER_NODE, VIEW_NODE])
     return groups
 
 

@@ -19,7 +19,7 @@ from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, W
 from rosbags.typesys import Stores, get_typestore
 
 from uav_msgs_py.qos import profile_for
-from uav_msgs_py.topics import RECORDER_NODE
+from uav_msgs_py.topics import RECORDER_NODE, expected_messages
 from uav_sim.plan import topic_types
 from uav_sim.ros.message_types import message_class
 from uav_sim.scenario import load_scenario
@@ -83,8 +83,10 @@ class RecorderNode(Node):
     def matched(self) -> bool:
         return all(s.get_publisher_count() >= 1 for s in self._record_subs)
 
-    def complete(self, expected_per_topic: int) -> bool:
-        return all(c >= expected_per_topic for c in self.counts.values())
+    def complete(self) -> bool:
+        """Every topic holds every message of a whole mission."""
+        steps = self.scenario.steps
+        return all(c >= expected_messages(t, steps) for t, c in self.counts.items())
 
     def close(self) -> None:
         """Finish the bag (idempotent): chunk index, summary, metadata.yaml."""

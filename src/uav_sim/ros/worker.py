@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import threading
@@ -40,7 +41,7 @@ def emit(event: str, **fields: Any) -> None:
 
 
 def make_node(name: str):
-    from uav_msgs_py.topics import CLOCK_NODE, LEADER_NODE, RECORDER_NODE
+    from uav_msgs_py.topics import CLOCK_NODE, LEADER_NODE, RECORDER_NODE, VIEW_NODE
 
     if name.startswith("uav_"):
         from uav_sim.ros.uav_node import UavNode
@@ -54,6 +55,9 @@ def make_node(name: str):
     if name == RECORDER_NODE:
         from uav_sim.ros.recorder import RecorderNode
         return RecorderNode(name)
+    if name == VIEW_NODE:
+        from uav_sim.ros.formation_view_node import FormationViewNode
+        return FormationViewNode(name)
     raise ValueError(f"unknown node name {name!r}")
 
 
@@ -124,6 +128,11 @@ def main(argv: list[str] | None = None) -> int:
     clocks = [n for n in nodes if n.role == "clock"]
     recorders = [n for n in nodes if n.role == "recorder"]
     state = {"ready": False, "started": False, "done": False, "recorded": False}
+    cpu_marks: dict[str, float] = {}
+
+    def cpu_now() -> float:
+        t = os.times()
+        return t.user + t.system
     finished = Future()
 
     def poll() -> None:
@@ -136,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
             emit("ready", nodes=[n.get_name() for n in nodes])
         if state["ready"] and not state["started"] and control.start_at is not None:
             state["started"] = True
+            cpu_marks["start"] = cpu_now()
             delay = control.start_at - time.time()
             if delay > 0:
                 time.sleep(delay)  # realtime: every process starts its timers at t0
@@ -146,9 +156,11 @@ def main(argv: list[str] | None = None) -> int:
                 c.start()
         if state["started"] and not state["done"] and mission + clocks and all(n.done for n in mission + clocks):
             state["done"] = True
+            cpu_marks["done"] = cpu_now()
             emit("done", nodes=[n.get_name() for n in mission + clocks])
-        if recorders and not state["recorded"] and all(r.complete(r.scenario.steps + 1) for r in recorders):
+        if recorders and not state["recorded"] and all(r.complete() for r in recorders):
             state["recorded"] = True
+            cpu_marks["done"] = cpu_now()
             emit("recorded", counts=recorders[0].counts)
 
     nodes[0].create_timer(0.02, poll)
@@ -162,8 +174,10 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for r in recorders:
             r.close()
+        mission_cpu = cpu_marks["done"] - cpu_marks["start"] if {"start", "done"} <= cpu_marks.keys() else None
         for n in nodes:
-            emit("report", **n.report())
+            emit("report", **n.report(), process_cpu_s=cpu_now(), mission_cpu_s=mission_cpu,
+                 process_nodes=len(nodes))
         executor.shutdown(timeout_sec=1.0)
         for n in nodes:
             n.destroy_node()
@@ -173,8 +187,6 @@ def main(argv: list[str] | None = None) -> int:
 
 def profiled_main() -> int:
     """main(), under cProfile when UAV_FORMATION_PROFILE names a directory (for benchmarks)."""
-    import os
-
     out = os.environ.get("UAV_FORMATION_PROFILE")
     if not out:
         return main()

@@ -1,0 +1,75 @@
+"""Formation view: a visualization_msgs/MarkerArray of the formation every MARKER_EVERY steps.
+
+An observer (the clock does not wait for it): it listens to every UAV's state and
+desired position and to the leader's reference, and publishes /formation/markers in the
+`world` frame once it holds all of them for a step, so a recorded bag shows the formation
+in Foxglove's 3-D panel. It runs in the recorder's process.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
+
+from uav_msgs_py import convert
+from uav_msgs_py.qos import profile_for
+from uav_msgs_py.topics import LEADER_REFERENCE, MARKER_EVERY, MARKERS, VIEW_NODE, WORLD_FRAME, uav_topic
+from uav_sim.metrics import adjacent_pairs
+from uav_sim.plan import expected_subscribers, mission_plan
+from uav_sim.scenario import load_scenario
+
+
+class FormationViewNode(Node):
+    role = "view"
+
+    def __init__(self, name: str = VIEW_NODE, **kwargs: Any):
+        super().__init__(name, **kwargs)
+        self.declare_parameter("scenario_file", "")
+        self.declare_parameter("mode", "lockstep")
+        self.scenario = load_scenario(self.get_parameter("scenario_file").value)
+        self.mode = self.get_parameter("mode").value
+        s = self.scenario
+        self.dt_ns = convert.dt_ns(s.dt)
+        self.pairs = adjacent_pairs(s.formation)
+        self.axis_length = float(max(0.5, np.abs(s.formation).max()))
+        self.pub = self.create_publisher(MarkerArray, MARKERS, profile_for(MARKERS))
+        self._expected = expected_subscribers(mission_plan(s, self.mode)).get(MARKERS, 0)
+        self._pending: dict[int, dict] = defaultdict(dict)
+        self._subs = []
+        for i in range(s.n):
+            self._listen(Odometry, uav_topic(i, "state"), ("pos", i), lambda m: convert.odometry_to_state(m)[:3])
+            self._listen(PointStamped, uav_topic(i, "desired"), ("des", i), convert.point_array)
+        self._listen(JointState, LEADER_REFERENCE, ("ref", 0), lambda m: convert.vector_arrays(m)[0])
+        self._needed = 2 * s.n + 1
+        self.sent = 0
+
+    def _listen(self, msg_type: type, topic: str, key: tuple, parse) -> None:
+        def callback(msg, key=key, parse=parse):
+            k = convert.stamp_ns(msg.header.stamp) // self.dt_ns
+            if k % MARKER_EVERY == 0:
+                self._pending[k][key] = parse(msg)
+                if len(self._pending[k]) == self._needed:
+                    self._publish(k, self._pending.pop(k))
+        self._subs.append(self.create_subscription(msg_type, topic, callback, profile_for(topic)))
+
+    def _publish(self, k: int, got: dict) -> None:
+        n = self.scenario.n
+        pos = np.array([got[("pos", i)] for i in range(n)])
+        des = np.array([got[("des", i)] for i in range(n)])
+        self.pub.publish(convert.formation_markers(k * self.dt_ns, pos, des, self.pairs, got[("ref", 0)],
+                                                   WORLD_FRAME, self.axis_length))
+        self.sent += 1
+
+    def matched(self) -> bool:
+        return self.pub.get_subscription_count() >= self._expected and all(
+            s.get_publisher_count() >= 1 for s in self._subs)
+
+    def report(self) -> dict[str, Any]:
+        return {"node": self.get_name(), "role": self.role, "sent": {MARKERS: self.sent}}
