@@ -93,6 +93,14 @@ def desired_states(xi: np.ndarray, dxi: np.ndarray, ddxi: np.ndarray, r_rel: np.
 def frame_positions(xi: np.ndarray, r_rel: np.ndarray) -> np.ndarray:
     """Positions r_c + R(delta) r_rel for a time series xi (K, 6) and offsets (n, 3) -> (K, n, 3)."""
     out = np.empty((xi.shape[0], r_rel.shape[0], 3))
-    for k in range(xi.shape[0]):
-        out[k] = xi[k, :3] + r_rel @ rotation(xi[k, 3:]).T
+    _frame_positions(np.ascontiguousarray(xi, dtype=float), np.ascontiguousarray(r_rel, dtype=float), out)
     return out
+
+
+@njit(cache=True)
+def _frame_positions(xi: np.ndarray, r_rel: np.ndarray, out: np.ndarray) -> None:
+    for k in range(xi.shape[0]):
+        rot = rotation(xi[k, 3:])
+        for i in range(r_rel.shape[0]):
+            for a in range(3):
+                out[k, i, a] = xi[k, a] + rot[a, 0] * r_rel[i, 0] + rot[a, 1] * r_rel[i, 1] + rot[a, 2] * r_rel[i, 2]

@@ -200,6 +200,25 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    import shlex
+
+    from uav_sim.scenario import load_scenario
+    from uav_sim.tuning import tune, write_tuned
+
+    for cfg in args.config:
+        load_scenario(cfg)  # bad scenarios stop here, with their one-line error
+    if args.workers < 1:
+        raise ConfigError("--workers", "", f"must be >= 1, got {args.workers}")
+    doc = tune(args.config, args.optimizer, args.budget, args.seed, args.pop_size, args.workers, args.quiet)
+    command = "uav-formation " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    path = write_tuned(doc, args.out, command)
+    t = doc["tuning"]
+    print(f"objective {t['objective']:.4g} (ref_pd {t['ref_pd_objective']:.4g}) after {t['rollouts']} rollouts "
+          f"in {t['wall_s']} s; wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="uav-formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -231,6 +250,18 @@ def build_parser() -> argparse.ArgumentParser:
     score.add_argument("bag", help="bag directory written by a lockstep or realtime run")
     score.add_argument("--json", action="store_true", help="one JSON object on stdout")
     score.set_defaults(func=_cmd_score)
+
+    tune = sub.add_parser("tune", help="tune the cooperation parameters by in-process rollouts")
+    tune.add_argument("--config", action="append", required=True, help="scenario YAML (repeat for several)")
+    tune.add_argument("--optimizer", default="aasca-robust",
+                      choices=("aasca", "aasca-robust", "de", "cmaes", "random"))
+    tune.add_argument("--budget", type=int, default=600, help="rollouts (objective evaluations)")
+    tune.add_argument("--seed", type=int, default=1)
+    tune.add_argument("--pop-size", type=int, default=20)
+    tune.add_argument("--workers", type=int, default=2, help="processes for the rollouts")
+    tune.add_argument("--out", required=True, help="tuned-parameter YAML to write")
+    tune.add_argument("--quiet", action="store_true", help="no progress bar")
+    tune.set_defaults(func=_cmd_tune)
 
     report = sub.add_parser("report", help="paper-style figures and a markdown report from bags")
     report.add_argument("bags", nargs="+", help="bag directories (runs of one scenario)")

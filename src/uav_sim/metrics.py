@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from uav_consensus.frames import frame_positions
 from uav_consensus.maxdist import global_zeta
@@ -76,14 +77,25 @@ def required_accelerations(xi_c: np.ndarray, dxi_c: np.ndarray, ddxi_c: np.ndarr
     acc = np.empty((steps, m, 3))
     a_pos = np.empty((steps, m, 3))
     a_neg = np.empty((steps, m, 3))
+    _required_kernel(np.ascontiguousarray(xi_c, dtype=float), np.ascontiguousarray(dxi_c, dtype=float),
+                     np.ascontiguousarray(ddxi_c, dtype=float), d_rel, vehicle_packed, acc, a_pos, a_neg)
+    return acc, a_pos, a_neg
+
+
+@njit(cache=True)
+def _required_kernel(xi_c, dxi_c, ddxi_c, d_rel, p, acc, a_pos, a_neg) -> None:
+    m = d_rel.shape[0]
     g = np.empty((3 * m, 6))
     h = np.empty(3 * m)
     v = np.empty((m, 3))
-    for k in range(steps):
+    for k in range(acc.shape[0]):
         affine_model(xi_c[k], dxi_c[k], d_rel, True, g, h, v)
-        acc[k] = (g @ ddxi_c[k + 1] + h).reshape(m, 3)
-        accel_limits(v, vehicle_packed, a_pos[k], a_neg[k])
-    return acc, a_pos, a_neg
+        for r in range(3 * m):
+            a = h[r]
+            for c in range(6):
+                a += g[r, c] * ddxi_c[k + 1, c]
+            acc[k, r // 3, r % 3] = a
+        accel_limits(v, p, a_pos[k], a_neg[k])
 
 
 def score(t: np.ndarray, pos: np.ndarray, r_d: np.ndarray, xi_r: np.ndarray,
