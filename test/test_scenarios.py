@@ -28,11 +28,24 @@ def test_reference_controller_keeps_the_formation_inside_the_limits(config):
 
 def test_paper_variants_order_as_in_the_paper():
     cfg = str(CONFIG / "paper.yaml")
-    r = {v: run_inproc(cfg, v, [], None) for v in ("no_ref", "ref_pd", "proposed")}
+    r = {v: run_inproc(cfg, v, [], None) for v in ("no_ref", "ref_pd")}
     assert r["ref_pd"]["recovery_time_s"] < r["no_ref"]["recovery_time_s"]
     assert r["ref_pd"]["max_interval_error_m"] < r["no_ref"]["max_interval_error_m"]
-    # without a tuned file, proposed is ref_pd
-    assert r["proposed"]["J_total"] == r["ref_pd"]["J_total"] and r["proposed"]["tuned"] is None
+
+
+def test_proposed_without_a_tuned_file_is_ref_pd():
+    cfg = str(CONFIG / "thesis.yaml")  # no `tuned:` key
+    a, b = run_inproc(cfg, "proposed", [], None), run_inproc(cfg, "ref_pd", [], None)
+    assert a["J_total"] == b["J_total"] and a["tuned"] is None
+
+
+def test_shipped_tuned_file_beats_hand_gains_on_the_tuning_objective():
+    from uav_sim.tuning import objective
+
+    cfg = str(CONFIG / "paper.yaml")
+    proposed, ref = run_inproc(cfg, "proposed", [], None), run_inproc(cfg, "ref_pd", [], None)
+    assert proposed["tuned"].endswith("tuned/paper.yaml")
+    assert objective(proposed) < objective(ref)
 
 
 def test_proposed_reads_a_tuned_file(tmp_path):
@@ -88,3 +101,19 @@ def test_scenario_round_trips_through_its_canonical_file(tmp_path, variant):
     again = load_scenario(dump_scenario(s, tmp_path / "resolved.yaml"))
     assert again.vehicle == s.vehicle and again.law == s.law and again.steps == s.steps
     assert (run(again).pos == run(s).pos).all()
+
+
+def test_tuned_file_does_not_lose_more_elsewhere_than_it_gains():
+    """Acceptance of issue 5: tuned on the paper scenario only; on scenarios it never saw it
+    may lose, but by less than it gains on its own."""
+    from pathlib import Path
+
+    from uav_sim.tuning import evaluate
+    from uav_sim.variants import read_tuned
+
+    params = read_tuned(Path(CONFIG / "tuned" / "paper.yaml"))
+    gain = evaluate([str(CONFIG / "paper.yaml")], None) - evaluate([str(CONFIG / "paper.yaml")], params)
+    assert gain > 0
+    for other in ("thesis.yaml", "examples/cube8_yaw_pitch.yaml", "examples/grid9_pitch.yaml"):
+        cfg = [str(CONFIG / other)]
+        assert evaluate(cfg, None) - evaluate(cfg, params) > -gain, other

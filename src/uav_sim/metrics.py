@@ -20,7 +20,7 @@ from uav_sim.vehicle import accel_limits
 METRIC_KEYS = (
     "whole_time_s", "whole_time_settled", "recovery_time_s", "recovery_settled",
     "max_interval_error_m", "min_separation_m", "separation_ok", "J_total", "rms_error_m",
-    "max_error_m", "final_error_m", "accel_violation_s", "max_accel_excess",
+    "max_error_m", "final_error_m", "final_task_error_m", "accel_violation_s", "max_accel_excess",
     "qp_infeasible_steps", "qp_active_steps",
 )
 
@@ -147,6 +147,7 @@ def score(t: np.ndarray, pos: np.ndarray, r_d: np.ndarray, xi_r: np.ndarray,
         "rms_error_m": float(np.sqrt(np.mean(err**2))),
         "max_error_m": float(e_max.max()),
         "final_error_m": float(e_max[-1]),
+        "final_task_error_m": float(task_err[-1]),
         "accel_violation_s": float(violating.sum() * dt),
         "max_accel_excess": float(max(excess.max(), 0.0)),
         "qp_infeasible_steps": int(np.sum(qp_status >= STATUS_RELAXED)),

@@ -5,7 +5,7 @@ consensus gain, reference PD gains, QP weights (translational / rotational), the
 authority margin and the horizontal position-controller gains.
 
 Objective, averaged over the given scenarios (lower is better):
-    J_total + 0.5 recovery_time_s + 0.5 whole_time_s (+ 10 if the task never settles)
+    J_total + 0.5 recovery_time_s + 0.5 whole_time_s + 10 final_task_error_m
     + 20 accel_violation_s                      (a second over the limits costs 20)
     + 0.05 qp_infeasible_steps
     + (10 + 500 (0.2 - min_separation_m))  if min_separation_m < 0.2 m
@@ -63,18 +63,18 @@ TUNERS = ("aasca", "aasca-robust", "de", "cmaes", "random")
 def to_params(u: np.ndarray) -> dict[str, Any]:
     """A point of the search box -> the tuned-parameter mapping `proposed` reads."""
     v = {d.key: d.value(x) for d, x in zip(SPACE, u, strict=True)}
-    params = {k: round(val, 6) for k, val in v.items() if not k.startswith("reference_ctrl.weights")}
-    params["reference_ctrl.weights"] = [round(v["reference_ctrl.weights.translation"], 6)] * 3 + \
-        [round(v["reference_ctrl.weights.rotation"], 6)] * 3
+    params = {k: val for k, val in v.items() if not k.startswith("reference_ctrl.weights")}
+    params["reference_ctrl.weights"] = [v["reference_ctrl.weights.translation"]] * 3 + \
+        [v["reference_ctrl.weights.rotation"]] * 3  # full precision: the file reproduces the rollout
     return params
 
 
 def objective(m: dict[str, Any]) -> float:
     """The tuning objective of one run's metrics (module docstring)."""
-    f = (m["J_total"] + 0.5 * m["recovery_time_s"] + 0.5 * m["whole_time_s"] + 20.0 * m["accel_violation_s"]
-         + 0.05 * m["qp_infeasible_steps"])
-    if not m["whole_time_settled"]:  # a reference slowed so much the task is never done
-        f += 10.0
+    # final_task_error_m: distance from the uncorrected task at the end, so slowing the
+    # reference (small J, task not done) does not pay
+    f = (m["J_total"] + 0.5 * m["recovery_time_s"] + 0.5 * m["whole_time_s"] + 10.0 * m["final_task_error_m"]
+         + 20.0 * m["accel_violation_s"] + 0.05 * m["qp_infeasible_steps"])
     if m["min_separation_m"] < 0.2:
         f += 10.0 + 500.0 * (0.2 - m["min_separation_m"])
     return float(f) if math.isfinite(f) else 1e9
@@ -146,11 +146,13 @@ def _run_family(name: str, f: Evaluator, box, budget: int, pop: int, seed: int) 
 
 def _run_de(f: Evaluator, box, budget: int, pop: int, seed: int) -> tuple[np.ndarray, float]:
     from scipy.optimize import differential_evolution
+    from scipy.stats import qmc
 
-    dim = len(box)
-    per_gen = max(5, pop // dim) * dim  # scipy's popsize is a multiplier of dim
-    maxiter = max(0, budget // per_gen - 1)
-    res = differential_evolution(lambda X: f(X.T), box, popsize=per_gen // dim, maxiter=maxiter, seed=seed,
+    lo, hi = np.array(box).T
+    pop = max(5, pop)  # scipy's minimum; an explicit initial population fixes the size
+    init = lo + qmc.LatinHypercube(d=len(box), seed=seed).random(pop) * (hi - lo)
+    maxiter = max(0, budget // pop - 1)  # evaluations: pop x (maxiter + 1) <= budget
+    res = differential_evolution(lambda X: f(X.T), box, init=init, maxiter=maxiter, seed=seed,
                                  polish=False, tol=0, atol=0, vectorized=True, updating="deferred")
     return res.x, float(res.fun)
 
@@ -204,7 +206,7 @@ def tune(configs: Sequence[str], optimizer: str, budget: int, seed: int, pop_siz
     return {
         "params": to_params(x),
         "tuning": {
-            "objective": round(fx, 6), "ref_pd_objective": round(baseline, 6), "optimizer": optimizer,
+            "objective": float(fx), "ref_pd_objective": float(baseline), "optimizer": optimizer,
             "budget": budget, "rollouts": f.nfev, "seed": seed, "pop_size": pop_size, "configs": list(configs),
             "wall_s": round(time.perf_counter() - t0, 1), "date": date.today().isoformat(),
             "space": {d.key: [d.low, d.high, "log" if d.log else "linear"] for d in SPACE},
