@@ -6,7 +6,7 @@ CLI    := $(VENV)/bin/uav-formation
 STAMP  := $(VENV)/.installed-stamp
 PYTEST_ARGS ?=
 
-.PHONY: setup demo test lint bench lock clean
+.PHONY: setup demo test lint bench bench-optimizers bench-tuners lock clean
 
 setup: $(STAMP)
 
@@ -33,9 +33,18 @@ bench: $(STAMP)
 	$(PY) benchmarks/engine_speed.py --out benchmarks/results/engine_speed.md
 	$(PY) benchmarks/graph_speed.py --out benchmarks/results/graph_speed.md
 
+# The optimiser benchmark of issue 5 (about 5 hours on 2 cores at the full protocol).
+bench-optimizers: $(STAMP)
+	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[ros,dev,bench]"
+	$(PY) benchmarks/optimizers.py --dims 10 30 --seeds 25 --out benchmarks/results/optimizers.md
+
+bench-tuners: $(STAMP)
+	$(PY) benchmarks/tuners.py --budget 300 --seeds 3 --out benchmarks/results/tuners.md
+
 # Refresh constraints.txt from the current environment (after changing dependencies).
 lock: $(STAMP)
 	@echo "# Pinned versions of every package \`make\` installs (regenerate with \`make lock\`)." > constraints.txt
+	$(PY) -m pip install --quiet --disable-pip-version-check -e ".[ros,dev,bench]"
 	$(PY) -m pip freeze --exclude-editable | grep -v '^uav-formation' >> constraints.txt
 	@echo "pip==26.3" >> constraints.txt
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 import yaml
 
+from conftest import CONFIG
 from uav_sim.cli import main, run_inproc
 from uav_sim.tuning import SPACE, objective, to_params
-from conftest import CONFIG
 
 LINE3 = str(CONFIG / "examples" / "line3.yaml")
 

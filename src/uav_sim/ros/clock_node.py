@@ -20,7 +20,7 @@ from uav_msgs_py import convert
 from uav_msgs_py.qos import profile_for
 from uav_msgs_py.topics import CLOCK, CLOCK_NODE, LEADER_REFERENCE, uav_topic
 from uav_sim.plan import expected_subscribers, mission_plan
-from uav_sim.scenario import load_scenario
+from uav_sim.ros.node_params import mission_parameters
 
 
 class ClockNode(Node):
@@ -28,9 +28,7 @@ class ClockNode(Node):
 
     def __init__(self, name: str = CLOCK_NODE, **kwargs: Any):
         super().__init__(name, **kwargs)
-        self.declare_parameter("scenario_file", "")
-        self.declare_parameter("mode", "lockstep")
-        self.scenario = load_scenario(self.get_parameter("scenario_file").value)
+        self.scenario, _, _ = mission_parameters(self)
         self.steps = self.scenario.steps
         self.dt_ns = convert.dt_ns(self.scenario.dt)
         self._expected = expected_subscribers(mission_plan(self.scenario, "lockstep"))[CLOCK]

@@ -23,7 +23,7 @@ from uav_msgs_py.qos import profile_for
 from uav_msgs_py.topics import LEADER_REFERENCE, MARKER_EVERY, MARKERS, VIEW_NODE, WORLD_FRAME, uav_topic
 from uav_sim.metrics import adjacent_pairs
 from uav_sim.plan import expected_subscribers, mission_plan
-from uav_sim.scenario import load_scenario
+from uav_sim.ros.node_params import mission_parameters
 
 
 class FormationViewNode(Node):
@@ -31,10 +31,7 @@ class FormationViewNode(Node):
 
     def __init__(self, name: str = VIEW_NODE, **kwargs: Any):
         super().__init__(name, **kwargs)
-        self.declare_parameter("scenario_file", "")
-        self.declare_parameter("mode", "lockstep")
-        self.scenario = load_scenario(self.get_parameter("scenario_file").value)
-        self.mode = self.get_parameter("mode").value
+        self.scenario, self.mode, _ = mission_parameters(self)
         s = self.scenario
         self.dt_ns = convert.dt_ns(s.dt)
         self.pairs = adjacent_pairs(s.formation)

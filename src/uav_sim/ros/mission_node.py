@@ -24,7 +24,7 @@ from uav_msgs_py import convert
 from uav_msgs_py.qos import profile_for
 from uav_msgs_py.topics import CLOCK
 from uav_sim.plan import expected_subscribers, mission_plan
-from uav_sim.scenario import Scenario, load_scenario
+from uav_sim.ros.node_params import mission_parameters
 
 Parser = Callable[[Any], tuple | None]  # message -> payload, or None when invalid
 
@@ -39,11 +39,7 @@ class MissionNode(Node):
 
     def __init__(self, name: str, **kwargs: Any):
         super().__init__(name, **kwargs)
-        self.declare_parameter("scenario_file", "")
-        self.declare_parameter("mode", "lockstep")
-        path = self.get_parameter("scenario_file").value
-        self.mode = self.get_parameter("mode").value
-        self.scenario: Scenario = load_scenario(path)
+        self.scenario, self.mode, _ = mission_parameters(self)
         self.steps = self.scenario.steps
         self.dt_ns = convert.dt_ns(self.scenario.dt)
         plan = mission_plan(self.scenario, self.mode)

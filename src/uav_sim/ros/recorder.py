@@ -22,7 +22,7 @@ from uav_msgs_py.qos import profile_for
 from uav_msgs_py.topics import RECORDER_NODE, expected_messages
 from uav_sim.plan import topic_types
 from uav_sim.ros.message_types import message_class
-from uav_sim.scenario import load_scenario
+from uav_sim.ros.node_params import mission_parameters
 
 SCENARIO_FILE = "scenario.yaml"
 _STAMP = struct.Struct("<iI")
@@ -51,12 +51,8 @@ class RecorderNode(Node):
 
     def __init__(self, name: str = RECORDER_NODE, **kwargs: Any):
         super().__init__(name, **kwargs)
-        self.declare_parameter("scenario_file", "")
-        self.declare_parameter("mode", "lockstep")
+        self.scenario, self.mode, scenario_file = mission_parameters(self)
         self.declare_parameter("bag", "")
-        scenario_file = self.get_parameter("scenario_file").value
-        self.mode = self.get_parameter("mode").value
-        self.scenario = load_scenario(scenario_file)
         self.bag = Path(self.get_parameter("bag").value)
         self.topics = topic_types(self.scenario, self.mode)
         typestore = get_typestore(Stores.ROS2_JAZZY)

@@ -1,0 +1,15 @@
+"""The parameters every mission node reads: the resolved scenario file and the time mode."""
+
+from __future__ import annotations
+
+from rclpy.node import Node
+
+from uav_sim.scenario import Scenario, load_scenario
+
+
+def mission_parameters(node: Node) -> tuple[Scenario, str, str]:
+    """Declare and read `scenario_file` and `mode`; returns (scenario, mode, scenario_file)."""
+    node.declare_parameter("scenario_file", "")
+    node.declare_parameter("mode", "lockstep")
+    path = node.get_parameter("scenario_file").value
+    return load_scenario(path), node.get_parameter("mode").value, path
