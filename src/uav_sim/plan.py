@@ -17,7 +17,6 @@ from uav_msgs_py.topics import (
     LEADER_DESIRED,
     LEADER_NODE,
     LEADER_REFERENCE,
-    LEADER_TOPICS,
     MARKERS,
     RECORDER_NODE,
     UAV_KINDS,
@@ -85,5 +84,3 @@ def expected_subscribers(plan: list[NodePlan]) -> Counter:
 def topic_types(s: Scenario, mode: str) -> dict[str, str]:
     return all_topics(s.n, mode == "lockstep")
 
-
-__all__ = ["MODES", "ROLES", "NodePlan", "mission_plan", "expected_subscribers", "topic_types", "LEADER_TOPICS"]

@@ -13,7 +13,7 @@ Schema (keys marked * are required; the rest have the defaults shown in config/R
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -452,10 +452,6 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None,
         key, value = parse_override(text)
         set_path(data, key, value)
     return parse_scenario(data, str(path), path.parent)
-
-
-def with_settings(s: Scenario, **changes: Any) -> Scenario:
-    return replace(s, **changes)
 
 
 def _plain(v: Any) -> Any:
