@@ -10,8 +10,9 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from uav_msgs_py import convert
-from uav_msgs_py.qos import DATA_QOS, describe, profile_for
+from uav_msgs_py.qos import DATA_QOS, qos_for
 from uav_msgs_py.topics import CLOCK, LEADER_REFERENCE, MARKERS, UAV_KINDS, all_topics, uav_name, uav_topic
+from uav_sim.ros.qos_profiles import profile_for
 
 rng = np.random.default_rng(7)
 
@@ -76,8 +77,11 @@ def test_topic_names_and_qos():
     assert topics[MARKERS] == "visualization_msgs/msg/MarkerArray"
     assert CLOCK not in all_topics(6, lockstep=False)
     assert topics[LEADER_REFERENCE] == "sensor_msgs/msg/JointState"
-    assert describe(profile_for("/uav_1/state")) == describe(DATA_QOS)
-    assert describe(DATA_QOS) == {"history": "keep_last", "depth": 1000, "reliability": "reliable",
+    assert qos_for("/uav_1/state") == DATA_QOS
+    assert DATA_QOS.as_dict() == {"history": "keep_last", "depth": 1000, "reliability": "reliable",
                                   "durability": "volatile"}
+    p = profile_for("/uav_1/state")
+    assert (p.depth, p.reliability.name, p.durability.name, p.history.name) == (
+        1000, "RELIABLE", "VOLATILE", "KEEP_LAST")
     with pytest.raises(KeyError):
         uav_topic(0, "battery")

@@ -17,10 +17,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from uav_msgs_py import convert
-from uav_msgs_py.qos import profile_for
 from uav_msgs_py.topics import CLOCK, CLOCK_NODE, LEADER_REFERENCE, uav_topic
 from uav_sim.plan import expected_subscribers, mission_plan
 from uav_sim.ros.node_params import mission_parameters
+from uav_sim.ros.qos_profiles import profile_for
 
 
 class ClockNode(Node):

@@ -19,11 +19,11 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from uav_msgs_py import convert
-from uav_msgs_py.qos import profile_for
 from uav_msgs_py.topics import LEADER_REFERENCE, MARKER_EVERY, MARKERS, VIEW_NODE, WORLD_FRAME, uav_topic
 from uav_sim.metrics import adjacent_pairs
 from uav_sim.plan import expected_subscribers, mission_plan
 from uav_sim.ros.node_params import mission_parameters
+from uav_sim.ros.qos_profiles import profile_for
 
 
 class FormationViewNode(Node):

@@ -21,10 +21,10 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from uav_msgs_py import convert
-from uav_msgs_py.qos import profile_for
 from uav_msgs_py.topics import CLOCK
 from uav_sim.plan import expected_subscribers, mission_plan
 from uav_sim.ros.node_params import mission_parameters
+from uav_sim.ros.qos_profiles import profile_for
 
 Parser = Callable[[Any], tuple | None]  # message -> payload, or None when invalid
 

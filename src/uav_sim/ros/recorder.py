@@ -18,11 +18,12 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from uav_msgs_py.qos import profile_for
+from uav_msgs_py.qos import qos_for
 from uav_msgs_py.topics import RECORDER_NODE, expected_messages
 from uav_sim.plan import topic_types
 from uav_sim.ros.message_types import message_class
 from uav_sim.ros.node_params import mission_parameters
+from uav_sim.ros.qos_profiles import profile_for
 
 SCENARIO_FILE = "scenario.yaml"
 _STAMP = struct.Struct("<iI")
@@ -30,10 +31,10 @@ _STAMP = struct.Struct("<iI")
 
 def bag_qos(topic: str) -> Qos:
     """The rosbags form of the QoS the project offers on a topic."""
-    p = profile_for(topic)
+    q = qos_for(topic)
     zero = QosTime(0, 0)
-    return Qos(QosHistory[p.history.name], p.depth, QosReliability[p.reliability.name],
-               QosDurability[p.durability.name], zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+    return Qos(QosHistory[q.history.upper()], q.depth, QosReliability[q.reliability.upper()],
+               QosDurability[q.durability.upper()], zero, zero, QosLiveliness.AUTOMATIC, zero, False)
 
 
 def header_stamp_ns(data: bytes | memoryview) -> int:
