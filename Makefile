@@ -36,7 +36,8 @@ bench: $(STAMP)
 # The optimiser benchmark of issue 5 (about 5 hours on 2 cores at the full protocol).
 bench-optimizers: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[ros,dev,bench]"
-	$(PY) benchmarks/optimizers.py --dims 10 30 --seeds 25 --out benchmarks/results/optimizers.md
+	$(PY) benchmarks/optimizers.py --dims 10 30 --seeds 25 --out benchmarks/results/optimizers.md \
+		--cache benchmarks/results/optimizer_runs.jsonl
 
 bench-tuners: $(STAMP)
 	$(PY) benchmarks/tuners.py --budget 300 --seeds 3 --out benchmarks/results/tuners.md

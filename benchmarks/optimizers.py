@@ -3,6 +3,11 @@ scipy's differential evolution, CMA-ES (BIPOP restarts) and random search.
 
     python benchmarks/optimizers.py [--dims 10 30] [--seeds 25] [--budget-factor 10000]
                                     [--workers 2] [--out benchmarks/results/optimizers.md]
+                                    [--cache benchmarks/results/optimizer_runs.jsonl]
+
+Every finished run is appended to the cache (JSON lines) as it completes, and runs
+already in the cache are not repeated: the full protocol (about 5 hours on 2 cores) can
+be run in pieces, across sessions, and the table made from whatever is complete.
 
 Shifted and rotated test functions on [-100, 100]^D (own implementations; shift vector and
 rotation from the seed, the same for every optimiser of a seed). Reported per function
@@ -18,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import json
 import multiprocessing as mp
 import platform
 import sys
@@ -173,6 +179,8 @@ def main() -> int:
     ap.add_argument("--functions", nargs="+", default=list(FUNCTIONS))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--cache", default=None, help="JSON-lines file of finished runs (read, then appended)")
+    ap.add_argument("--report-only", action="store_true", help="make the table from the cache, run nothing")
     args = ap.parse_args()
     from tqdm import tqdm
 
@@ -185,11 +193,30 @@ def main() -> int:
     t0 = time.perf_counter()
     results = {}
     overhead = defaultdict(list)
+    cache = Path(args.cache) if args.cache else None
+    if cache and cache.exists():
+        for line in cache.read_text().splitlines():
+            r = json.loads(line)
+            key = (r["opt"], r["fn"], r["dim"], r["seed"], r["shifted"])
+            if r["budget"] == args.budget_factor * r["dim"]:
+                results[key] = r["best"]
+                overhead[r["opt"]].append(r["overhead"])
+    todo = [] if args.report_only else [t for t in tasks if t[:5] not in results]
+    print(f"{len(tasks) - len(todo)} runs from the cache, {len(todo)} to run", file=sys.stderr)
     with mp.get_context("fork").Pool(args.workers) as pool:
-        for task, best, nfev, ovh in tqdm(pool.imap_unordered(one, tasks), total=len(tasks), file=sys.stderr):
+        for task, best, nfev, ovh in tqdm(pool.imap_unordered(one, todo), total=len(todo), file=sys.stderr):
             results[task[:5]] = best
             overhead[task[0]].append(ovh)
             assert nfev <= task[5], f"{task[0]} overspent its budget"
+            if cache:
+                with cache.open("a") as f:
+                    f.write(json.dumps({"opt": task[0], "fn": task[1], "dim": task[2], "seed": task[3],
+                                        "shifted": task[4], "budget": task[5], "best": best, "nfev": nfev,
+                                        "overhead": ovh}) + "\n")
+    missing = [t for t in tasks if t[:5] not in results]
+    if missing:
+        print(f"{len(missing)} runs still missing: the table is not made yet", file=sys.stderr)
+        return 1
     text = report(args, results, overhead, time.perf_counter() - t0)
     print(text)
     if args.out:
