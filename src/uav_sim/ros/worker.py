@@ -69,12 +69,12 @@ def make_executor(kind: str):
 
 
 class Control:
-    """Commands from stdin (and signals), read on a thread, acted on by the executor loop."""
+    """Commands from stdin (and signals), read on a thread; the worker's 20 ms poll timer
+    acts on them, so no guard condition is needed (the EventsExecutor supports none)."""
 
-    def __init__(self, wake):
+    def __init__(self):
         self.start_at: float | None = None
         self.stop = False
-        self._wake = wake
         threading.Thread(target=self._read, daemon=True).start()
 
     def _read(self) -> None:
@@ -86,13 +86,10 @@ class Control:
                 self.start_at = float(parts[1]) if len(parts) > 1 else time.time()
             elif parts[0] == "STOP":
                 self.stop = True
-            self._wake()
         self.stop = True  # orchestrator gone: stop rather than run headless
-        self._wake()
 
     def on_signal(self, *_: Any) -> None:
         self.stop = True
-        self._wake()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -118,9 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     executor = make_executor(args.executor)
     for node in nodes:
         executor.add_node(node)
-    # a 20 ms wall-clock poll timer acts on commands, so no guard condition is needed (the
-    # EventsExecutor supports none)
-    control = Control(lambda: None)
+    control = Control()
     signal.signal(signal.SIGTERM, control.on_signal)
     signal.signal(signal.SIGINT, control.on_signal)
 
