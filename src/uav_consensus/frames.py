@@ -58,12 +58,16 @@ def euler_rate_matrix_dot(delta: np.ndarray, ddelta: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = np.empty(3)
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
-    return out
+def matvec3(m: np.ndarray, x0: float, x1: float, x2: float) -> tuple[float, float, float]:
+    """m @ x for a 3x3 m, as a tuple: no BLAS call and no heap array in the hot loops."""
+    return (m[0, 0] * x0 + m[0, 1] * x1 + m[0, 2] * x2,
+            m[1, 0] * x0 + m[1, 1] * x1 + m[1, 2] * x2,
+            m[2, 0] * x0 + m[2, 1] * x1 + m[2, 2] * x2)
+
+
+@njit(cache=True)
+def cross3(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> tuple[float, float, float]:
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
 @njit(cache=True)
@@ -77,17 +81,22 @@ def desired_states(xi: np.ndarray, dxi: np.ndarray, ddxi: np.ndarray, r_rel: np.
     """
     for i in range(xi.shape[0]):
         delta = xi[i, 3:]
-        off = rotation(delta) @ r_rel[i]
+        rot = rotation(delta)
         w = euler_rate_matrix(delta)
-        omega = w @ dxi[i, 3:]
-        omega_dot = w @ ddxi[i, 3:] + euler_rate_matrix_dot(delta, dxi[i, 3:]) @ dxi[i, 3:]
-        w_off = cross(omega, off)
-        centripetal = cross(omega, w_off)
-        tangential = cross(omega_dot, off)
-        for j in range(3):
-            r_d[i, j] = xi[i, j] + off[j]
-            v_d[i, j] = dxi[i, j] + w_off[j]
-            a_d[i, j] = ddxi[i, j] + tangential[j] + centripetal[j]
+        wd = euler_rate_matrix_dot(delta, dxi[i, 3:])
+        o0, o1, o2 = matvec3(rot, r_rel[i, 0], r_rel[i, 1], r_rel[i, 2])
+        m0, m1, m2 = matvec3(w, dxi[i, 3], dxi[i, 4], dxi[i, 5])  # omega
+        p0, p1, p2 = matvec3(w, ddxi[i, 3], ddxi[i, 4], ddxi[i, 5])
+        q0, q1, q2 = matvec3(wd, dxi[i, 3], dxi[i, 4], dxi[i, 5])
+        n0, n1, n2 = p0 + q0, p1 + q1, p2 + q2  # omega'
+        f0, f1, f2 = cross3(m0, m1, m2, o0, o1, o2)  # omega x off
+        c0, c1, c2 = cross3(m0, m1, m2, f0, f1, f2)  # centripetal
+        t0, t1, t2 = cross3(n0, n1, n2, o0, o1, o2)  # tangential
+        r_d[i, 0], r_d[i, 1], r_d[i, 2] = xi[i, 0] + o0, xi[i, 1] + o1, xi[i, 2] + o2
+        v_d[i, 0], v_d[i, 1], v_d[i, 2] = dxi[i, 0] + f0, dxi[i, 1] + f1, dxi[i, 2] + f2
+        a_d[i, 0] = ddxi[i, 0] + t0 + c0
+        a_d[i, 1] = ddxi[i, 1] + t1 + c1
+        a_d[i, 2] = ddxi[i, 2] + t2 + c2
 
 
 def frame_positions(xi: np.ndarray, r_rel: np.ndarray) -> np.ndarray:

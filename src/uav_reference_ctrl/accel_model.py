@@ -12,7 +12,7 @@ import itertools
 import numpy as np
 from numba import njit
 
-from uav_consensus.frames import cross, euler_rate_matrix, euler_rate_matrix_dot, rotation
+from uav_consensus.frames import cross3, euler_rate_matrix, euler_rate_matrix_dot, matvec3, rotation
 
 EXTREME_POINT_MODES = ("box8", "corners2")
 
@@ -65,11 +65,14 @@ def affine_model(xi: np.ndarray, dxi: np.ndarray, d_rel: np.ndarray, rotate: boo
     ddelta = dxi[3:]
     w = euler_rate_matrix(delta)
     wd = euler_rate_matrix_dot(delta, ddelta)
-    omega = w @ ddelta
-    wdd = wd @ ddelta
+    m0, m1, m2 = matvec3(w, ddelta[0], ddelta[1], ddelta[2])  # omega
+    e0, e1, e2 = matvec3(wd, ddelta[0], ddelta[1], ddelta[2])  # W' delta'
     rot = rotation(delta)
     for p in range(d_rel.shape[0]):
-        d = rot @ d_rel[p] if rotate else d_rel[p].copy()
+        if rotate:
+            d0, d1, d2 = matvec3(rot, d_rel[p, 0], d_rel[p, 1], d_rel[p, 2])
+        else:
+            d0, d1, d2 = d_rel[p, 0], d_rel[p, 1], d_rel[p, 2]
         # -[d]x W : column k is -(d x W[:, k]) = W[:, k] x d
         base = 3 * p
         for r in range(3):
@@ -77,15 +80,13 @@ def affine_model(xi: np.ndarray, dxi: np.ndarray, d_rel: np.ndarray, rotate: boo
                 g_out[base + r, c] = 0.0
             g_out[base + r, r] = 1.0
         for k in range(3):
-            col = cross(w[:, k].copy(), d)
-            for r in range(3):
-                g_out[base + r, 3 + k] = col[r]
-        t1 = cross(wdd, d)
-        t2 = cross(omega, cross(omega, d))
-        wv = cross(omega, d)
-        for r in range(3):
-            h_out[base + r] = t1[r] + t2[r]
-            v_out[p, r] = dxi[r] + wv[r]
+            c0, c1, c2 = cross3(w[0, k], w[1, k], w[2, k], d0, d1, d2)
+            g_out[base, 3 + k], g_out[base + 1, 3 + k], g_out[base + 2, 3 + k] = c0, c1, c2
+        t0, t1, t2 = cross3(e0, e1, e2, d0, d1, d2)
+        v0, v1, v2 = cross3(m0, m1, m2, d0, d1, d2)  # omega x d
+        u0, u1, u2 = cross3(m0, m1, m2, v0, v1, v2)  # omega x (omega x d)
+        h_out[base], h_out[base + 1], h_out[base + 2] = t0 + u0, t1 + u1, t2 + u2
+        v_out[p, 0], v_out[p, 1], v_out[p, 2] = dxi[0] + v0, dxi[1] + v1, dxi[2] + v2
 
 
 def point_accelerations(xi: np.ndarray, dxi: np.ndarray, ddxi: np.ndarray,

@@ -107,6 +107,33 @@ def correction_bounds(xi: np.ndarray, dxi: np.ndarray, zeta: np.ndarray, u_r: np
     return active
 
 
+@njit(cache=True)
+def distinct_rows(pts: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                  g_out: np.ndarray, lo_out: np.ndarray, hi_out: np.ndarray) -> int:
+    """Copy the constraint rows of the distinct extreme points; returns the row count.
+
+    Coincident points give identical rows (same G, same limits at the same velocity): a
+    planar or line formation has 4 or 6 of its 8 box vertices twice. Dropping the copies
+    leaves the QP's solution unchanged and its KKT system smaller.
+    """
+    n = 0
+    for p in range(pts.shape[0]):
+        seen = False
+        for q in range(p):
+            if pts[q, 0] == pts[p, 0] and pts[q, 1] == pts[p, 1] and pts[q, 2] == pts[p, 2]:
+                seen = True
+                break
+        if seen:
+            continue
+        for r in range(3 * p, 3 * p + 3):
+            for c in range(6):
+                g_out[n, c] = g[r, c]
+            lo_out[n] = lo[r]
+            hi_out[n] = hi[r]
+            n += 1
+    return n
+
+
 class VirtualLeader:
     """State (xi_c, xi_c', integral) and one step of the reference controller."""
 
@@ -117,7 +144,7 @@ class VirtualLeader:
         self.xi = np.array(xi0, dtype=float)
         self.dxi = np.zeros(6) if dxi0 is None else np.array(dxi0, dtype=float)
         self.integral = np.zeros(6)
-        self._qp: CorrectionQP | None = None  # built on first need: cheap runs never pay for OSQP
+        self._qps: dict[int, CorrectionQP] = {}  # per row count, built on first need
         self._n_points = 8 if settings.extreme_points == "box8" else 2
         m = self._n_points
         self._g = np.empty((3 * m, 6))
@@ -128,26 +155,36 @@ class VirtualLeader:
         self._pts = np.empty((m, 3))
         self._lo = np.empty(3 * m)
         self._hi = np.empty(3 * m)
+        self._g_rows = np.empty((3 * m, 6))  # the rows of distinct points only
+        self._lo_rows = np.empty(3 * m)
+        self._hi_rows = np.empty(3 * m)
+        self._u_r = np.empty(6)  # step outputs: reused, valid until the next step
+        self._c_a = np.zeros(6)
+        self._ddxi_c = np.empty(6)
         self.qp_solves = 0
         self.qp_infeasible = 0
 
     def prepare(self) -> None:
         """Set OSQP up now (a node does this before its first, timed, step)."""
-        self._qp_solver()
+        self._qp_solver(3 * self._n_points)
 
-    def _qp_solver(self) -> CorrectionQP:
-        if self._qp is None:
-            self._qp = CorrectionQP(self.settings.weights, 3 * self._n_points)
-        return self._qp
+    def _qp_solver(self, n_rows: int) -> CorrectionQP:
+        qp = self._qps.get(n_rows)
+        if qp is None:
+            qp = self._qps[n_rows] = CorrectionQP(self.settings.weights, n_rows)
+        return qp
 
     def step(self, dt: float, xi_r: np.ndarray, dxi_r: np.ndarray, ddxi_r: np.ndarray,
              zeta: np.ndarray) -> LeaderOutput:
-        """Advance (xi_c, xi_c') by dt from the reference at the start of the period."""
+        """Advance (xi_c, xi_c') by dt from the reference at the start of the period.
+
+        The output's arrays are buffers of this object, overwritten by the next step.
+        """
         s = self.settings
-        u_r = np.empty(6)
+        u_r, ddxi_c = self._u_r, self._ddxi_c
         pd_command(xi_r, dxi_r, ddxi_r, self.xi, self.dxi, self.integral, s.kp, s.kd, s.ki, u_r)
         c_a, status = self._correction(u_r, zeta)
-        ddxi_c = u_r + c_a
+        np.add(u_r, c_a, out=ddxi_c)
         integrate(self.xi, self.dxi, self.integral, xi_r, ddxi_c, dt)
         return LeaderOutput(ddxi_c, u_r, c_a, status)
 
@@ -157,10 +194,14 @@ class VirtualLeader:
                                    s.include_origin, s.rotate_offsets, s.drag_at_point,
                                    s.limit_margin, s.trigger_margin, self._pts, self._g, self._h,
                                    self._v, self._a_pos, self._a_neg, self._lo, self._hi)
+        c_a = self._c_a
         if not active:
-            return np.zeros(6), STATUS_INACTIVE
-        res = self._qp_solver().solve(self._g, self._lo, self._hi)
+            c_a.fill(0.0)
+            return c_a, STATUS_INACTIVE
+        n = distinct_rows(self._pts, self._g, self._lo, self._hi, self._g_rows, self._lo_rows, self._hi_rows)
+        res = self._qp_solver(n).solve(self._g_rows[:n], self._lo_rows[:n], self._hi_rows[:n])
         self.qp_solves += 1
         if res.status >= 2:
             self.qp_infeasible += 1
-        return res.c_a, res.status
+        c_a[:] = res.c_a
+        return c_a, res.status

@@ -123,7 +123,7 @@ class Evaluator:
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         X = np.atleast_2d(X)
-        out = np.array(self.pool.map(_eval_point, list(X)) if self.pool else [_eval_point(x) for x in X])
+        out = np.array(self.pool.map(_eval_point, list(X), chunksize=1) if self.pool else [_eval_point(x) for x in X])
         self.nfev += len(X)
         if self.progress is not None:
             self.progress.update(len(X))
