@@ -7,7 +7,6 @@ localhost; the `no_strays` fixture kills whatever a failed test left behind.
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -17,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import CONFIG
+from conftest import CONFIG, alive
 from uav_msgs_py.topics import all_topics, expected_messages
 from uav_sim.bagio import read_bag, score_bag
 from uav_sim.cli import main, run_inproc
@@ -27,31 +26,6 @@ from uav_sim.variants import load_variant
 
 LINE3 = CONFIG / "examples" / "line3.yaml"
 PAPER = CONFIG / "paper.yaml"
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie is gone for every purpose but its process-table entry
-        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
-    except OSError:
-        return False
-
-
-@pytest.fixture
-def no_strays(tmp_path):
-    """Yield a bag path; afterwards assert no process of the run is left (and kill any)."""
-    bag = tmp_path / "bag"
-    yield bag
-    info = bag.with_name("bag.run") / "run.json"
-    if info.exists():
-        pids = json.loads(info.read_text())["pids"].values()
-        strays = [p for p in pids if _alive(p)]
-        for p in strays:
-            os.killpg(p, signal.SIGKILL)
-        assert not strays, f"processes left running: {strays}"
 
 
 def run_graph(capsys, mode: str, config: Path, variant: str, bag: Path, *extra: str) -> dict:
@@ -168,4 +142,4 @@ def test_sigint_mid_run_leaves_a_readable_bag(tmp_path):
         n = sum(1 for _ in reader.messages())
     assert 0 < n < 28 * 1201  # some, not all: the mission was cut short
     pids = json.loads(run_json.read_text())["pids"].values()
-    assert not [p for p in pids if _alive(p)]
+    assert not [p for p in pids if alive(p)]

@@ -219,6 +219,87 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _target(args: argparse.Namespace):
+    from uav_sim.ros.inspect import resolve_target
+
+    return resolve_target(args.domain, args.run, args.discovery)
+
+
+def _cmd_topic(args: argparse.Namespace) -> int:
+    from uav_sim.ros import inspect as ins
+
+    target = _target(args)
+    out = sys.stdout
+    with ins.inspector(target) as insp:
+        if args.topic_command == "list":
+            for name, types in ins.topics(insp, args.include_hidden):
+                print(f"{name} [{', '.join(types)}]" if args.show_types else name)
+        elif args.topic_command == "info":
+            print("\n".join(ins.topic_info(insp, args.topic, args.verbose, args.wait)).rstrip())
+        elif args.topic_command == "echo":
+            count = 1 if args.once else args.count
+            n = ins.echo(insp, args.topic, args.field, count, args.timeout, out.write, args.wait)
+            out.flush()
+            if count is not None and n < count:
+                print(f"uav-formation: {args.topic}: {n} of {count} messages before the timeout", file=sys.stderr)
+                return 1
+        else:  # hz
+            if args.window < 2:
+                raise ConfigError("--window", "", f"must be >= 2, got {args.window}")
+            st = ins.hz(insp, args.topic, args.window, args.duration, lambda t: (out.write(t), out.flush()),
+                        args.wait)
+            if st is None:
+                print(f"uav-formation: {args.topic}: fewer than 3 messages received", file=sys.stderr)
+                return 1
+    return 0
+
+
+def _cmd_node(args: argparse.Namespace) -> int:
+    from uav_sim.ros import inspect as ins
+
+    with ins.inspector(_target(args)) as insp:
+        for name in ins.nodes(insp, args.include_hidden):
+            print(name)
+    return 0
+
+
+def _cmd_graph(args: argparse.Namespace) -> int:
+    import json as _json
+
+    from uav_sim.ros import inspect as ins
+    from uav_sim.scenario import load_scenario
+
+    target = _target(args)
+    mode = args.graph_mode
+    if args.config:
+        scenario = load_scenario(args.config)
+    elif target.run_dir is not None:
+        scenario = load_scenario(target.run_dir / "scenario.yaml")
+        info = _json.loads((target.run_dir / "run.json").read_text())
+        mode = mode or info.get("mode")
+    else:
+        raise ConfigError("graph", "", f"no run directory of domain {target.domain} found; pass --config or --run")
+    mode = mode or "lockstep"
+    from uav_sim.plan import mission_plan
+
+    with ins.inspector(target, {p.name for p in mission_plan(scenario, mode)}) as insp:
+        diff = ins.compare_links(ins.expected_links(scenario, mode), ins.live_links(insp))
+    if args.json:
+        print(_json.dumps({"domain": target.domain, "ok": diff.ok, "absent": diff.absent, "extra": diff.extra,
+                           "links": {u: {"heard": h, "missing": m, "unexpected": x} for u, h, m, x in diff.rows}},
+                          indent=2))
+    else:
+        print("\n".join(ins.format_graph(diff, target.domain)))
+    return 0 if diff.ok else 1
+
+
+def inspect_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--domain", type=int, help="ROS_DOMAIN_ID of the mission (default: --run, $ROS_DOMAIN_ID, "
+                                               "or the newest live run under ./runs)")
+    p.add_argument("--run", help="run directory of the mission (runs/<bag>.run); its run.json names the domain")
+    p.add_argument("--discovery", choices=("localhost", "subnet"), help="discovery range (default: the run's)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="uav-formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -267,6 +348,44 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("bags", nargs="+", help="bag directories (runs of one scenario)")
     report.add_argument("--out", required=True, help="folder for report.md and the PNG figures")
     report.set_defaults(func=_cmd_report)
+
+    topic = sub.add_parser("topic", help="inspect the topics of a running mission (like ros2 topic)")
+    tsub = topic.add_subparsers(dest="topic_command", required=True)
+    t_list = tsub.add_parser("list", help="topic names")
+    t_list.add_argument("-t", "--show-types", action="store_true", help="with their message types")
+    t_list.add_argument("--include-hidden", action="store_true", help="also topics with a '_' name part")
+    t_echo = tsub.add_parser("echo", help="print messages as YAML")
+    t_echo.add_argument("topic")
+    t_echo.add_argument("--once", action="store_true", help="one message, then exit")
+    t_echo.add_argument("--count", type=int, help="this many messages, then exit")
+    t_echo.add_argument("--field", help="print only this field, e.g. pose.pose.position or position.0")
+    t_echo.add_argument("--timeout", type=float, help="give up after this many seconds")
+    t_hz = tsub.add_parser("hz", help="receive rate and period statistics")
+    t_hz.add_argument("topic")
+    t_hz.add_argument("--window", type=int, default=10000, help="messages in the statistics window")
+    t_hz.add_argument("--duration", type=float, help="stop after this many seconds (default: Ctrl-C)")
+    t_info = tsub.add_parser("info", help="type, publisher and subscription counts, QoS")
+    t_info.add_argument("topic")
+    t_info.add_argument("-v", "--verbose", action="store_true", help="every endpoint with its QoS")
+    for p in (t_list, t_echo, t_hz, t_info):
+        inspect_options(p)
+        p.add_argument("--wait", type=float, default=6.0, help="seconds to wait for the topic to appear")
+        p.set_defaults(func=_cmd_topic)
+
+    node = sub.add_parser("node", help="inspect the nodes of a running mission (like ros2 node)")
+    nsub = node.add_subparsers(dest="node_command", required=True)
+    n_list = nsub.add_parser("list", help="node names")
+    n_list.add_argument("--include-hidden", action="store_true")
+    inspect_options(n_list)
+    n_list.set_defaults(func=_cmd_node)
+
+    graph = sub.add_parser("graph", help="the live consensus graph against the scenario's edges")
+    inspect_options(graph)
+    graph.add_argument("--config", help="scenario to compare with (default: the run directory's)")
+    graph.add_argument("--mode", dest="graph_mode", choices=("lockstep", "realtime"),
+                       help="mission mode (default: the run's)")
+    graph.add_argument("--json", action="store_true", help="the comparison as JSON instead of text")
+    graph.set_defaults(func=_cmd_graph)
     return parser
 
 

@@ -167,7 +167,13 @@ class Mission:
         info = {"domain": self.domain, "mode": self.mode, "discovery": self.discovery, "bag": str(self.bag),
                 "executor": self.executor, "pids": {w.name: w.proc.pid for w in self.workers},
                 "nodes": {w.name: w.nodes for w in self.workers}, **self.extra_info}
-        (self.run_dir / "run.json").write_text(json.dumps(info, indent=2))
+        self._write_info(info)
+
+    def _write_info(self, info: dict[str, Any]) -> None:
+        self.info = info
+        tmp = self.run_dir / "run.json.tmp"
+        tmp.write_text(json.dumps(info, indent=2))
+        tmp.replace(self.run_dir / "run.json")  # readers never see a half-written file
 
     # --- events -----------------------------------------------------------------------------
     def _wait(self, predicate, timeout: float, what: str) -> None:
@@ -218,6 +224,7 @@ class Mission:
         start_at = time.time() + (0.3 if self.mode == "realtime" else 0.0)
         for w in self.workers:
             w.send(f"START {start_at:.6f}")
+        self._write_info({**self.info, "started_at": start_at})
         t1 = time.monotonic()
         limit = STALL_TIMEOUT_S + 10.0 * self.s.duration  # lockstep slower than 0.1x real time = stuck
         self._wait(lambda: all(w.done for w in self._mission_workers()), limit, "the mission")
