@@ -29,6 +29,9 @@ LEADER_DESIRED = "/leader/desired"
 LEADER_CORRECTION = "/leader/correction"
 LEADER_TOPICS = {LEADER_REFERENCE: JOINT_STATE, LEADER_DESIRED: JOINT_STATE, LEADER_CORRECTION: JOINT_STATE}
 CLOCK = "/clock"
+# hidden (a '_' name part): lockstep back-pressure, the last step the recorder holds on every topic
+RECORDER_PROGRESS = "/_recorder/progress"
+RECORDER_LAG_STEPS = 250  # the clock runs at most this far ahead of the recorder (history depth 1000)
 MARKERS = "/formation/markers"
 MARKER_EVERY = 10  # one formation view every 10 steps (10 Hz of mission time at dt = 0.01 s)
 WORLD_FRAME = "world"
@@ -63,6 +66,11 @@ def all_topics(n: int, lockstep: bool) -> dict[str, str]:
     if lockstep:
         topics[CLOCK] = CLOCK_TYPE
     return topics
+
+
+def recorded_through(topic: str, count: int) -> int:
+    """Last step k a topic's `count` messages cover (the formation view publishes every 10th)."""
+    return MARKER_EVERY * count - 1 if topic == MARKERS else count - 1
 
 
 def expected_messages(topic: str, steps: int) -> int:

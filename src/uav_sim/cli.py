@@ -12,6 +12,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from uav_msgs_py.topics import RECORDER_NODE
 from uav_sim.metrics import METRIC_KEYS
 from uav_sim.scenario import ConfigError
 from uav_sim.tables import comparison_markdown, fmt
@@ -57,11 +58,21 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
     if args.nodes_per_process < 1:
         raise ConfigError("--nodes-per-process", "", f"must be >= 1, got {args.nodes_per_process}")
     scenario, tuned_used = load_variant(args.config, variant, args.set, args.tuned)
+    part = multi_host_options(args, scenario)
     out = run_mission(scenario, args.mode, Path(bag), nodes_per_process=args.nodes_per_process,
                       domain=args.domain, discovery=args.discovery, executor=args.executor,
-                      extra_info={"variant": variant, "config": str(args.config)})
-    metrics = score_bag(bag)
+                      extra_info={"variant": variant, "config": str(args.config)}, part=part,
+                      discovery_server=getattr(args, "discovery_server", None),
+                      start_discovery_server=getattr(args, "start_discovery_server", False),
+                      transport=args.transport)
     timing = out["timing"]
+    if part is not None and RECORDER_NODE not in part:  # the recorder's host scores the bag
+        record = {"variant": variant, "mode": args.mode, "scenario": scenario.name, "part": sorted(part),
+                  "wall_s": timing.get("mission_wall_s"), "startup_s": timing.get("startup_s"),
+                  "domain": out["domain"], "steps": scenario.steps}
+        (Path(out["run_dir"]) / "result.json").write_text(json.dumps(record | {"reports": out["reports"]}, indent=2))
+        return record
+    metrics = score_bag(bag)
     record: dict[str, Any] = {"variant": variant, "mode": args.mode, "scenario": scenario.name,
                               "n_uavs": scenario.n, "steps": scenario.steps,
                               "wall_s": timing.get("stepping_wall_s", timing.get("mission_wall_s")),
@@ -71,6 +82,25 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
     (Path(out["run_dir"]) / "result.json").write_text(json.dumps(
         {k: _json_value(v) for k, v in record.items()} | {"reports": out["reports"]}, indent=2))
     return record
+
+
+def multi_host_options(args: argparse.Namespace, scenario: Any) -> set[str] | None:
+    """Check --only/--role/--discovery-server; the node names of this host's part, or None."""
+    import re
+
+    from uav_sim.plan import select_part
+
+    only = [n for x in getattr(args, "only", None) or [] for n in x.split(",") if n]
+    roles = [r for x in getattr(args, "role", None) or [] for r in x.split(",") if r]
+    part = select_part(scenario, args.mode, only, roles)
+    server = getattr(args, "discovery_server", None)
+    if server is not None and not re.fullmatch(r"[A-Za-z0-9.\-]+:\d{1,5}", server):
+        raise ConfigError("--discovery-server", "", f"expected HOST:PORT, got {server!r}")
+    if getattr(args, "start_discovery_server", False) and server is None:
+        raise ConfigError("--start-discovery-server", "", "give the address with --discovery-server HOST:PORT")
+    if part is not None and args.domain is None:
+        raise ConfigError("--domain", "", "a partial run (--only/--role) needs --domain N, the same on every host")
+    return part
 
 
 def _print_table(record: dict[str, Any]) -> None:
@@ -158,6 +188,21 @@ def graph_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--executor", choices=("single", "events"), default="events",
                    help="rclpy executor of the worker processes (default events: the EventsExecutor "
                         "keeps realtime periods steady; single also measures message latency)")
+    p.add_argument("--transport", choices=("default", "udp"), default="default",
+                   help="Fast DDS transports: default (shared memory on one host, UDP between hosts) "
+                        "or udp only (every message crosses the network stack)")
+
+
+def part_options(p: argparse.ArgumentParser) -> None:
+    """Running a part of the graph here, the rest on other hosts of the same domain."""
+    p.add_argument("--only", action="append", metavar="NODE[,NODE]",
+                   help="run only these nodes here, e.g. uav_1,uav_2 (the others run elsewhere)")
+    p.add_argument("--role", action="append", metavar="ROLE[,ROLE]",
+                   help="run only the nodes of these roles here: uav, leader, clock, recorder")
+    p.add_argument("--discovery-server", metavar="HOST:PORT",
+                   help="discover through a Fast DDS discovery server instead of multicast")
+    p.add_argument("--start-discovery-server", action="store_true",
+                   help="also start the server (fast-discovery-server from the wheels) at that address")
 
 
 def _cmd_score(args: argparse.Namespace) -> int:
@@ -222,7 +267,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 def _target(args: argparse.Namespace):
     from uav_sim.ros.inspect import resolve_target
 
-    return resolve_target(args.domain, args.run, args.discovery)
+    return resolve_target(args.domain, args.run, args.discovery, args.discovery_server)
 
 
 def _cmd_topic(args: argparse.Namespace) -> int:
@@ -298,6 +343,7 @@ def inspect_options(p: argparse.ArgumentParser) -> None:
                                                "or the newest live run under ./runs)")
     p.add_argument("--run", help="run directory of the mission (runs/<bag>.run); its run.json names the domain")
     p.add_argument("--discovery", choices=("localhost", "subnet"), help="discovery range (default: the run's)")
+    p.add_argument("--discovery-server", metavar="HOST:PORT", help="its discovery server (default: the run's)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -316,6 +362,7 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run one variant and print its metrics")
     common(run)
     graph_options(run)
+    part_options(run)
     run.add_argument("--variant", choices=VARIANTS, default="ref_pd")
     run.add_argument("--bag", help="bag directory to record (lockstep, realtime); must not exist")
     run.set_defaults(func=_cmd_run)

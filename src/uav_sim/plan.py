@@ -84,3 +84,33 @@ def expected_subscribers(plan: list[NodePlan]) -> Counter:
 def topic_types(s: Scenario, mode: str) -> dict[str, str]:
     return all_topics(s.n, mode == "lockstep")
 
+
+
+PART_ROLES = ("uav", "leader", "clock", "recorder")  # `--role`; the formation view goes with the recorder
+
+
+def select_part(s: Scenario, mode: str, only: list[str], roles: list[str]) -> set[str] | None:
+    """Node names of a partial run (`--only uav_1,uav_2`, `--role leader`), or None for all.
+
+    Raises ConfigError naming the valid choices for an unknown node or role.
+    """
+    from uav_sim.scenario import ConfigError
+
+    if not only and not roles:
+        return None
+    plan = mission_plan(s, mode)
+    names = [p.name for p in plan]
+    chosen: set[str] = set()
+    for name in only:
+        if name not in names:
+            raise ConfigError("--only", "", f"no node {name!r} in this mission (nodes: {', '.join(names)})")
+        chosen.add(name)
+    for role in roles:
+        if role not in PART_ROLES:
+            raise ConfigError("--role", "", f"unknown role {role!r} (expected one of {', '.join(PART_ROLES)})")
+        if role == "clock" and mode != "lockstep":
+            raise ConfigError("--role", "", "role clock exists only in lockstep mode")
+        chosen |= {p.name for p in plan if p.role == role or (role == "recorder" and p.role == "view")}
+    if RECORDER_NODE in chosen:
+        chosen.add(VIEW_NODE)
+    return chosen

@@ -2,7 +2,9 @@
 
 It watches each UAV's state topic and the leader's reference (the last message each
 node publishes in a step), so the mission runs as fast as the slowest node allows and
-is deterministic.
+is deterministic. It also stays within RECORDER_LAG_STEPS of the recorder's progress:
+a recorder that falls behind (a slow disk, lossy UDP links) slows the mission down
+instead of losing samples that dropped out of the publishers' reliable history.
 """
 
 from __future__ import annotations
@@ -17,7 +19,14 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from uav_msgs_py import convert
-from uav_msgs_py.topics import CLOCK, CLOCK_NODE, LEADER_REFERENCE, uav_topic
+from uav_msgs_py.topics import (
+    CLOCK,
+    CLOCK_NODE,
+    LEADER_REFERENCE,
+    RECORDER_LAG_STEPS,
+    RECORDER_PROGRESS,
+    uav_topic,
+)
 from uav_sim.plan import expected_subscribers, mission_plan
 from uav_sim.ros.node_params import mission_parameters
 from uav_sim.ros.qos_profiles import profile_for
@@ -41,6 +50,9 @@ class ClockNode(Node):
             msg_type = Odometry if topic.endswith("/state") else JointState
             self._watch_subs.append(self.create_subscription(
                 msg_type, topic, lambda m, t=topic: self._on_step(t, m), profile_for(topic)))
+        self.recorded_k = -1
+        self._progress_sub = self.create_subscription(Clock, RECORDER_PROGRESS, self._on_progress,
+                                                      profile_for(RECORDER_PROGRESS))
         self.k = -1
         self.done = False
         self.started = False
@@ -49,7 +61,7 @@ class ClockNode(Node):
 
     def matched(self) -> bool:
         return self.pub.get_subscription_count() >= self._expected and all(
-            s.get_publisher_count() >= 1 for s in self._watch_subs)
+            s.get_publisher_count() >= 1 for s in (*self._watch_subs, self._progress_sub))
 
     def start(self) -> None:
         self.started = True
@@ -63,14 +75,23 @@ class ClockNode(Node):
 
     def _on_step(self, topic: str, msg: Any) -> None:
         k = convert.stamp_ns(msg.header.stamp) // self.dt_ns
-        seen = self._seen[k]
-        seen.add(topic)
+        self._seen[k].add(topic)
+        self._advance()
+
+    def _on_progress(self, msg: Clock) -> None:
+        self.recorded_k = max(self.recorded_k, convert.stamp_ns(msg.clock) // self.dt_ns)
+        self._advance()
+
+    def _advance(self) -> None:
         while self.started and not self.done and len(self._seen.get(self.k, ())) == self.n_watched:
-            del self._seen[self.k]
             if self.k >= self.steps:
+                del self._seen[self.k]
                 self.done = True
                 self.t_last = time.monotonic()
                 return
+            if self.k + 1 - self.recorded_k > RECORDER_LAG_STEPS:
+                return  # the recorder's next progress message resumes the stepping
+            del self._seen[self.k]
             self._tick(self.k + 1)
 
     def report(self) -> dict[str, Any]:

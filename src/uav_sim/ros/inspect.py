@@ -38,6 +38,7 @@ class Target:
     domain: int
     discovery: str = "localhost"
     run_dir: Path | None = None
+    discovery_server: str | None = None
 
 
 def _alive(pid: int) -> bool:
@@ -75,8 +76,19 @@ def live_runs(root: Path = Path("runs")) -> list[tuple[float, Path, dict[str, An
     return sorted(found, key=lambda x: x[0], reverse=True)
 
 
-def resolve_target(domain: int | None, run: str | None, discovery: str | None) -> Target:
+def resolve_target(domain: int | None, run: str | None, discovery: str | None,
+                   discovery_server: str | None = None) -> Target:
     """--domain, else --run's run.json, else $ROS_DOMAIN_ID, else the newest live run."""
+    from dataclasses import replace
+
+    t = _resolve(domain, run, discovery)
+    if discovery_server is None and t.run_dir is not None and (t.run_dir / "run.json").exists():
+        with_server = json.loads((t.run_dir / "run.json").read_text()).get("discovery_server")
+        discovery_server = with_server
+    return replace(t, discovery_server=discovery_server)
+
+
+def _resolve(domain: int | None, run: str | None, discovery: str | None) -> Target:
     if domain is not None:
         if not 0 <= domain <= 232:
             raise ConfigError("--domain", "", f"ROS_DOMAIN_ID must be in 0..232, got {domain}")
@@ -166,6 +178,9 @@ def inspector(target: Target, planned: set[str] | None = None) -> Iterator[Inspe
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST" if target.discovery == "localhost" else "SUBNET"
     os.environ.pop("ROS_LOCALHOST_ONLY", None)
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    if target.discovery_server:  # a super client sees the whole graph, not just what it matches
+        os.environ["ROS_DISCOVERY_SERVER"] = target.discovery_server
+        os.environ["ROS_SUPER_CLIENT"] = "TRUE"
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 

@@ -60,16 +60,16 @@ def run_directory(bag: Path) -> Path:
     return bag.with_name(bag.name + ".run")
 
 
-def node_groups(s: Scenario, mode: str, nodes_per_process: int) -> list[list[str]]:
+def node_groups(s: Scenario, mode: str, nodes_per_process: int, part: set[str] | None = None) -> list[list[str]]:
     """UAV nodes packed K per process; the leader and the clock each in their own; the
-    recorder with the formation view (the two observers)."""
-    uavs = [uav_name(i) for i in range(s.n)]
+    recorder with the formation view (the two observers). part: only these nodes."""
+    uavs = [u for u in (uav_name(i) for i in range(s.n)) if part is None or u in part]
     groups = [uavs[i:i + nodes_per_process] for i in range(0, len(uavs), nodes_per_process)]
     groups.append([LEADER_NODE])
     if mode == "lockstep":
         groups.append([CLOCK_NODE])
     groups.append([RECORDER_NODE, VIEW_NODE])
-    return groups
+    return [g for g in ([n for n in grp if part is None or n in part] for grp in groups) if g]
 
 
 def write_params(s: Scenario, run_dir: Path, mode: str, bag: Path) -> Path:
@@ -92,14 +92,39 @@ def write_params(s: Scenario, run_dir: Path, mode: str, bag: Path) -> Path:
     return path
 
 
-def ros_environment(domain: int, discovery: str) -> dict[str, str]:
+def ros_environment(domain: int, discovery: str, discovery_server: str | None = None,
+                    transport: str = "default") -> dict[str, str]:
+    """Environment of every mission process: domain, discovery range or server, transport."""
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST" if discovery == "localhost" else "SUBNET"
     env.pop("ROS_LOCALHOST_ONLY", None)
+    env.pop("ROS_DISCOVERY_SERVER", None)
+    if discovery_server:
+        env["ROS_DISCOVERY_SERVER"] = discovery_server
+    if transport == "udp":  # no shared memory: every message crosses the (possibly lossy) network
+        env["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     env["PYTHONUNBUFFERED"] = "1"
     return env
+
+
+def discovery_server_command(address: str) -> tuple[list[str], dict[str, str]]:
+    """Command and environment of the Fast DDS discovery server shipped in the wheels."""
+    import shutil
+    import sysconfig
+
+    host, _, port = address.rpartition(":")
+    exe = Path(sys.prefix) / "bin" / "fast-discovery-server"
+    if not exe.exists():
+        found = shutil.which("fast-discovery-server")
+        if not found:
+            raise ConfigError("--start-discovery-server", "", "the fast-discovery-server binary is not installed")
+        exe = Path(found)
+    env = dict(os.environ)
+    libs = [str(Path(sys.prefix) / "lib"), str(Path(sysconfig.get_paths()["purelib"]) / "ros_fastrtps.libs")]
+    env["LD_LIBRARY_PATH"] = os.pathsep.join(libs + [p for p in [env.get("LD_LIBRARY_PATH")] if p])
+    return [str(exe), "-i", "0", "-l", host or "0.0.0.0", "-p", port], env
 
 
 @contextlib.contextmanager
@@ -132,11 +157,18 @@ class Mission:
 
     def __init__(self, s: Scenario, mode: str, bag: Path, *, nodes_per_process: int = 1,
                  domain: int = 0, discovery: str = "localhost", executor: str = "single",
-                 extra_info: dict | None = None):
+                 extra_info: dict | None = None, part: set[str] | None = None,
+                 discovery_server: str | None = None, start_discovery_server: bool = False,
+                 transport: str = "default"):
         self.s, self.mode, self.bag = s, mode, bag
         self.run_dir = run_directory(bag)
         self.nodes_per_process = max(1, nodes_per_process)
         self.domain, self.discovery, self.executor = domain, discovery, executor
+        self.part = part  # None: the whole mission here; else the node names of this host's part
+        self.discovery_server, self.start_server, self.transport = discovery_server, start_discovery_server, transport
+        self.server: subprocess.Popen | None = None
+        self.coordinator = None
+        self.recording: dict[str, int] = {}  # the recorder's latest counts while it is incomplete
         self.workers: list[Worker] = []
         self.events: queue.Queue = queue.Queue()
         self.extra_info = extra_info or {}
@@ -144,7 +176,7 @@ class Mission:
 
     # --- set-up -----------------------------------------------------------------------------
     def prepare(self) -> Path:
-        if self.bag.exists():
+        if self.bag.exists() and (self.part is None or RECORDER_NODE in self.part):
             raise ConfigError("--bag", "", f"{self.bag} exists already; choose a new bag directory")
         self.run_dir.mkdir(parents=True, exist_ok=True)
         (self.run_dir / "logs").mkdir(exist_ok=True)
@@ -152,8 +184,19 @@ class Mission:
         return write_params(self.s, self.run_dir, self.mode, self.bag)
 
     def spawn(self, params: Path) -> None:
-        env = ros_environment(self.domain, self.discovery)
-        for nodes in node_groups(self.s, self.mode, self.nodes_per_process):
+        env = ros_environment(self.domain, self.discovery, self.discovery_server, self.transport)
+        if self.start_server:
+            cmd, server_env = discovery_server_command(self.discovery_server)
+            with open(self.run_dir / "logs" / "discovery_server.log", "w") as log_file:
+                self.server = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log_file, stderr=log_file,
+                                               env=server_env, start_new_session=True)
+        if self.part is not None:
+            from uav_sim.plan import mission_plan
+            from uav_sim.ros.parts import PartCoordinator
+
+            self.coordinator = PartCoordinator(self.domain, env, self.part,
+                                               {p.name for p in mission_plan(self.s, self.mode)})
+        for nodes in node_groups(self.s, self.mode, self.nodes_per_process, self.part):
             name = "+".join(nodes) if len(nodes) <= 3 else f"{nodes[0]}..{nodes[-1]}"
             log = self.run_dir / "logs" / f"{nodes[0]}.log"
             cmd = [sys.executable, "-m", "uav_sim.ros.worker", "--nodes", ",".join(nodes),
@@ -167,6 +210,12 @@ class Mission:
         info = {"domain": self.domain, "mode": self.mode, "discovery": self.discovery, "bag": str(self.bag),
                 "executor": self.executor, "pids": {w.name: w.proc.pid for w in self.workers},
                 "nodes": {w.name: w.nodes for w in self.workers}, **self.extra_info}
+        if self.part is not None:
+            info["part"] = sorted(self.part)
+        if self.discovery_server:
+            info["discovery_server"] = self.discovery_server
+        if self.server is not None:
+            info["pids"]["discovery_server"] = self.server.pid
         self._write_info(info)
 
     def _write_info(self, info: dict[str, Any]) -> None:
@@ -182,8 +231,10 @@ class Mission:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 raise MissionError(f"timed out after {timeout:.0f} s waiting for {what}")
+            if self.coordinator is not None:
+                self.coordinator.poll(0.02)
             try:
-                worker, event = self.events.get(timeout=min(remaining, 1.0))
+                worker, event = self.events.get(timeout=min(remaining, 0.05 if self.coordinator else 1.0))
             except queue.Empty:
                 continue
             self._handle(worker, event)
@@ -198,6 +249,8 @@ class Mission:
             w.recorded = True
         elif kind == "report":
             w.reports.append(event)
+        elif kind == "recording":
+            self.recording = event.get("counts", {})
         elif kind == "error":
             w.errors.append(event.get("message", "unknown error"))
             raise MissionError(f"worker {w.name} failed: {w.errors[-1]} (log: {w.log})")
@@ -211,8 +264,8 @@ class Mission:
     def _mission_workers(self) -> list[Worker]:
         return [w for w in self.workers if RECORDER_NODE not in w.nodes]
 
-    def _recorder(self) -> Worker:
-        return next(w for w in self.workers if RECORDER_NODE in w.nodes)
+    def _recorder(self) -> Worker | None:
+        return next((w for w in self.workers if RECORDER_NODE in w.nodes), None)
 
     # --- run --------------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
@@ -220,8 +273,20 @@ class Mission:
         params = self.prepare()
         self.spawn(params)
         self._wait(lambda: all(w.ready for w in self.workers), READY_TIMEOUT_S, "every endpoint to match")
-        self.timing["startup_s"] = time.monotonic() - t0
         start_at = time.time() + (0.3 if self.mode == "realtime" else 0.0)
+        coord = self.coordinator
+        if coord is not None:  # a partial run: wait for the other parts, start together
+            coord.announce("ready")
+
+            def parts_ready() -> bool:
+                if dup := coord.duplicates():
+                    raise MissionError("nodes run in two parts: " + ", ".join(
+                        f"{n} (also in {', '.join(p)})" for n, p in sorted(dup.items())))
+                return coord.all_ready()
+
+            self._wait(parts_ready, READY_TIMEOUT_S, "the other parts of the mission")
+            start_at = coord.start_at() if self.mode == "realtime" else time.time()
+        self.timing["startup_s"] = time.monotonic() - t0
         for w in self.workers:
             w.send(f"START {start_at:.6f}")
         self._write_info({**self.info, "started_at": start_at})
@@ -230,9 +295,41 @@ class Mission:
         self._wait(lambda: all(w.done for w in self._mission_workers()), limit, "the mission")
         self.timing["mission_wall_s"] = time.monotonic() - t1
         rec = self._recorder()
-        self._wait(lambda: rec.recorded, STALL_TIMEOUT_S, "the recorder to hold every message")
+        if rec is not None:
+            try:
+                self._wait(lambda: rec.recorded, STALL_TIMEOUT_S, "the recorder to hold every message")
+            except MissionError as exc:
+                raise MissionError(f"{exc}; {self._short_topics()}") from None
+            if coord is not None:
+                coord.announce("recorded")
+                coord.poll(0.2)  # let the announcement leave before this part stops
+        else:  # keep this part's publishers alive until the recorder (elsewhere) has everything
+            self._wait(coord.recorded, STALL_TIMEOUT_S, "the part with the recorder to hold every message")
         self.stop()
         return self._reports()
+
+    def _short_topics(self) -> str:
+        from uav_msgs_py.topics import expected_messages
+
+        short = {t: c for t, c in self.recording.items() if c < expected_messages(t, self.s.steps)}
+        if not short:
+            return "no count from the recorder"
+        listed = ", ".join(f"{t} {c}/{expected_messages(t, self.s.steps)}" for t, c in sorted(short.items())[:6])
+        return f"short: {listed}" + (f" and {len(short) - 6} more topics" if len(short) > 6 else "")
+
+    def close_extras(self) -> None:
+        """The coordinator node and a discovery server this run started."""
+        if self.coordinator is not None:
+            with contextlib.suppress(Exception):
+                self.coordinator.close()
+            self.coordinator = None
+        if self.server is not None and self.server.poll() is None:
+            _kill_group(self.server, signal.SIGTERM)
+            try:
+                self.server.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                _kill_group(self.server, signal.SIGKILL)
+                self.server.wait()
 
     def stop(self) -> None:
         """STOP every worker, wait for their reports and exits; kill whatever is left."""
@@ -305,6 +402,7 @@ def run_mission(s: Scenario, mode: str, bag: Path, **kwargs: Any) -> dict[str, A
             m.terminate()
             raise
         finally:
+            m.close_extras()
             signal.signal(signal.SIGTERM, previous)
         out["domain"] = d
         out["run_dir"] = str(m.run_dir)

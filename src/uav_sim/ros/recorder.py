@@ -18,8 +18,9 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from uav_msgs_py import convert
 from uav_msgs_py.qos import qos_for
-from uav_msgs_py.topics import RECORDER_NODE, expected_messages
+from uav_msgs_py.topics import RECORDER_NODE, RECORDER_PROGRESS, expected_messages, recorded_through
 from uav_sim.plan import topic_types
 from uav_sim.ros.message_types import message_class
 from uav_sim.ros.node_params import mission_parameters
@@ -70,14 +71,34 @@ class RecorderNode(Node):
                 message_class(type_name), topic, lambda data, c=conn, t=topic: self._on_message(c, t, data),
                 profile_for(topic), raw=True))
         self.closed = False
+        # lockstep: tell the clock how far the bag is, so reliable history never overflows
+        self.progress_pub = None
+        self._received = 0
+        self._progress_k = -1
+        if self.mode == "lockstep":
+            from rosgraph_msgs.msg import Clock
+
+            self.progress_pub = self.create_publisher(Clock, RECORDER_PROGRESS, profile_for(RECORDER_PROGRESS))
+            self.dt_ns = convert.dt_ns(self.scenario.dt)
 
     def _on_message(self, conn, topic: str, data: bytes) -> None:
         if self.closed:
             return
         self.writer.write(conn, header_stamp_ns(data), data)
         self.counts[topic] += 1
+        self._received += 1
+        if self.progress_pub is not None and self._received % 16 == 0:
+            self.publish_progress()
+
+    def publish_progress(self) -> None:
+        k = min(recorded_through(t, c) for t, c in self.counts.items())
+        if k > self._progress_k:
+            self._progress_k = k
+            self.progress_pub.publish(convert.clock_msg(k * self.dt_ns))
 
     def matched(self) -> bool:
+        if self.progress_pub is not None and self.progress_pub.get_subscription_count() < 1:
+            return False
         return all(s.get_publisher_count() >= 1 for s in self._record_subs)
 
     def complete(self) -> bool:

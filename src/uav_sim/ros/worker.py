@@ -122,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     mission = [n for n in nodes if n.role in ("uav", "leader")]
     clocks = [n for n in nodes if n.role == "clock"]
     recorders = [n for n in nodes if n.role == "recorder"]
-    state = {"ready": False, "started": False, "done": False, "recorded": False}
+    state: dict[str, Any] = {"ready": False, "started": False, "done": False, "recorded": False}
     cpu_marks: dict[str, float] = {}
 
     def cpu_now() -> float:
@@ -153,10 +153,14 @@ def main(argv: list[str] | None = None) -> int:
             state["done"] = True
             cpu_marks["done"] = cpu_now()
             emit("done", nodes=[n.get_name() for n in mission + clocks])
-        if recorders and not state["recorded"] and all(r.complete() for r in recorders):
-            state["recorded"] = True
-            cpu_marks["done"] = cpu_now()
-            emit("recorded", counts=recorders[0].counts)
+        if recorders and not state["recorded"]:
+            if all(r.complete() for r in recorders):
+                state["recorded"] = True
+                cpu_marks["done"] = cpu_now()
+                emit("recorded", counts=recorders[0].counts)
+            elif state["started"] and time.monotonic() - state.get("progress_at", 0.0) >= 1.0:
+                state["progress_at"] = time.monotonic()  # what the orchestrator reports if it stalls
+                emit("recording", counts=dict(recorders[0].counts))
 
     nodes[0].create_timer(0.02, poll)
     code = 0
