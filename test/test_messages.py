@@ -73,7 +73,8 @@ def test_non_finite_values_are_detected():
 def test_topic_names_and_qos():
     assert uav_name(0) == "uav_1" and uav_topic(2, "state") == "/uav_3/state"
     topics = all_topics(6, lockstep=True)
-    assert len(topics) == 6 * len(UAV_KINDS) + 3 + 1 + 1 and topics[CLOCK] == "rosgraph_msgs/msg/Clock"
+    assert len(topics) == 6 * len(UAV_KINDS) + 3 + 1 + 1 + 1 and topics[CLOCK] == "rosgraph_msgs/msg/Clock"
+    assert topics["/diagnostics"] == "diagnostic_msgs/msg/DiagnosticArray"
     assert topics[MARKERS] == "visualization_msgs/msg/MarkerArray"
     assert CLOCK not in all_topics(6, lockstep=False)
     assert topics[LEADER_REFERENCE] == "sensor_msgs/msg/JointState"

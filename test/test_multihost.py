@@ -110,7 +110,7 @@ def _check_bag_and_metrics(bag: Path, record: dict) -> None:
     s = read_bag(bag).scenario
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-    assert counts == {t: expected_messages(t, s.steps) for t in all_topics(s.n, lockstep=True)}
+    assert counts == {t: expected_messages(t, s.steps, s.n) for t in all_topics(s.n, lockstep=True)}
     single = run_inproc(str(PAPER), "ref_pd", [], None)
     for key in METRIC_KEYS:
         assert record[key] == single[key], key

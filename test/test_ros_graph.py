@@ -52,7 +52,7 @@ def test_bag_has_every_topic_and_message(capsys, no_strays, mode):
             reader.deserialize(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
     # one message per node per step on each topic; a formation view every MARKER_EVERY steps
-    assert counts == {t: expected_messages(t, s.steps) for t in expected}
+    assert counts == {t: expected_messages(t, s.steps, s.n) for t in expected}
     assert counts["/formation/markers"] == s.steps // 10 + 1
 
     from mcap_ros2.reader import read_ros2_messages

@@ -22,6 +22,7 @@ JOINT_STATE = "sensor_msgs/msg/JointState"
 POINT_STAMPED = "geometry_msgs/msg/PointStamped"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
 
 UAV_KINDS = {"state": ODOMETRY, "consensus": JOINT_STATE, "maxdist": JOINT_STATE, "desired": POINT_STAMPED}
 LEADER_REFERENCE = "/leader/reference"
@@ -33,6 +34,8 @@ CLOCK = "/clock"
 RECORDER_PROGRESS = "/_recorder/progress"
 RECORDER_LAG_STEPS = 250  # the clock runs at most this far ahead of the recorder (history depth 1000)
 MARKERS = "/formation/markers"
+DIAGNOSTICS = "/diagnostics"  # every mission node: received / rejected counts, extra publishers
+DIAGNOSTICS_EVERY = 100  # steps between a node's diagnostics (and one at the last step)
 MARKER_EVERY = 10  # one formation view every 10 steps (10 Hz of mission time at dt = 0.01 s)
 WORLD_FRAME = "world"
 
@@ -63,16 +66,43 @@ def all_topics(n: int, lockstep: bool) -> dict[str, str]:
     topics = {uav_topic(i, k): t for i in range(n) for k, t in UAV_KINDS.items()}
     topics.update(LEADER_TOPICS)
     topics[MARKERS] = MARKER_ARRAY
+    topics[DIAGNOSTICS] = DIAGNOSTIC_ARRAY
     if lockstep:
         topics[CLOCK] = CLOCK_TYPE
     return topics
 
 
+def diagnostics_step(k: int, steps: int) -> bool:
+    """Whether a mission node publishes its diagnostics at step k."""
+    return k % DIAGNOSTICS_EVERY == 0 or k == steps
+
+
 def recorded_through(topic: str, count: int) -> int:
-    """Last step k a topic's `count` messages cover (the formation view publishes every 10th)."""
+    """Last step k a topic's `count` messages cover (the formation view publishes every 10th;
+    diagnostics come from many nodes and do not count towards progress)."""
+    if topic == DIAGNOSTICS:
+        return 1 << 62
     return MARKER_EVERY * count - 1 if topic == MARKERS else count - 1
 
 
-def expected_messages(topic: str, steps: int) -> int:
-    """Messages a complete mission of `steps` steps has on a topic (steps 0..steps)."""
-    return steps // MARKER_EVERY + 1 if topic == MARKERS else steps + 1
+def expected_messages(topic: str, steps: int, n_uavs: int | None = None) -> int:
+    """Messages a complete mission of `steps` steps has on a topic (steps 0..steps).
+
+    /diagnostics needs n_uavs: every UAV node and the virtual leader publish there.
+    """
+    if topic == MARKERS:
+        return steps // MARKER_EVERY + 1
+    if topic == DIAGNOSTICS:
+        if n_uavs is None:
+            raise ValueError("expected_messages(/diagnostics) needs n_uavs")
+        per_node = sum(1 for k in range(steps + 1) if diagnostics_step(k, steps))
+        return (n_uavs + 1) * per_node
+    return steps + 1
+
+
+def expected_sender(topic: str) -> str:
+    """The node that owns a topic (what header.frame_id must say)."""
+    parts = topic.strip("/").split("/")
+    if parts[0] == "leader":
+        return LEADER_NODE
+    return parts[0]

@@ -6,7 +6,7 @@ scenario (scenario.yaml) the mission ran, so a bag scores on its own.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +37,8 @@ class BagRecord:
     ddxi_c: np.ndarray
     c_a: np.ndarray
     qp_status: np.ndarray
-    counts: dict[str, int]
+    counts: dict[str, int]  # accepted messages per topic
+    skipped: dict[str, int] = field(default_factory=dict)  # not from the topic's owner, or non-finite
 
     @property
     def pos(self) -> np.ndarray:
@@ -71,7 +72,11 @@ def read_bag(bag: str | Path) -> BagRecord:
     where.update({LEADER_DESIRED: ("leader_desired", None), LEADER_REFERENCE: ("leader_reference", None),
                   LEADER_CORRECTION: ("leader_correction", None)})
     counts: dict[str, int] = {}
+    skipped: dict[str, int] = {}
     from uav_msgs_py.convert import quaternion_to_euler
+    from uav_msgs_py.topics import expected_sender
+
+    owner = {t: expected_sender(t) for t in where}
 
     try:
         with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
@@ -81,6 +86,10 @@ def read_bag(bag: str | Path) -> BagRecord:
                 kind, i = where[conn.topic]
                 k = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) // dt_ns
                 if not 0 <= k <= K:
+                    continue
+                # what the nodes accept, the analysis reads: the owner's finite values only
+                if msg.header.frame_id != owner[conn.topic] or not _finite(msg):
+                    skipped[conn.topic] = skipped.get(conn.topic, 0) + 1
                     continue
                 counts[conn.topic] = counts.get(conn.topic, 0) + 1
                 if kind == "state":
@@ -112,7 +121,19 @@ def read_bag(bag: str | Path) -> BagRecord:
                        + (f" (and {len(missing) - 1} more topics short)" if len(missing) > 1 else ""))
     t = np.arange(K + 1) * scenario.dt
     return BagRecord(scenario, t, state, r_d, xi, zeta, lead["xi_r"], lead["xi_c"], lead["dxi_c"],
-                     lead["ddxi_c"], lead["c_a"], qp_status, counts)
+                     lead["ddxi_c"], lead["c_a"], qp_status, counts, skipped)
+
+
+def _finite(msg) -> bool:
+    if hasattr(msg, "position") and not hasattr(msg, "pose"):  # JointState
+        return bool(np.isfinite(msg.position).all() and np.isfinite(msg.velocity).all()
+                    and np.isfinite(msg.effort).all())
+    if hasattr(msg, "pose"):  # Odometry
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        v, w = msg.twist.twist.linear, msg.twist.twist.angular
+        return bool(np.isfinite([p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z]).all())
+    pt = msg.point  # PointStamped
+    return bool(np.isfinite([pt.x, pt.y, pt.z]).all())
 
 
 def score_bag(bag: str | Path) -> dict:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from uav_msgs_py.topics import (
     CLOCK,
     CLOCK_NODE,
+    DIAGNOSTICS,
     LEADER_CORRECTION,
     LEADER_DESIRED,
     LEADER_NODE,
@@ -61,10 +62,11 @@ def uav_subscriptions(s: Scenario, i: int, lockstep: bool) -> tuple[str, ...]:
 
 def mission_plan(s: Scenario, mode: str) -> list[NodePlan]:
     lockstep = mode == "lockstep"
-    plan = [NodePlan(uav_name(i), "uav", i, tuple(uav_topic(i, k) for k in UAV_KINDS),
+    plan = [NodePlan(uav_name(i), "uav", i, (*(uav_topic(i, k) for k in UAV_KINDS), DIAGNOSTICS),
                      uav_subscriptions(s, i, lockstep)) for i in range(s.n)]
     linked = [int(i) for i in s.graph.leader_links.nonzero()[0]]
-    plan.append(NodePlan(LEADER_NODE, "leader", None, (LEADER_DESIRED, LEADER_CORRECTION, LEADER_REFERENCE),
+    leader_out = (LEADER_DESIRED, LEADER_CORRECTION, LEADER_REFERENCE, DIAGNOSTICS)
+    plan.append(NodePlan(LEADER_NODE, "leader", None, leader_out,
                          tuple(uav_topic(j, "maxdist") for j in linked) + ((CLOCK,) if lockstep else ())))
     if lockstep:
         plan.append(NodePlan(CLOCK_NODE, "clock", None, (CLOCK,),

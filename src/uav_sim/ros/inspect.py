@@ -27,7 +27,7 @@ INSPECT_NODE = "_uav_formation_inspect"  # leading underscore: hidden, like the 
 SETTLE_S = 1.5  # the graph is taken once nothing changed for this long ...
 MIN_LISTEN_S = 3.0  # ... and it has been watched for at least this long (or shows the run's plan) ...
 DISCOVERY_LIMIT_S = 8.0  # ... or after this long
-PLANNED_SETTLE_S = 0.3  # quiet period once every planned node is seen
+PLANNED_SETTLE_S = 1.0  # quiet period once every planned node is seen (its endpoints trail it)
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name of an endpoint whose node is not known yet
 
 

@@ -21,12 +21,13 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from uav_msgs_py import convert
-from uav_msgs_py.topics import CLOCK
+from uav_msgs_py.topics import CLOCK, DIAGNOSTICS, diagnostics_step, expected_sender
+from uav_msgs_py.validation import check_sender, check_step
 from uav_sim.plan import expected_subscribers, mission_plan
 from uav_sim.ros.node_params import mission_parameters
 from uav_sim.ros.qos_profiles import profile_for
 
-Parser = Callable[[Any], tuple | None]  # message -> payload, or None when invalid
+Parser = Callable[[Any], tuple | str]  # message -> payload, or the reason it is invalid
 
 
 class MissionNode(Node):
@@ -48,11 +49,14 @@ class MissionNode(Node):
         self.clock_k = -1
         self.done = False
         self.sent: dict[str, int] = defaultdict(int)
-        self.rejected: dict[str, int] = defaultdict(int)
+        self.rejected: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))  # topic -> reason -> n
+        self.extra_publishers: dict[str, int] = {}  # input topic -> publishers beyond its owner
         self.received: dict[str, int] = defaultdict(int)
         self._inbox: dict[str, dict[int, tuple]] = {}
         self._latest: dict[str, tuple] = {}
         self._parsers: dict[str, Parser] = {}
+        self._senders: dict[str, str] = {}
+        self._input_subs: dict[str, Any] = {}
         self._mission_pubs: list = []
         self._mission_subs: list = []
         self._timer = None
@@ -61,6 +65,9 @@ class MissionNode(Node):
         self.latencies_ns: list[int] = []  # source -> receive time of input messages
         if self.mode == "lockstep":
             self._mission_subs.append(self.create_subscription(Clock, CLOCK, self._on_clock, profile_for(CLOCK)))
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.pub_diagnostics = self.output(DiagnosticArray, DIAGNOSTICS)
 
     # --- endpoints --------------------------------------------------------------------------
     def output(self, msg_type: type, topic: str):
@@ -74,6 +81,7 @@ class MissionNode(Node):
 
     def input(self, msg_type: type, topic: str, parser: Parser) -> None:
         self._parsers[topic] = parser
+        self._senders[topic] = expected_sender(topic)
         self._inbox[topic] = {}
         if self.with_message_info:
             def callback(msg, info, t=topic):
@@ -81,7 +89,9 @@ class MissionNode(Node):
         else:
             def callback(msg, t=topic):
                 self._on_input(t, msg, None)
-        self._mission_subs.append(self.create_subscription(msg_type, topic, callback, profile_for(topic)))
+        sub = self.create_subscription(msg_type, topic, callback, profile_for(topic))
+        self._mission_subs.append(sub)
+        self._input_subs[topic] = sub
 
     def matched(self) -> bool:
         """Every publisher sees all its planned subscribers and every input has a publisher."""
@@ -91,17 +101,31 @@ class MissionNode(Node):
         return all(sub.get_publisher_count() >= 1 for sub in self._mission_subs)
 
     # --- inputs -----------------------------------------------------------------------------
+    def newest_possible_step(self) -> int:
+        """The latest step a neighbour can have published: lockstep, one past our clock; realtime,
+        the wall-clock step plus two (timer jitter, clocks of other hosts)."""
+        if self.mode == "lockstep":
+            return self.clock_k + 1
+        if self.t0_wall is None:
+            return 2
+        return int((time.time() - self.t0_wall) / self.scenario.dt) + 2
+
     def _on_input(self, topic: str, msg: Any, info: dict) -> None:
         header = msg.header
-        payload = self._parsers[topic](msg)
-        if payload is None:
-            self.rejected[topic] += 1
+        step = convert.stamp_ns(header.stamp) // self.dt_ns
+        reason = check_sender(header.frame_id, self._senders[topic]) or check_step(step, self.newest_possible_step())
+        payload = None
+        if reason is None:
+            payload = self._parsers[topic](msg)
+            if isinstance(payload, str):
+                reason = payload
+        if reason is not None:  # dropped before it can touch the algorithms, and counted
+            self.rejected[topic][reason] += 1
             return
         self.received[topic] += 1
         src = info.get("source_timestamp") if info else None
         if src:
             self.latencies_ns.append(int(info["received_timestamp"]) - int(src))
-        step = convert.stamp_ns(header.stamp) // self.dt_ns
         if self.mode == "lockstep":
             self._inbox[topic][step] = payload
             self.advance()
@@ -140,6 +164,7 @@ class MissionNode(Node):
                 self.compute(k, inputs)
                 self._drop_before(k)
                 self.publish_step(k)
+            self._diagnostics(k)
             self.k = k
             self.done = self.k >= self.steps
 
@@ -148,6 +173,7 @@ class MissionNode(Node):
         self.t0_wall = t0_wall
         self._t0_mono = time.monotonic() - (time.time() - t0_wall)
         self.publish_step(0)
+        self._diagnostics(0)
         self.k = 0
         self.catch_up_steps = 0
         self.step_wall.append(time.monotonic())
@@ -165,11 +191,42 @@ class MissionNode(Node):
             k = self.k + 1
             self.compute(k, dict(self._latest))
             self.publish_step(k)
+            self._diagnostics(k)
             self.k = k
         self.step_wall.append(time.monotonic())
         if self.k >= self.steps:
             self.done = True
             self._timer.cancel()
+
+    def _diagnostics(self, k: int) -> None:
+        """Every DIAGNOSTICS_EVERY steps and at the last: counts on /diagnostics (and the bag)."""
+        if not diagnostics_step(k, self.steps):
+            return
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        for topic, sub in self._input_subs.items():
+            extra = sub.get_publisher_count() - 1
+            if extra > 0 and self.extra_publishers.get(topic) != extra:
+                self.get_logger().warning(f"{topic} has {extra} publisher(s) besides its owner "
+                                          f"{self._senders[topic]}: another process claims its name")
+            if extra > 0:
+                self.extra_publishers[topic] = extra
+        rejected = sum(sum(r.values()) for r in self.rejected.values())
+        status = DiagnosticStatus(name=self.get_name(), hardware_id=self.get_name())
+        warn = rejected or self.extra_publishers
+        status.level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
+        status.message = (f"{rejected} rejected, {len(self.extra_publishers)} topics with extra publishers"
+                          if warn else "ok")
+        values = [KeyValue(key=f"received {t}", value=str(n)) for t, n in sorted(self.received.items())]
+        values += [KeyValue(key=f"rejected {t} {r}", value=str(n))
+                   for t, reasons in sorted(self.rejected.items()) for r, n in sorted(reasons.items())]
+        values += [KeyValue(key=f"extra_publishers {t}", value=str(n))
+                   for t, n in sorted(self.extra_publishers.items())]
+        status.values = values
+        msg = DiagnosticArray(status=[status])
+        convert.set_stamp(msg.header.stamp, k * self.dt_ns)
+        msg.header.frame_id = self.get_name()
+        self.publish(self.pub_diagnostics, msg)
 
     def compute(self, k: int, inputs: dict[str, tuple]) -> None:  # pragma: no cover - abstract
         """Step k from {topic: (step of the message, payload)}: step k-1 in lockstep, the
@@ -183,7 +240,8 @@ class MissionNode(Node):
         """What the node says about its run at shutdown (counts, timing)."""
         out: dict[str, Any] = {"node": self.get_name(), "role": self.role, "steps": self.k,
                                "sent": dict(self.sent), "received": dict(self.received),
-                               "rejected": dict(self.rejected)}
+                               "rejected": {t: dict(r) for t, r in self.rejected.items()},
+                               "extra_publishers": dict(self.extra_publishers)}
         if self.latencies_ns:
             lat = np.array(self.latencies_ns) / 1e6
             out["latency_ms"] = {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),

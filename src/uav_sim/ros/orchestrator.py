@@ -311,10 +311,11 @@ class Mission:
     def _short_topics(self) -> str:
         from uav_msgs_py.topics import expected_messages
 
-        short = {t: c for t, c in self.recording.items() if c < expected_messages(t, self.s.steps)}
+        want = {t: expected_messages(t, self.s.steps, self.s.n) for t in self.recording}
+        short = {t: c for t, c in self.recording.items() if c < want[t]}
         if not short:
             return "no count from the recorder"
-        listed = ", ".join(f"{t} {c}/{expected_messages(t, self.s.steps)}" for t, c in sorted(short.items())[:6])
+        listed = ", ".join(f"{t} {c}/{want[t]}" for t, c in sorted(short.items())[:6])
         return f"short: {listed}" + (f" and {len(short) - 6} more topics" if len(short) > 6 else "")
 
     def close_extras(self) -> None:

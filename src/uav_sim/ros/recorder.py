@@ -38,6 +38,16 @@ def bag_qos(topic: str) -> Qos:
                QosDurability[q.durability.upper()], zero, zero, QosLiveliness.AUTOMATIC, zero, False)
 
 
+_LEN = struct.Struct("<I")
+
+
+def header_frame_id(data: bytes | memoryview) -> str:
+    """header.frame_id of a serialized message that starts with a std_msgs/Header (CDR string
+    after the stamp: uint32 length including the NUL, then the bytes)."""
+    (n,) = _LEN.unpack_from(data, 12)
+    return bytes(data[16:16 + max(0, n - 1)]).decode("utf-8", "replace")
+
+
 def header_stamp_ns(data: bytes | memoryview) -> int:
     """Stamp of a serialized project message: every type starts with a builtin Time.
 
@@ -63,6 +73,12 @@ class RecorderNode(Node):
         self.writer.open()
         shutil.copyfile(scenario_file, self.bag / SCENARIO_FILE)
         self.counts = {t: 0 for t in self.topics}
+        # topics with one owner: messages from anyone else are recorded (evidence) but do not
+        # count towards a complete bag
+        from uav_msgs_py.topics import CLOCK, DIAGNOSTICS, MARKERS, expected_sender
+
+        self._owner = {t: expected_sender(t) for t in self.topics if t not in (CLOCK, DIAGNOSTICS, MARKERS)}
+        self.foreign: dict[str, int] = {}
         self._record_subs = []
         for topic, type_name in self.topics.items():
             conn = self.writer.add_connection(topic, type_name, typestore=typestore,
@@ -85,6 +101,10 @@ class RecorderNode(Node):
         if self.closed:
             return
         self.writer.write(conn, header_stamp_ns(data), data)
+        owner = self._owner.get(topic)
+        if owner is not None and header_frame_id(data) != owner:
+            self.foreign[topic] = self.foreign.get(topic, 0) + 1
+            return
         self.counts[topic] += 1
         self._received += 1
         if self.progress_pub is not None and self._received % 16 == 0:
@@ -104,7 +124,7 @@ class RecorderNode(Node):
     def complete(self) -> bool:
         """Every topic holds every message of a whole mission."""
         steps = self.scenario.steps
-        return all(c >= expected_messages(t, steps) for t, c in self.counts.items())
+        return all(c >= expected_messages(t, steps, self.scenario.n) for t, c in self.counts.items())
 
     def close(self) -> None:
         """Finish the bag (idempotent): chunk index, summary, metadata.yaml."""
@@ -113,4 +133,5 @@ class RecorderNode(Node):
             self.writer.close()
 
     def report(self) -> dict[str, Any]:
-        return {"node": self.get_name(), "role": self.role, "bag": str(self.bag), "recorded": dict(self.counts)}
+        return {"node": self.get_name(), "role": self.role, "bag": str(self.bag), "recorded": dict(self.counts),
+                "foreign": dict(self.foreign)}

@@ -16,6 +16,7 @@ from sensor_msgs.msg import JointState
 from uav_consensus.frames import rotation
 from uav_msgs_py import convert
 from uav_msgs_py.topics import LEADER_REFERENCE, uav_name, uav_topic
+from uav_msgs_py.validation import check_extent, check_state, check_vector
 from uav_sim.agents import UavGroup
 from uav_sim.plan import uav_subscriptions
 from uav_sim.ros.mission_node import MissionNode
@@ -23,23 +24,19 @@ from uav_sim.vehicle import STATE_DIM, hover_state
 from uav_sim.wiring import uav_group, uav_wiring
 
 
-def _parse_consensus(msg: JointState) -> tuple | None:
+def _parse_consensus(msg: JointState) -> tuple | str:
     xi, dxi, ddxi = convert.vector_arrays(msg)
-    if xi.size != 6 or dxi.size != 6 or ddxi.size != 6 or not convert.all_finite(xi, dxi, ddxi):
-        return None
-    return xi, dxi, ddxi
+    return check_vector(xi, dxi, ddxi) or (xi, dxi, ddxi)
 
 
-def _parse_maxdist(msg: JointState) -> tuple | None:
+def _parse_maxdist(msg: JointState) -> tuple | str:
     zeta, _, _ = convert.vector_arrays(msg)
-    if zeta.size != 6 or not convert.all_finite(zeta):
-        return None
-    return (zeta,)
+    return check_extent(zeta) or (zeta,)
 
 
-def _parse_state(msg: Odometry) -> tuple | None:
+def _parse_state(msg: Odometry) -> tuple | str:
     s = convert.odometry_to_state(msg)
-    return (s,) if convert.all_finite(s) else None
+    return check_state(s) or (s,)
 
 
 class UavNode(MissionNode):
