@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 
 import pytest
 
@@ -27,6 +28,7 @@ from uav_sim.plan import mission_plan
 from uav_sim.scenario import load_scenario
 
 LINE3 = CONFIG / "examples" / "line3.yaml"
+PAPER = CONFIG / "paper.yaml"  # 1,200 lockstep steps: the impostor is matched long before the end
 CLI = [sys.executable, "-m", "uav_sim.cli"]
 
 INJECTOR = textwrap.dedent("""
@@ -69,7 +71,7 @@ def impostor():
     """Start an injector on a reserved domain; yields the domain; always killed afterwards."""
     from domain_coordinator import domain_id
 
-    s = load_scenario(LINE3)
+    s = load_scenario(PAPER)
     with domain_id() as domain:
         proc = subprocess.Popen([sys.executable, "-c", INJECTOR, str(round(s.dt * 1e9)), str(s.steps)],
                                 env=_env(domain), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -84,17 +86,17 @@ def impostor():
 
 def test_bad_messages_are_dropped_counted_and_change_nothing(impostor, tmp_path):
     bag = tmp_path / "bag"
-    r = subprocess.run([*CLI, "run", "--config", str(LINE3), "--mode", "lockstep", "--variant", "ref_pd",
+    r = subprocess.run([*CLI, "run", "--config", str(PAPER), "--mode", "lockstep", "--variant", "ref_pd",
                         "--bag", str(bag), "--domain", str(impostor), "--json"],
                        capture_output=True, text=True, timeout=300)
     try:
         assert r.returncode == 0, r.stderr[-800:]
         record = json.loads(r.stdout.strip().splitlines()[-1])
-        single = run_inproc(str(LINE3), "ref_pd", [], None)
+        single = run_inproc(str(PAPER), "ref_pd", [], None)
         for key in METRIC_KEYS:  # the injected values never reached the algorithms
             assert record[key] == single[key], key
 
-        s = load_scenario(LINE3)
+        s = load_scenario(PAPER)
         plan = mission_plan(s, "lockstep")
         hearers = {p.name for p in plan if p.role == "uav" and "/uav_2/consensus" in p.subscribes}
         assert hearers
@@ -150,3 +152,53 @@ def test_two_missions_at_once_stay_apart(tmp_path):
             counts = {c.topic: c.msgcount for c in reader.connections}
         assert counts == {t: expected_messages(t, s.steps, s.n) for t in all_topics(s.n, lockstep=True)}
 
+
+
+def test_sigkill_of_the_recorder_then_bag_recover_keeps_every_complete_chunk(tmp_path):
+    from domain_coordinator import domain_id
+    from rosbags.highlevel import AnyReader
+
+    paper = PAPER
+    bag = tmp_path / "bag"
+    run_dir = tmp_path / "bag.run"
+    with domain_id() as domain:
+        mission = subprocess.Popen([*CLI, "run", "--config", str(paper), "--mode", "lockstep", "--bag", str(bag),
+                                    "--domain", str(domain), "--bag-split", "1.0"],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        try:
+            deadline = time.monotonic() + 120
+            while len(list(bag.glob("*.mcap"))) < 4:  # >= 3 finished splits of 1 s, mid-mission
+                assert mission.poll() is None, mission.communicate()[1][-500:]
+                assert time.monotonic() < deadline, "the bag did not grow"
+                time.sleep(0.05)
+            pids = json.loads((run_dir / "run.json").read_text())["pids"]
+            recorder = next(pid for name, pid in pids.items() if name.startswith("recorder"))
+            os.kill(recorder, signal.SIGKILL)
+            _, err = mission.communicate(timeout=120)
+        finally:
+            if mission.poll() is None:
+                os.killpg(mission.pid, signal.SIGKILL)
+                mission.communicate()
+            assert not kill_strays(run_dir / "run.json")
+    assert mission.returncode == 1 and "recorder" in err, err[-500:]
+    assert not (bag / "metadata.yaml").exists()
+    unreadable = subprocess.run([*CLI, "score", str(bag)], capture_output=True, text=True, timeout=60)
+    assert unreadable.returncode == 2 and len(unreadable.stderr.strip().splitlines()) == 1
+
+    r = subprocess.run([*CLI, "bag", "recover", str(bag)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "metadata.yaml rewritten" in r.stdout
+    s = load_scenario(paper)
+    dt_ns = round(s.dt * 1e9)
+    steps: dict[str, list[int]] = {}
+    with AnyReader([bag]) as reader:
+        for conn, t, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            steps.setdefault(conn.topic, []).append(t // dt_ns)
+    per_step_topics = [t for t in all_topics(s.n, lockstep=True) if t not in ("/formation/markers", "/diagnostics")]
+    for topic in per_step_topics:
+        got = sorted(steps.get(topic, []))
+        assert got == list(range(len(got))), f"{topic}: a gap before the cut"  # nothing before the cut is lost
+        assert len(got) >= 50, topic  # topics run ahead of each other, so a split holds some steps of each
+    bad = subprocess.run([*CLI, "bag", "recover", str(tmp_path / "nothing")], capture_output=True, text=True)
+    assert bad.returncode == 2 and "not a directory" in bad.stderr

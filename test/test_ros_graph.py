@@ -54,13 +54,20 @@ def test_bag_has_every_topic_and_message(capsys, no_strays, mode):
     # one message per node per step on each topic; a formation view every MARKER_EVERY steps
     assert counts == {t: expected_messages(t, s.steps, s.n) for t in expected}
     assert counts["/formation/markers"] == s.steps // 10 + 1
+    assert record["recorded_pct"] == 100.0  # reliable QoS, no faults: the recorder holds all that was sent
+    delivery = json.loads((no_strays.with_name("bag.run") / "result.json").read_text())["recorded_vs_sent"]
+    assert all(v["sent"] == v["recorded"] == counts[t] for t, v in delivery["topics"].items())
 
     from mcap_ros2.reader import read_ros2_messages
 
+    files = sorted(no_strays.glob("*.mcap"))
+    s_dur = s.steps * s.dt
+    assert len(files) == int(s_dur // 2.0) + 1  # split every 2 s of mission time (the default)
     decoded = 0
-    for m in read_ros2_messages(str(next(no_strays.glob("*.mcap")))):
-        assert m.ros_msg is not None
-        decoded += 1
+    for path in files:
+        for m in read_ros2_messages(str(path)):
+            assert m.ros_msg is not None
+            decoded += 1
     assert decoded == sum(counts.values())
     meta = (no_strays / "metadata.yaml").read_text()
     assert "storage_identifier: mcap" in meta and "reliability: reliable" in meta and "depth: 1000" in meta

@@ -57,6 +57,8 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
         raise ConfigError("--domain", "", f"ROS_DOMAIN_ID must be in 0..232, got {args.domain}")
     if args.nodes_per_process < 1:
         raise ConfigError("--nodes-per-process", "", f"must be >= 1, got {args.nodes_per_process}")
+    if not (args.bag_split > 0 and math.isfinite(args.bag_split)):
+        raise ConfigError("--bag-split", "", f"must be a positive number of seconds, got {args.bag_split}")
     scenario, tuned_used = load_variant(args.config, variant, args.set, args.tuned)
     part = multi_host_options(args, scenario)
     out = run_mission(scenario, args.mode, Path(bag), nodes_per_process=args.nodes_per_process,
@@ -64,7 +66,7 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
                       extra_info={"variant": variant, "config": str(args.config)}, part=part,
                       discovery_server=getattr(args, "discovery_server", None),
                       start_discovery_server=getattr(args, "start_discovery_server", False),
-                      transport=args.transport)
+                      transport=args.transport, split_s=args.bag_split)
     timing = out["timing"]
     if part is not None and RECORDER_NODE not in part:  # the recorder's host scores the bag
         record = {"variant": variant, "mode": args.mode, "scenario": scenario.name, "part": sorted(part),
@@ -73,15 +75,39 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
         (Path(out["run_dir"]) / "result.json").write_text(json.dumps(record | {"reports": out["reports"]}, indent=2))
         return record
     metrics = score_bag(bag)
+    delivery = recorded_vs_sent(out["reports"], scenario, args.mode)
     record: dict[str, Any] = {"variant": variant, "mode": args.mode, "scenario": scenario.name,
                               "n_uavs": scenario.n, "steps": scenario.steps,
                               "wall_s": timing.get("stepping_wall_s", timing.get("mission_wall_s")),
                               "startup_s": timing.get("startup_s"), "bag": str(bag), "domain": out["domain"],
                               "tuned": str(tuned_used) if tuned_used else None}
     record.update({k: metrics[k] for k in METRIC_KEYS})
+    record["recorded_pct"] = delivery["total_pct"]
     (Path(out["run_dir"]) / "result.json").write_text(json.dumps(
-        {k: _json_value(v) for k, v in record.items()} | {"reports": out["reports"]}, indent=2))
+        {k: _json_value(v) for k, v in record.items()} | {"recorded_vs_sent": delivery, "reports": out["reports"]},
+        indent=2))
     return record
+
+
+def recorded_vs_sent(reports: list[dict], scenario: Any, mode: str) -> dict[str, Any]:
+    """Per topic: what the nodes say they sent, what the recorder holds, and the ratio."""
+    from uav_msgs_py.topics import all_topics
+
+    sent: dict[str, int] = {}
+    recorded: dict[str, int] = {}
+    for rep in reports:
+        if rep.get("role") == "recorder":
+            recorded = dict(rep.get("recorded", {}))
+        else:
+            for t, n in (rep.get("sent") or {}).items():
+                sent[t] = sent.get(t, 0) + int(n)
+    topics = {t: {"sent": sent.get(t, 0), "recorded": recorded.get(t, 0)} for t in all_topics(scenario.n,
+                                                                                             mode == "lockstep")}
+    for v in topics.values():
+        v["pct"] = 100.0 * v["recorded"] / v["sent"] if v["sent"] else None
+    total_sent = sum(v["sent"] for v in topics.values())
+    total_pct = 100.0 * sum(v["recorded"] for v in topics.values()) / total_sent if total_sent else None
+    return {"total_pct": total_pct, "topics": topics}
 
 
 def multi_host_options(args: argparse.Namespace, scenario: Any) -> set[str] | None:
@@ -188,6 +214,9 @@ def graph_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--executor", choices=("single", "events"), default="events",
                    help="rclpy executor of the worker processes (default events: the EventsExecutor "
                         "keeps realtime periods steady; single also measures message latency)")
+    p.add_argument("--bag-split", type=float, default=2.0, metavar="S",
+                   help="start a new bag file every S seconds of mission time (default 2; a crash loses at "
+                        "most the open file's last chunk)")
     p.add_argument("--transport", choices=("default", "udp"), default="default",
                    help="Fast DDS transports: default (shared memory on one host, UDP between hosts) "
                         "or udp only (every message crosses the network stack)")
@@ -338,6 +367,21 @@ def _cmd_graph(args: argparse.Namespace) -> int:
     return 0 if diff.ok else 1
 
 
+def _cmd_bag(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from uav_sim.splitbag import recover
+
+    try:
+        rep = recover(Path(args.bag))
+    except ValueError as exc:
+        raise ConfigError(str(args.bag), "", str(exc).removeprefix(f"{args.bag}: ")) from None
+    cut = (f"; rewrote {', '.join(rep.cut_files)} from its complete chunks ({rep.kept_from_cut} messages kept, "
+           "the original kept as .mcap.cut)") if rep.cut_files else "; no file was cut short"
+    print(f"{args.bag}: {rep.messages} messages in {rep.files} files, metadata.yaml rewritten{cut}")
+    return 0
+
+
 def inspect_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--domain", type=int, help="ROS_DOMAIN_ID of the mission (default: --run, $ROS_DOMAIN_ID, "
                                                "or the newest live run under ./runs)")
@@ -425,6 +469,12 @@ def build_parser() -> argparse.ArgumentParser:
     n_list.add_argument("--include-hidden", action="store_true")
     inspect_options(n_list)
     n_list.set_defaults(func=_cmd_node)
+
+    bag = sub.add_parser("bag", help="bag maintenance")
+    bsub = bag.add_subparsers(dest="bag_command", required=True)
+    b_rec = bsub.add_parser("recover", help="make a bag cut short by a crash readable (keeps every complete chunk)")
+    b_rec.add_argument("bag", help="bag directory")
+    b_rec.set_defaults(func=_cmd_bag)
 
     graph = sub.add_parser("graph", help="the live consensus graph against the scenario's edges")
     inspect_options(graph)

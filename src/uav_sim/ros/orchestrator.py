@@ -72,7 +72,7 @@ def node_groups(s: Scenario, mode: str, nodes_per_process: int, part: set[str] |
     return [g for g in ([n for n in grp if part is None or n in part] for grp in groups) if g]
 
 
-def write_params(s: Scenario, run_dir: Path, mode: str, bag: Path) -> Path:
+def write_params(s: Scenario, run_dir: Path, mode: str, bag: Path, split_s: float = 2.0) -> Path:
     """ROS 2 parameter file with one section per node."""
     scenario_file = str((run_dir / "scenario.yaml").resolve())
     common = {"scenario_file": scenario_file, "mode": mode}
@@ -86,6 +86,7 @@ def write_params(s: Scenario, run_dir: Path, mode: str, bag: Path) -> Path:
                 p["neighbours"] = nb
         if node.role == "recorder":
             p["bag"] = str(bag.resolve())
+            p["split_s"] = float(split_s)
         params[f"/{node.name}"] = {"ros__parameters": p}
     path = run_dir / "params.yaml"
     path.write_text(yaml.safe_dump(params, sort_keys=False))
@@ -159,13 +160,14 @@ class Mission:
                  domain: int = 0, discovery: str = "localhost", executor: str = "single",
                  extra_info: dict | None = None, part: set[str] | None = None,
                  discovery_server: str | None = None, start_discovery_server: bool = False,
-                 transport: str = "default"):
+                 transport: str = "default", split_s: float = 2.0):
         self.s, self.mode, self.bag = s, mode, bag
         self.run_dir = run_directory(bag)
         self.nodes_per_process = max(1, nodes_per_process)
         self.domain, self.discovery, self.executor = domain, discovery, executor
         self.part = part  # None: the whole mission here; else the node names of this host's part
         self.discovery_server, self.start_server, self.transport = discovery_server, start_discovery_server, transport
+        self.split_s = split_s
         self.server: subprocess.Popen | None = None
         self.coordinator = None
         self.recording: dict[str, int] = {}  # the recorder's latest counts while it is incomplete
@@ -181,7 +183,7 @@ class Mission:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         (self.run_dir / "logs").mkdir(exist_ok=True)
         dump_scenario(self.s, self.run_dir / "scenario.yaml")
-        return write_params(self.s, self.run_dir, self.mode, self.bag)
+        return write_params(self.s, self.run_dir, self.mode, self.bag, self.split_s)
 
     def spawn(self, params: Path) -> None:
         env = ros_environment(self.domain, self.discovery, self.discovery_server, self.transport)

@@ -1,9 +1,12 @@
-"""Recorder node: every project topic, as serialized messages, into a rosbag2 MCAP bag.
+"""Recorder node: every project topic, as serialized messages, into a crash-safe MCAP bag.
 
-The bag directory holds metadata.yaml, one zstd-chunked .mcap (rosbags' writer, with
-the message definitions and offered QoS of every topic) and scenario.yaml, the resolved
-scenario the mission ran, so a bag scores on its own. Log times are the messages'
-header stamps (mission time k dt), as `ros2 bag record --use-sim-time` would write them.
+The bag directory holds metadata.yaml, zstd-chunked `<bag>_<i>.mcap` files of `split_s`
+seconds of mission time each (uav_sim.splitbag: chunks reach the disk as they fill, so a
+SIGKILL loses at most the open chunk; `uav-formation bag recover` repairs such a bag),
+with the message definitions and offered QoS of every topic, and scenario.yaml, the
+resolved scenario the mission ran, so a bag scores on its own. Log times are the
+messages' header stamps (mission time k dt), as `ros2 bag record --use-sim-time` would
+write them.
 """
 
 from __future__ import annotations
@@ -14,31 +17,29 @@ from pathlib import Path
 from typing import Any
 
 from rclpy.node import Node
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from uav_msgs_py import convert
 from uav_msgs_py.qos import qos_for
-from uav_msgs_py.topics import RECORDER_NODE, RECORDER_PROGRESS, expected_messages, recorded_through
+from uav_msgs_py.topics import MARKERS, RECORDER_NODE, RECORDER_PROGRESS, expected_messages, recorded_through
 from uav_sim.plan import topic_types
 from uav_sim.ros.message_types import message_class
 from uav_sim.ros.node_params import mission_parameters
 from uav_sim.ros.qos_profiles import profile_for
+from uav_sim.splitbag import SPLIT_S, SplitBagWriter, Topic
 
 SCENARIO_FILE = "scenario.yaml"
 _STAMP = struct.Struct("<iI")
-
-
-def bag_qos(topic: str) -> Qos:
-    """The rosbags form of the QoS the project offers on a topic."""
-    q = qos_for(topic)
-    zero = QosTime(0, 0)
-    return Qos(QosHistory[q.history.upper()], q.depth, QosReliability[q.reliability.upper()],
-               QosDurability[q.durability.upper()], zero, zero, QosLiveliness.AUTOMATIC, zero, False)
-
-
 _LEN = struct.Struct("<I")
+_ZERO = {"sec": 0, "nsec": 0}
+
+
+def bag_qos(topic: str) -> list[dict[str, Any]]:
+    """rosbag2's form of the QoS the project offers on a topic (offered_qos_profiles)."""
+    q = qos_for(topic)
+    return [{"avoid_ros_namespace_conventions": False, "deadline": dict(_ZERO), "depth": q.depth,
+             "durability": q.durability, "history": q.history, "lifespan": dict(_ZERO),
+             "liveliness": "automatic", "liveliness_lease_duration": dict(_ZERO), "reliability": q.reliability}]
 
 
 def header_frame_id(data: bytes | memoryview) -> str:
@@ -48,13 +49,17 @@ def header_frame_id(data: bytes | memoryview) -> str:
     return bytes(data[16:16 + max(0, n - 1)]).decode("utf-8", "replace")
 
 
-def header_stamp_ns(data: bytes | memoryview) -> int:
-    """Stamp of a serialized project message: every type starts with a builtin Time.
+def header_stamp_ns(data: bytes | memoryview, topic: str = "") -> int:
+    """Stamp of a serialized project message: every type starts with a builtin Time (the
+    marker array with its first marker's header, after the sequence length).
 
     CDR: 4-byte encapsulation header, then int32 sec, uint32 nanosec (little endian for
     the 0x0001 encapsulation every Fast DDS on x86/arm writes).
     """
-    sec, nsec = _STAMP.unpack_from(data, 4)
+    offset = 8 if topic == MARKERS else 4
+    if len(data) < offset + 8:
+        return 0
+    sec, nsec = _STAMP.unpack_from(data, offset)
     return sec * 1_000_000_000 + nsec
 
 
@@ -65,12 +70,14 @@ class RecorderNode(Node):
         super().__init__(name, **kwargs)
         self.scenario, self.mode, scenario_file = mission_parameters(self)
         self.declare_parameter("bag", "")
+        self.declare_parameter("split_s", SPLIT_S)
         self.bag = Path(self.get_parameter("bag").value)
         self.topics = topic_types(self.scenario, self.mode)
         typestore = get_typestore(Stores.ROS2_JAZZY)
-        self.writer = Writer(self.bag, version=9, storage_plugin=StoragePlugin.MCAP)
-        self.writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-        self.writer.open()
+        self.writer = SplitBagWriter(self.bag, float(self.get_parameter("split_s").value))
+        for topic, type_name in self.topics.items():
+            msgdef, _ = typestore.generate_msgdef(type_name, ros_version=2)
+            self.writer.add_topic(Topic(topic, type_name, msgdef, typestore.hash_rihs01(type_name), bag_qos(topic)))
         shutil.copyfile(scenario_file, self.bag / SCENARIO_FILE)
         self.counts = {t: 0 for t in self.topics}
         # topics with one owner: messages from anyone else are recorded (evidence) but do not
@@ -81,10 +88,8 @@ class RecorderNode(Node):
         self.foreign: dict[str, int] = {}
         self._record_subs = []
         for topic, type_name in self.topics.items():
-            conn = self.writer.add_connection(topic, type_name, typestore=typestore,
-                                              offered_qos_profiles=[bag_qos(topic)])
             self._record_subs.append(self.create_subscription(
-                message_class(type_name), topic, lambda data, c=conn, t=topic: self._on_message(c, t, data),
+                message_class(type_name), topic, lambda data, t=topic: self._on_message(t, data),
                 profile_for(topic), raw=True))
         self.closed = False
         # lockstep: tell the clock how far the bag is, so reliable history never overflows
@@ -97,10 +102,10 @@ class RecorderNode(Node):
             self.progress_pub = self.create_publisher(Clock, RECORDER_PROGRESS, profile_for(RECORDER_PROGRESS))
             self.dt_ns = convert.dt_ns(self.scenario.dt)
 
-    def _on_message(self, conn, topic: str, data: bytes) -> None:
+    def _on_message(self, topic: str, data: bytes) -> None:
         if self.closed:
             return
-        self.writer.write(conn, header_stamp_ns(data), data)
+        self.writer.write(topic, header_stamp_ns(data, topic), data)
         owner = self._owner.get(topic)
         if owner is not None and header_frame_id(data) != owner:
             self.foreign[topic] = self.foreign.get(topic, 0) + 1
