@@ -154,3 +154,43 @@ def test_ren_acceleration_is_the_derivative_of_the_law():
     # values of step k-1 lag the true acceleration by kappa dt a / 2 at most
     np.testing.assert_allclose(ddworld[:n, 0], 0.5, atol=kappa * dt * 0.5 / 2 + 1e-9)
     np.testing.assert_allclose(ddworld[:n, 1:], 0.0, atol=1e-12)
+
+
+def test_a_dropped_neighbour_leaves_the_sums_and_an_isolated_uav_holds():
+    """UavGroup.drop: weights of the dropped rows go to 0 (eta renormalised); with no input
+    left the estimate dead-reckons along its last rate for HOLD_HORIZON_S, then holds."""
+    from conftest import CONFIG
+    from uav_consensus.graph import Csr
+    from uav_sim.agents import HOLD_HORIZON_S, UavGroup
+    from uav_sim.scenario import load_scenario
+
+    p = load_scenario(CONFIG / "paper.yaml").vehicle.packed()
+    no_maxdist = Csr(np.array([0, 0]), np.array([], dtype=np.int64), np.array([]))
+
+    def group(idx, w):
+        csr = Csr(np.array([0, len(idx)]), np.array(idx, dtype=np.int64), np.array(w, dtype=float))
+        return UavGroup(np.array([0]), np.zeros((1, 3)), np.zeros(6), "ren", 5.0, 0.01, 1, p, csr, no_maxdist)
+
+    rng = np.random.default_rng(3)
+    w_xi, w_dxi, w_ddxi = (rng.normal(size=(3, 6)) for _ in range(3))
+    zeta = np.zeros((3, 6))
+    full, reduced = group([1, 2], [1.0, 2.0]), group([2], [2.0])
+    full.drop({1})
+    full.step(w_xi.copy(), w_dxi.copy(), w_ddxi.copy(), zeta, None)
+    reduced.step(w_xi.copy(), w_dxi.copy(), w_ddxi.copy(), zeta, None)
+    np.testing.assert_array_equal(full.xi, reduced.xi)  # as if the neighbour had never been there
+
+    alone = group([1], [1.0])
+    alone.drop({1})
+    xi, dxi = w_xi.copy(), w_dxi.copy()
+    alone.step(xi, dxi, w_ddxi, zeta, None)
+    np.testing.assert_allclose(alone.xi[0], w_xi[0] + 0.01 * w_dxi[0])  # along its own last rate
+    np.testing.assert_array_equal(alone.dxi[0], w_dxi[0])
+    for _ in range(int(HOLD_HORIZON_S / 0.01) + 5):
+        xi[0], dxi[0] = alone.xi[0], alone.dxi[0]
+        alone.step(xi, dxi, w_ddxi, zeta, None)
+    np.testing.assert_array_equal(alone.dxi[0], 0.0)  # past the horizon: the estimate is held
+    held = alone.xi[0].copy()
+    xi[0], dxi[0] = alone.xi[0], alone.dxi[0]
+    alone.step(xi, dxi, w_ddxi, zeta, None)
+    np.testing.assert_array_equal(alone.xi[0], held)

@@ -17,6 +17,7 @@ import sys
 import textwrap
 import time
 
+import numpy as np
 import pytest
 
 from conftest import CONFIG, kill_strays
@@ -202,3 +203,63 @@ def test_sigkill_of_the_recorder_then_bag_recover_keeps_every_complete_chunk(tmp
         assert len(got) >= 50, topic  # topics run ahead of each other, so a split holds some steps of each
     bad = subprocess.run([*CLI, "bag", "recover", str(tmp_path / "nothing")], capture_output=True, text=True)
     assert bad.returncode == 2 and "not a directory" in bad.stderr
+
+
+def _run(args: list[str], timeout: float = 300) -> tuple[int, dict | None, str]:
+    r = subprocess.run([*CLI, "run", *args, "--json"], capture_output=True, text=True, timeout=timeout)
+    record = json.loads(r.stdout.strip().splitlines()[-1]) if r.returncode == 0 else None
+    return r.returncode, record, r.stderr
+
+
+def test_a_killed_uav_neither_hangs_the_mission_nor_crashes_its_neighbours(tmp_path):
+    from rosbags.highlevel import AnyReader
+
+    bag = tmp_path / "bag"
+    try:
+        code, record, err = _run(["--config", str(PAPER), "--mode", "lockstep", "--bag", str(bag),
+                                  "--fault", "kill:uav_4@6.0"])
+    finally:
+        assert not kill_strays(tmp_path / "bag.run" / "run.json")
+    assert code == 0, err[-600:]
+    assert record["dropped"] == {"uav_4": 600} and record["scored_uavs"] == 5
+    assert record["recorded_pct"] == 100.0  # of what the surviving nodes reported sending
+    reports = {r["node"]: r for r in json.loads((tmp_path / "bag.run" / "result.json").read_text())["reports"]}
+    assert "uav_4" not in reports  # SIGKILL: no report, like a crash
+    s = load_scenario(PAPER)
+    hearers = {p.name for p in mission_plan(s, "lockstep") if p.role == "uav" and "/uav_4/consensus" in p.subscribes}
+    for name in hearers:
+        assert reports[name]["dropped_sources"] == {"uav_4": 600} and reports[name]["steps"] == s.steps
+    dt_ns = round(s.dt * 1e9)
+    steps: dict[str, list[int]] = {}
+    with AnyReader([bag]) as reader:
+        for conn, t, _ in reader.messages():
+            steps.setdefault(conn.topic, []).append(t // dt_ns)
+    for kind in ("state", "consensus", "maxdist", "desired"):
+        assert sorted(steps[f"/uav_4/{kind}"]) == list(range(600))  # everything it sent before the kill
+        assert sorted(steps[f"/uav_1/{kind}"]) == list(range(s.steps + 1))
+    for key in ("J_total", "final_error_m", "min_separation_m"):
+        assert np.isfinite(record[key]), key
+
+
+def test_a_pause_shorter_than_the_node_timeout_only_delays_a_lockstep_mission(tmp_path):
+    try:
+        code, record, err = _run(["--config", str(LINE3), "--mode", "lockstep", "--bag", str(tmp_path / "bag"),
+                                  "--fault", "pause:uav_1@1.0+1.0", "--node-timeout", "5"])
+    finally:
+        assert not kill_strays(tmp_path / "bag.run" / "run.json")
+    assert code == 0, err[-600:]
+    single = run_inproc(str(LINE3), "ref_pd", [], None)
+    assert not record["dropped"] and all(record[k] == single[k] for k in METRIC_KEYS)
+    assert record["wall_s"] >= 1.0  # the mission waited for the paused node
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("explode:uav_1@1", "unknown fault"), ("kill:uav_9@1", "no node 'uav_9'"), ("kill:uav_1@99", "within the mission"),
+    ("pause:uav_1@1", "needs its length"), ("kill:uav_1@1+2", "has no length"), ("kill-uav_1", "expected kill:NODE@T"),
+])
+def test_bad_fault_specs_exit_2(spec, message, capsys):
+    from uav_sim.cli import main
+
+    assert main(["run", "--config", str(LINE3), "--mode", "lockstep", "--bag", "x", "--fault", spec]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1

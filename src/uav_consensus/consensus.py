@@ -13,6 +13,15 @@ from numba import njit
 
 
 @njit(cache=True)
+def _dead_reckon(xi_prev, dxi_prev, i, r, dt, xi_out, dxi_out, ddxi_out) -> None:
+    """Cut off from every neighbour and the leader: carry on along the last rate."""
+    for c in range(6):
+        dxi_out[r, c] = dxi_prev[i, c]
+        xi_out[r, c] = xi_prev[i, c] + dt * dxi_prev[i, c]
+        ddxi_out[r, c] = 0.0
+
+
+@njit(cache=True)
 def ren_step(xi_prev: np.ndarray, dxi_prev: np.ndarray, ddxi_prev: np.ndarray, rows: np.ndarray,
              ptr: np.ndarray, idx: np.ndarray, w: np.ndarray, kappa: float, dt: float,
              xi_out: np.ndarray, dxi_out: np.ndarray, ddxi_out: np.ndarray) -> None:
@@ -25,13 +34,17 @@ def ren_step(xi_prev: np.ndarray, dxi_prev: np.ndarray, ddxi_prev: np.ndarray, r
     the local controller feeds forward; differencing xi_i' instead would amplify every
     irregular update of realtime mode by 1/dt.
     Agent rows[r] is updated from neighbour list r of the CSR (ptr, idx, w) and written
-    to row r of the outputs.
+    to row r of the outputs. A neighbour whose weight is 0 is left out of the sums (eta_i
+    renormalised); an agent with no weight left dead-reckons along its own rate.
     """
     for r in range(rows.shape[0]):
         i = rows[r]
         eta = 0.0
         for q in range(ptr[r], ptr[r + 1]):
             eta += w[q]
+        if eta == 0.0:
+            _dead_reckon(xi_prev, dxi_prev, i, r, dt, xi_out, dxi_out, ddxi_out)
+            continue
         for c in range(6):
             acc = 0.0
             for q in range(ptr[r], ptr[r + 1]):
@@ -62,6 +75,9 @@ def pinned_step(xi_prev: np.ndarray, dxi_prev: np.ndarray, rows: np.ndarray, ptr
         eta = 0.0
         for q in range(ptr[r], ptr[r + 1]):
             eta += w[q]
+        if eta == 0.0:
+            _dead_reckon(xi_prev, dxi_prev, i, r, dt, xi_out, dxi_out, ddxi_out)
+            continue
         for c in range(6):
             acc = 0.0
             for q in range(ptr[r], ptr[r + 1]):

@@ -32,7 +32,10 @@ LEADER_TOPICS = {LEADER_REFERENCE: JOINT_STATE, LEADER_DESIRED: JOINT_STATE, LEA
 CLOCK = "/clock"
 # hidden (a '_' name part): lockstep back-pressure, the last step the recorder holds on every topic
 RECORDER_PROGRESS = "/_recorder/progress"
-RECORDER_LAG_STEPS = 250  # the clock runs at most this far ahead of the recorder (history depth 1000)
+DROPPED = "/_clock/dropped"  # lockstep: the nodes the clock gave up on (std_msgs/String, JSON)
+# the clock runs at most this far ahead of the recorder: well inside the history depth of 1000, and
+# small, because what a crashing node sent but the recorder had not yet received is lost with it
+RECORDER_LAG_STEPS = 25
 MARKERS = "/formation/markers"
 DIAGNOSTICS = "/diagnostics"  # every mission node: received / rejected counts, extra publishers
 DIAGNOSTICS_EVERY = 100  # steps between a node's diagnostics (and one at the last step)

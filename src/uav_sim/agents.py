@@ -24,6 +24,8 @@ from uav_reference_ctrl.qp import STATUS_INACTIVE
 from uav_reference_ctrl.trajectory import ReferenceTrajectory
 from uav_sim.vehicle import hover_state, step_vehicles
 
+HOLD_HORIZON_S = 1.0  # an isolated UAV extrapolates its frame estimate this long, then holds it
+
 
 @dataclass(frozen=True)
 class LeaderFollowerWiring:
@@ -58,6 +60,8 @@ class UavGroup:
         self.ddxi = np.zeros((m, 6))
         self.u = np.zeros((m, 4))
         self.cmd = np.zeros((m, 3))
+        self.weights = self.ccsr.w.copy()  # consensus weights in use: 0 for a dropped neighbour
+        self.isolated_steps = np.zeros(m, dtype=np.int64)
         self._xi_new = np.empty((m, 6))
         self._dxi_new = np.empty((m, 6))
         self._zeta_new = np.empty((m, 6))
@@ -72,11 +76,13 @@ class UavGroup:
         """
         dt = self.dt
         xi_new, dxi_new = self._xi_new, self._dxi_new
-        rows, c = self.rows, self.ccsr
+        rows, c, w = self.rows, self.ccsr, self.weights
+        if self.isolated_steps.any():
+            self._hold_when_isolated_too_long(w_dxi)
         if self.law == "ren":
-            ren_step(w_xi, w_dxi, w_ddxi, rows, c.ptr, c.idx, c.w, self.kappa, dt, xi_new, dxi_new, self.ddxi)
+            ren_step(w_xi, w_dxi, w_ddxi, rows, c.ptr, c.idx, w, self.kappa, dt, xi_new, dxi_new, self.ddxi)
         elif self.law == "first_order":
-            pinned_step(w_xi, w_dxi, rows, c.ptr, c.idx, c.w, self.kappa, dt, xi_new, dxi_new, self.ddxi)
+            pinned_step(w_xi, w_dxi, rows, c.ptr, c.idx, w, self.kappa, dt, xi_new, dxi_new, self.ddxi)
         else:  # leader_follower: no consensus; the leader UAV follows the VL's prediction
             vl = self.lf.vl_row
             xi_new[:] = w_xi[vl] + dt * w_dxi[vl]
@@ -92,6 +98,35 @@ class UavGroup:
         self.xi, self._xi_new = xi_new, self.xi
         self.dxi, self._dxi_new = dxi_new, self.dxi
         self.zeta, self._zeta_new = self._zeta_new, self.zeta
+
+
+    def drop(self, world_rows: set[int]) -> None:
+        """Leave these world rows (neighbours that stopped publishing) out of the consensus."""
+        c = self.ccsr
+        for q, j in enumerate(c.idx):
+            if int(j) in world_rows:
+                self.weights[q] = 0.0
+        for r in range(self.rows.size):
+            if self.weights[c.ptr[r]:c.ptr[r + 1]].sum() == 0.0 and self.isolated_steps[r] == 0:
+                self.isolated_steps[r] = 1
+
+    def restore(self, world_rows: set[int]) -> None:
+        """Take neighbours that reappeared back into the consensus."""
+        c = self.ccsr
+        for q, j in enumerate(c.idx):
+            if int(j) in world_rows:
+                self.weights[q] = c.w[q]
+        for r in range(self.rows.size):
+            if self.weights[c.ptr[r]:c.ptr[r + 1]].sum() > 0.0:
+                self.isolated_steps[r] = 0
+
+    def _hold_when_isolated_too_long(self, w_dxi: np.ndarray) -> None:
+        """Past HOLD_HORIZON_S without any input, stop extrapolating: hold the estimate."""
+        limit = int(round(HOLD_HORIZON_S / self.dt))
+        for r in np.flatnonzero(self.isolated_steps):
+            self.isolated_steps[r] += 1
+            if self.isolated_steps[r] > limit:
+                w_dxi[self.rows[r]] = 0.0
 
 
 @dataclass

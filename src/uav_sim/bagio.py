@@ -45,8 +45,12 @@ class BagRecord:
         return self.state[:, :, :3]
 
 
-def read_bag(bag: str | Path) -> BagRecord:
-    """Load every project topic of a bag into per-step arrays (BagError when incomplete)."""
+def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
+    """Load every project topic of a bag into per-step arrays (BagError when incomplete).
+
+    lost: 0-based UAVs that dropped out of the mission (a fault): their topics may end
+    early (the missing steps stay NaN) and do not make the bag incomplete.
+    """
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
@@ -114,7 +118,7 @@ def read_bag(bag: str | Path) -> BagRecord:
         raise
     except Exception as exc:  # rosbags raises several types for damaged files
         raise BagError(f"{bag}: cannot read the bag ({type(exc).__name__}: {exc})") from None
-    missing = [t for t in where if counts.get(t, 0) < K + 1]
+    missing = [t for t in where if counts.get(t, 0) < K + 1 and where[t][1] not in lost]
     if missing:
         have = counts.get(missing[0], 0)
         raise BagError(f"{bag}: incomplete bag: {missing[0]} has {have} of {K + 1} steps"
@@ -136,9 +140,25 @@ def _finite(msg) -> bool:
     return bool(np.isfinite([pt.x, pt.y, pt.z]).all())
 
 
-def score_bag(bag: str | Path) -> dict:
-    """The metrics of uav_sim.metrics for a recorded mission."""
+def score_bag(bag: str | Path, lost: set[int] = frozenset()) -> dict:
+    """The metrics of uav_sim.metrics for a recorded mission (over the UAVs not `lost`)."""
     from uav_sim.metrics import score_scenario
 
-    r = read_bag(bag)
-    return score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
+    r = read_bag(bag, lost)
+    if not lost:
+        return score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
+    s, keep = survivors(r.scenario, lost)
+    return score_scenario(s, r.t, r.pos[:, keep], r.r_d[:, keep], r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
+
+
+def survivors(s: Scenario, lost: set[int]) -> tuple[Scenario, list[int]]:
+    """The scenario as the UAVs that flew to the end see it (formation, scoring pairs)."""
+    from dataclasses import replace
+
+    keep = [i for i in range(s.n) if i not in lost]
+    new_index = {old: new for new, old in enumerate(keep)}
+    sc = s.scoring
+    pairs = None
+    if sc.adjacent_pairs:
+        pairs = tuple((new_index[a], new_index[b]) for a, b in sc.adjacent_pairs if a in new_index and b in new_index)
+    return replace(s, formation=s.formation[keep], scoring=replace(sc, adjacent_pairs=pairs or None)), keep

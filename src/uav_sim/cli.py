@@ -61,12 +61,14 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
         raise ConfigError("--bag-split", "", f"must be a positive number of seconds, got {args.bag_split}")
     scenario, tuned_used = load_variant(args.config, variant, args.set, args.tuned)
     part = multi_host_options(args, scenario)
+    faults = fault_options(args, scenario)
     out = run_mission(scenario, args.mode, Path(bag), nodes_per_process=args.nodes_per_process,
                       domain=args.domain, discovery=args.discovery, executor=args.executor,
                       extra_info={"variant": variant, "config": str(args.config)}, part=part,
                       discovery_server=getattr(args, "discovery_server", None),
                       start_discovery_server=getattr(args, "start_discovery_server", False),
-                      transport=args.transport, split_s=args.bag_split)
+                      transport=args.transport, split_s=args.bag_split, faults=faults,
+                      node_timeout_s=args.node_timeout)
     timing = out["timing"]
     if part is not None and RECORDER_NODE not in part:  # the recorder's host scores the bag
         record = {"variant": variant, "mode": args.mode, "scenario": scenario.name, "part": sorted(part),
@@ -74,7 +76,9 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
                   "domain": out["domain"], "steps": scenario.steps}
         (Path(out["run_dir"]) / "result.json").write_text(json.dumps(record | {"reports": out["reports"]}, indent=2))
         return record
-    metrics = score_bag(bag)
+    dropped = next((r.get("dropped") or {} for r in out["reports"] if r.get("role") == "clock"), {})
+    lost = {int(n.split("_")[1]) - 1 for n in dropped if n.startswith("uav_")}
+    metrics = score_bag(bag, lost)
     delivery = recorded_vs_sent(out["reports"], scenario, args.mode)
     record: dict[str, Any] = {"variant": variant, "mode": args.mode, "scenario": scenario.name,
                               "n_uavs": scenario.n, "steps": scenario.steps,
@@ -83,6 +87,10 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
                               "tuned": str(tuned_used) if tuned_used else None}
     record.update({k: metrics[k] for k in METRIC_KEYS})
     record["recorded_pct"] = delivery["total_pct"]
+    if faults or dropped:
+        record["faults"] = [f"{f.kind}:{f.node}@step {f.step}" for f in faults]
+        record["dropped"] = dict(dropped)  # node -> the step the clock gave up on it
+        record["scored_uavs"] = scenario.n - len(lost)
     (Path(out["run_dir"]) / "result.json").write_text(json.dumps(
         {k: _json_value(v) for k, v in record.items()} | {"recorded_vs_sent": delivery, "reports": out["reports"]},
         indent=2))
@@ -105,8 +113,13 @@ def recorded_vs_sent(reports: list[dict], scenario: Any, mode: str) -> dict[str,
                                                                                              mode == "lockstep")}
     for v in topics.values():
         v["pct"] = 100.0 * v["recorded"] / v["sent"] if v["sent"] else None
-    total_sent = sum(v["sent"] for v in topics.values())
-    total_pct = 100.0 * sum(v["recorded"] for v in topics.values()) / total_sent if total_sent else None
+    # a node killed by a fault reports nothing: its topics have no sent count and stay out, and
+    # so does /diagnostics, which holds its messages too
+    if any(v["recorded"] and not v["sent"] for v in topics.values()) and "/diagnostics" in topics:
+        topics["/diagnostics"]["pct"] = None
+    known = [v for v in topics.values() if v["sent"] and v["pct"] is not None]
+    total_sent = sum(v["sent"] for v in known)
+    total_pct = 100.0 * sum(v["recorded"] for v in known) / total_sent if total_sent else None
     return {"total_pct": total_pct, "topics": topics}
 
 
@@ -127,6 +140,21 @@ def multi_host_options(args: argparse.Namespace, scenario: Any) -> set[str] | No
     if part is not None and args.domain is None:
         raise ConfigError("--domain", "", "a partial run (--only/--role) needs --domain N, the same on every host")
     return part
+
+
+def fault_options(args: argparse.Namespace, scenario: Any) -> list:
+    """--fault specs -> Faults (lockstep or realtime only; exit 2 for a malformed one)."""
+    from uav_sim.faults import parse_fault
+    from uav_sim.plan import mission_plan
+
+    specs = getattr(args, "fault", None) or []
+    if not math.isfinite(args.node_timeout) or args.node_timeout <= 0:
+        raise ConfigError("--node-timeout", "", f"must be a positive number of seconds, got {args.node_timeout}")
+    names = [p.name for p in mission_plan(scenario, args.mode) if p.role in ("uav", "leader")]
+    faults = [parse_fault(spec, names, scenario.dt, scenario.steps) for spec in specs]
+    if faults and args.nodes_per_process != 1:
+        raise ConfigError("--fault", "", "faults act on whole processes: use --nodes-per-process 1")
+    return faults
 
 
 def _print_table(record: dict[str, Any]) -> None:
@@ -214,6 +242,11 @@ def graph_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--executor", choices=("single", "events"), default="events",
                    help="rclpy executor of the worker processes (default events: the EventsExecutor "
                         "keeps realtime periods steady; single also measures message latency)")
+    p.add_argument("--fault", action="append", metavar="SPEC",
+                   help="inject a fault: kill:uav_4@6.0 (SIGKILL at mission time 6 s) or pause:uav_1@6.0+1.0 "
+                        "(SIGSTOP for 1 s of wall time); repeatable")
+    p.add_argument("--node-timeout", type=float, default=2.0, metavar="S",
+                   help="lockstep: the clock drops a node that sends nothing for a step for S seconds (default 2)")
     p.add_argument("--bag-split", type=float, default=2.0, metavar="S",
                    help="start a new bag file every S seconds of mission time (default 2; a crash loses at "
                         "most the open file's last chunk)")
@@ -497,6 +530,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("uav-formation: interrupted; processes stopped, the bag was closed", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `uav-formation topic echo ... | head`: the reader left, not an error
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except Exception as exc:
         from uav_sim.ros.orchestrator import MissionError
 

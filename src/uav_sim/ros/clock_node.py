@@ -2,13 +2,17 @@
 
 It watches each UAV's state topic and the leader's reference (the last message each
 node publishes in a step), so the mission runs as fast as the slowest node allows and
-is deterministic. It also stays within RECORDER_LAG_STEPS of the recorder's progress:
+is deterministic. A node that sends nothing for a step within `node_timeout_s` of wall
+time (killed, hung) is dropped: the clock says so in its log, on /_clock/dropped (so the
+other nodes stop waiting for it) and in its report, and the mission goes on without it.
+It also stays within RECORDER_LAG_STEPS of the recorder's progress:
 a recorder that falls behind (a slow disk, lossy UDP links) slows the mission down
 instead of losing samples that dropped out of the publishers' reliable history.
 """
 
 from __future__ import annotations
 
+import json
 import time
 from collections import defaultdict
 from typing import Any
@@ -22,6 +26,7 @@ from uav_msgs_py import convert
 from uav_msgs_py.topics import (
     CLOCK,
     CLOCK_NODE,
+    DROPPED,
     LEADER_REFERENCE,
     RECORDER_LAG_STEPS,
     RECORDER_PROGRESS,
@@ -44,6 +49,18 @@ class ClockNode(Node):
         self.pub = self.create_publisher(Clock, CLOCK, profile_for(CLOCK))
         watched = [uav_topic(i, "state") for i in range(self.scenario.n)] + [LEADER_REFERENCE]
         self.n_watched = len(watched)
+        self.active = set(watched)  # the topics a step still waits for
+        self.declare_parameter("node_timeout_s", 2.0)
+        self.node_timeout_s = float(self.get_parameter("node_timeout_s").value)
+        self.dropped: dict[str, int] = {}  # node -> the step it failed to send
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from std_msgs.msg import String
+
+        self._String = String
+        self.pub_dropped = self.create_publisher(String, DROPPED, QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self._last_progress = time.monotonic()
+        self.create_timer(0.25, self._watchdog)
         self._seen: dict[int, set[str]] = defaultdict(set)
         self._watch_subs = []
         for topic in watched:
@@ -70,6 +87,7 @@ class ClockNode(Node):
 
     def _tick(self, k: int) -> None:
         self.k = k
+        self._last_progress = time.monotonic()
         self.pub.publish(convert.clock_msg(k * self.dt_ns))
         self.sent += 1
 
@@ -82,8 +100,27 @@ class ClockNode(Node):
         self.recorded_k = max(self.recorded_k, convert.stamp_ns(msg.clock) // self.dt_ns)
         self._advance()
 
+    def _watchdog(self) -> None:
+        """Drop the nodes that sent nothing for the current step within node_timeout_s."""
+        if not self.started or self.done or time.monotonic() - self._last_progress < self.node_timeout_s:
+            return
+        if self.k + 1 - self.recorded_k > RECORDER_LAG_STEPS and self.active <= self._seen.get(self.k, set()):
+            return  # waiting for the recorder, not for a node
+        missing = self.active - self._seen.get(self.k, set())
+        if not missing:
+            return
+        for topic in sorted(missing):
+            node = topic.strip("/").split("/")[0] if topic.startswith("/uav_") else "virtual_leader"
+            self.dropped[node] = self.k
+            self.get_logger().error(f"{node} sent nothing for step {self.k} in {self.node_timeout_s:.1f} s: "
+                                    "dropped from the mission, which goes on without it")
+        self.active -= missing
+        self.pub_dropped.publish(self._String(data=json.dumps({"k": self.k, "nodes": sorted(self.dropped)})))
+        self._last_progress = time.monotonic()
+        self._advance()
+
     def _advance(self) -> None:
-        while self.started and not self.done and len(self._seen.get(self.k, ())) == self.n_watched:
+        while self.started and not self.done and self.active <= self._seen.get(self.k, set()):
             if self.k >= self.steps:
                 del self._seen[self.k]
                 self.done = True
@@ -97,4 +134,4 @@ class ClockNode(Node):
     def report(self) -> dict[str, Any]:
         wall = (self.t_last - self.t_first) if self.t_last and self.t_first else None
         return {"node": self.get_name(), "role": self.role, "steps": self.k, "sent": {CLOCK: self.sent},
-                "stepping_wall_s": wall}
+                "stepping_wall_s": wall, "dropped": dict(self.dropped)}

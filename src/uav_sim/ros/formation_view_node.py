@@ -45,15 +45,40 @@ class FormationViewNode(Node):
             self._listen(PointStamped, uav_topic(i, "desired"), ("des", i), convert.point_array)
         self._listen(JointState, LEADER_REFERENCE, ("ref", 0), lambda m: convert.vector_arrays(m)[0])
         self._needed = 2 * s.n + 1
+        self._last: dict[tuple, Any] = {}
+        self._gone: set[tuple] = set()  # keys of dropped UAVs: drawn where they were last seen
         self.sent = 0
+        if self.mode == "lockstep":
+            from std_msgs.msg import String
+
+            from uav_msgs_py.topics import DROPPED
+            from uav_sim.ros.mission_node import dropped_qos
+
+            self.create_subscription(String, DROPPED, self._on_dropped, dropped_qos())
+
+    def _on_dropped(self, msg: Any) -> None:
+        from uav_sim.ros.mission_node import parse_dropped
+
+        _, nodes = parse_dropped(msg)
+        for i in range(self.scenario.n):
+            if f"uav_{i + 1}" in nodes:
+                self._gone |= {("pos", i), ("des", i)}
+        for k in sorted(self._pending):
+            self._try(k)
+
+    def _try(self, k: int) -> None:
+        got = self._pending.get(k, {})
+        if len(set(got) | self._gone) >= self._needed and all(key in got or key in self._last for key in self._gone):
+            self._publish(k, {**{key: self._last[key] for key in self._gone if key not in got}, **self._pending.pop(k)})
 
     def _listen(self, msg_type: type, topic: str, key: tuple, parse) -> None:
         def callback(msg, key=key, parse=parse):
             k = convert.stamp_ns(msg.header.stamp) // self.dt_ns
             if k % MARKER_EVERY == 0:
-                self._pending[k][key] = parse(msg)
-                if len(self._pending[k]) == self._needed:
-                    self._publish(k, self._pending.pop(k))
+                value = parse(msg)
+                self._pending[k][key] = value
+                self._last[key] = value
+                self._try(k)
         self._subs.append(self.create_subscription(msg_type, topic, callback, profile_for(topic)))
 
     def _publish(self, k: int, got: dict) -> None:

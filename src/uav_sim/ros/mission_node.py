@@ -19,15 +19,30 @@ from typing import Any
 import numpy as np
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
 from uav_msgs_py import convert
-from uav_msgs_py.topics import CLOCK, DIAGNOSTICS, diagnostics_step, expected_sender
+from uav_msgs_py.topics import CLOCK, DIAGNOSTICS, DROPPED, diagnostics_step, expected_sender
 from uav_msgs_py.validation import check_sender, check_step
 from uav_sim.plan import expected_subscribers, mission_plan
 from uav_sim.ros.node_params import mission_parameters
 from uav_sim.ros.qos_profiles import profile_for
 
 Parser = Callable[[Any], tuple | str]  # message -> payload, or the reason it is invalid
+
+
+def dropped_qos():
+    """QoS of /_clock/dropped: reliable and transient-local, so late joiners learn the drops."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def parse_dropped(msg: Any) -> tuple[int, set[str]]:
+    import json
+
+    doc = json.loads(msg.data)
+    return int(doc["k"]), set(doc["nodes"])
 
 
 class MissionNode(Node):
@@ -63,8 +78,12 @@ class MissionNode(Node):
         self.t0_wall = None
         self.step_wall: list[float] = []  # realtime: wall time of each step (jitter statistics)
         self.latencies_ns: list[int] = []  # source -> receive time of input messages
+        self.dropped_sources: dict[str, int] = {}  # neighbour node -> the step it was dropped at
+        self.kill_at_step: int | None = None  # fault injection (the worker sets these)
+        self.pause_at: tuple[int, float, Callable[[float], None]] | None = None
         if self.mode == "lockstep":
             self._mission_subs.append(self.create_subscription(Clock, CLOCK, self._on_clock, profile_for(CLOCK)))
+            self.create_subscription(String, DROPPED, self._on_dropped, dropped_qos())
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.pub_diagnostics = self.output(DiagnosticArray, DIAGNOSTICS)
@@ -132,6 +151,40 @@ class MissionNode(Node):
         else:
             self._latest[topic] = (step, payload)
 
+    def _on_dropped(self, msg: Any) -> None:
+        """The clock gave up on these nodes: stop waiting for their messages, leave them out."""
+        try:
+            k, nodes = parse_dropped(msg)
+        except (ValueError, KeyError, TypeError):
+            return
+        new = {n for n in nodes if n not in self.dropped_sources and n != self.get_name()}
+        mine = {n for n in new if n in self._senders.values()}
+        for n in new:
+            self.dropped_sources[n] = k
+        if not mine:
+            return
+        for topic, owner in self._senders.items():
+            if owner in mine:
+                self._inbox.pop(topic, None)
+                self._latest.pop(topic, None)
+        self.get_logger().warning(f"dropped {', '.join(sorted(mine))} at step {k} (the clock timed out on it)")
+        self.on_sources_dropped(mine)
+        self.advance()
+
+    def on_sources_dropped(self, nodes: set[str]) -> None:
+        """Hook: neighbours left the mission (their last values stay where they are)."""
+
+    def _check_fault(self, k: int) -> None:
+        if self.kill_at_step is not None and k >= self.kill_at_step:
+            import os
+            import signal
+
+            os.kill(os.getpid(), signal.SIGKILL)  # the injected fault: no clean-up, like a crash
+        if self.pause_at is not None and k >= self.pause_at[0]:
+            _, seconds, pause = self.pause_at
+            self.pause_at = None
+            pause(seconds)
+
     def _on_clock(self, msg: Clock) -> None:
         self.clock_k = max(self.clock_k, convert.stamp_ns(msg.clock) // self.dt_ns)
         self.advance()
@@ -155,6 +208,7 @@ class MissionNode(Node):
         """lockstep: publish every step that the clock and the inbox allow."""
         while not self.done and self.k < self.clock_k:
             k = self.k + 1
+            self._check_fault(k)
             if k == 0:
                 self.publish_step(0)
             else:
@@ -189,6 +243,7 @@ class MissionNode(Node):
         self.catch_up_steps += target - self.k - 1
         while self.k < target:
             k = self.k + 1
+            self._check_fault(k)
             self.compute(k, dict(self._latest))
             self.publish_step(k)
             self._diagnostics(k)
@@ -241,7 +296,8 @@ class MissionNode(Node):
         out: dict[str, Any] = {"node": self.get_name(), "role": self.role, "steps": self.k,
                                "sent": dict(self.sent), "received": dict(self.received),
                                "rejected": {t: dict(r) for t, r in self.rejected.items()},
-                               "extra_publishers": dict(self.extra_publishers)}
+                               "extra_publishers": dict(self.extra_publishers),
+                               "dropped_sources": dict(self.dropped_sources)}
         if self.latencies_ns:
             lat = np.array(self.latencies_ns) / 1e6
             out["latency_ms"] = {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),

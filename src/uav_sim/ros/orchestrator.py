@@ -47,6 +47,7 @@ class Worker:
     ready: bool = False
     done: bool = False
     recorded: bool = False
+    faulted: bool = False  # killed by an injected fault: its exit is expected
     reports: list[dict] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
 
@@ -72,7 +73,8 @@ def node_groups(s: Scenario, mode: str, nodes_per_process: int, part: set[str] |
     return [g for g in ([n for n in grp if part is None or n in part] for grp in groups) if g]
 
 
-def write_params(s: Scenario, run_dir: Path, mode: str, bag: Path, split_s: float = 2.0) -> Path:
+def write_params(s: Scenario, run_dir: Path, mode: str, bag: Path, split_s: float = 2.0,
+                 node_timeout_s: float = 2.0) -> Path:
     """ROS 2 parameter file with one section per node."""
     scenario_file = str((run_dir / "scenario.yaml").resolve())
     common = {"scenario_file": scenario_file, "mode": mode}
@@ -84,6 +86,8 @@ def write_params(s: Scenario, run_dir: Path, mode: str, bag: Path, split_s: floa
             nb = [int(j) + 1 for j in s.graph.adjacency[node.uav].nonzero()[0]]
             if nb:
                 p["neighbours"] = nb
+        if node.role == "clock":
+            p["node_timeout_s"] = float(node_timeout_s)
         if node.role == "recorder":
             p["bag"] = str(bag.resolve())
             p["split_s"] = float(split_s)
@@ -160,7 +164,8 @@ class Mission:
                  domain: int = 0, discovery: str = "localhost", executor: str = "single",
                  extra_info: dict | None = None, part: set[str] | None = None,
                  discovery_server: str | None = None, start_discovery_server: bool = False,
-                 transport: str = "default", split_s: float = 2.0):
+                 transport: str = "default", split_s: float = 2.0, faults: list | None = None,
+                 node_timeout_s: float = 2.0):
         self.s, self.mode, self.bag = s, mode, bag
         self.run_dir = run_directory(bag)
         self.nodes_per_process = max(1, nodes_per_process)
@@ -168,6 +173,9 @@ class Mission:
         self.part = part  # None: the whole mission here; else the node names of this host's part
         self.discovery_server, self.start_server, self.transport = discovery_server, start_discovery_server, transport
         self.split_s = split_s
+        self.faults = list(faults or [])
+        self.node_timeout_s = node_timeout_s
+        self.fault_log: list[dict[str, Any]] = []
         self.server: subprocess.Popen | None = None
         self.coordinator = None
         self.recording: dict[str, int] = {}  # the recorder's latest counts while it is incomplete
@@ -183,7 +191,7 @@ class Mission:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         (self.run_dir / "logs").mkdir(exist_ok=True)
         dump_scenario(self.s, self.run_dir / "scenario.yaml")
-        return write_params(self.s, self.run_dir, self.mode, self.bag, self.split_s)
+        return write_params(self.s, self.run_dir, self.mode, self.bag, self.split_s, self.node_timeout_s)
 
     def spawn(self, params: Path) -> None:
         env = ros_environment(self.domain, self.discovery, self.discovery_server, self.transport)
@@ -202,7 +210,15 @@ class Mission:
             name = "+".join(nodes) if len(nodes) <= 3 else f"{nodes[0]}..{nodes[-1]}"
             log = self.run_dir / "logs" / f"{nodes[0]}.log"
             cmd = [sys.executable, "-m", "uav_sim.ros.worker", "--nodes", ",".join(nodes),
-                   "--executor", self.executor, "--ros-args", "--params-file", str(params)]
+                   "--executor", self.executor]
+            for f in self.faults:
+                if f.node in nodes:
+                    if len(nodes) > 1:
+                        raise ConfigError("--fault", "", f"{f.node} shares its process with {len(nodes) - 1} other "
+                                          "nodes; inject faults with --nodes-per-process 1")
+                    cmd += ["--kill-at", str(f.step)] if f.kind == "kill" else \
+                        ["--pause-at", str(f.step), "--pause-s", str(f.pause_s)]
+            cmd += ["--ros-args", "--params-file", str(params)]
             with open(log, "w") as log_file:
                 proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log_file,
                                         text=True, env=env, start_new_session=True)
@@ -253,18 +269,26 @@ class Mission:
             w.reports.append(event)
         elif kind == "recording":
             self.recording = event.get("counts", {})
+        elif kind == "pausing":  # an injected pause: resume the process after its length
+            seconds = float(event.get("seconds", 1.0))
+            self.fault_log.append({"fault": "pause", "worker": w.name, "wall": time.time(), "seconds": seconds})
+            threading.Timer(seconds, lambda p=w.proc: _kill_group(p, signal.SIGCONT)).start()
         elif kind == "error":
             w.errors.append(event.get("message", "unknown error"))
             raise MissionError(f"worker {w.name} failed: {w.errors[-1]} (log: {w.log})")
         elif kind == "exit":
             code = w.proc.wait()
+            if code == -signal.SIGKILL and any(f.kind == "kill" and f.node in w.nodes for f in self.faults):
+                w.faulted = True  # the injected kill: the mission goes on without it
+                self.fault_log.append({"fault": "kill", "worker": w.name, "wall": time.time()})
+                return
             if not (w.done or w.recorded) or code != 0:
                 tail = _log_tail(w.log)
                 raise MissionError(f"worker {w.name} exited with code {code} before the end"
                                    + (f": {tail}" if tail else f" (log: {w.log})"))
 
     def _mission_workers(self) -> list[Worker]:
-        return [w for w in self.workers if RECORDER_NODE not in w.nodes]
+        return [w for w in self.workers if RECORDER_NODE not in w.nodes and not w.faulted]
 
     def _recorder(self) -> Worker | None:
         return next((w for w in self.workers if RECORDER_NODE in w.nodes), None)
@@ -377,7 +401,7 @@ class Mission:
         clock = next((r for r in reports if r.get("role") == "clock"), None)
         if clock and clock.get("stepping_wall_s"):
             self.timing["stepping_wall_s"] = clock["stepping_wall_s"]
-        return {"reports": reports, "timing": dict(self.timing)}
+        return {"reports": reports, "timing": dict(self.timing), "faults": list(self.fault_log)}
 
 
 def _kill_group(proc: subprocess.Popen, sig: int) -> None:

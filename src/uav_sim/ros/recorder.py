@@ -86,6 +86,14 @@ class RecorderNode(Node):
 
         self._owner = {t: expected_sender(t) for t in self.topics if t not in (CLOCK, DIAGNOSTICS, MARKERS)}
         self.foreign: dict[str, int] = {}
+        self.dropped: set[str] = set()  # nodes the lockstep clock gave up on: their topics end early
+        if self.mode == "lockstep":
+            from std_msgs.msg import String
+
+            from uav_msgs_py.topics import DROPPED
+            from uav_sim.ros.mission_node import dropped_qos
+
+            self.create_subscription(String, DROPPED, self._on_dropped, dropped_qos())
         self._record_subs = []
         for topic, type_name in self.topics.items():
             self._record_subs.append(self.create_subscription(
@@ -112,11 +120,12 @@ class RecorderNode(Node):
             return
         self.counts[topic] += 1
         self._received += 1
-        if self.progress_pub is not None and self._received % 16 == 0:
-            self.publish_progress()
+        if self.progress_pub is not None:
+            self.publish_progress()  # every message: a trailing topic (markers) may be the one that moves it
 
     def publish_progress(self) -> None:
-        k = min(recorded_through(t, c) for t, c in self.counts.items())
+        k = min((recorded_through(t, c) for t, c in self.counts.items() if self._owner.get(t) not in self.dropped),
+                default=self.scenario.steps)
         if k > self._progress_k:
             self._progress_k = k
             self.progress_pub.publish(convert.clock_msg(k * self.dt_ns))
@@ -126,10 +135,24 @@ class RecorderNode(Node):
             return False
         return all(s.get_publisher_count() >= 1 for s in self._record_subs)
 
+    def _on_dropped(self, msg: Any) -> None:
+        from uav_sim.ros.mission_node import parse_dropped
+
+        self.dropped |= parse_dropped(msg)[1]
+        if self.progress_pub is not None:
+            self.publish_progress()  # the dropped node's topics no longer hold the clock back
+
     def complete(self) -> bool:
-        """Every topic holds every message of a whole mission."""
+        """Every topic holds every message of a whole mission (but those of dropped nodes)."""
+        from uav_msgs_py.topics import DIAGNOSTICS
+
         steps = self.scenario.steps
-        return all(c >= expected_messages(t, steps, self.scenario.n) for t, c in self.counts.items())
+        for t, c in self.counts.items():
+            if self.dropped and (self._owner.get(t) in self.dropped or t == DIAGNOSTICS):
+                continue  # ends where its node died; diagnostics then have no fixed count
+            if c < expected_messages(t, steps, self.scenario.n):
+                return False
+        return True
 
     def close(self) -> None:
         """Finish the bag (idempotent): chunk index, summary, metadata.yaml."""
@@ -139,4 +162,4 @@ class RecorderNode(Node):
 
     def report(self) -> dict[str, Any]:
         return {"node": self.get_name(), "role": self.role, "bag": str(self.bag), "recorded": dict(self.counts),
-                "foreign": dict(self.foreign)}
+                "foreign": dict(self.foreign), "dropped": sorted(self.dropped)}

@@ -91,6 +91,19 @@ class UavNode(MissionNode):
         uav_group(s, self.wiring).step(self.w_xi.copy(), self.w_dxi.copy(), self.w_ddxi.copy(), self.w_zeta.copy(),
                                        self.w_veh.copy())
 
+    def on_sources_dropped(self, nodes: set[str]) -> None:
+        rows = set()
+        for name in nodes:
+            agent = int(name.split("_")[1]) - 1 if name.startswith("uav_") else self.scenario.n  # n: the VL
+            if agent in self.wiring.world:
+                rows.add(self.wiring.row_of(agent))
+        self.group.drop(rows)
+
+    def report(self) -> dict[str, Any]:
+        out = super().report()
+        out["isolated_steps"] = int(self.group.isolated_steps.max())
+        return out
+
     def compute(self, k: int, inputs: dict[str, tuple]) -> None:
         g = self.group
         self.w_xi[0], self.w_dxi[0], self.w_ddxi[0] = g.xi[0], g.dxi[0], g.ddxi[0]

@@ -92,6 +92,12 @@ class Control:
         self.stop = True
 
 
+def _pause_self(seconds: float) -> None:
+    """The injected pause: say so (the orchestrator sends SIGCONT after `seconds`), then stop."""
+    emit("pausing", seconds=seconds)
+    os.kill(os.getpid(), signal.SIGSTOP)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
@@ -99,6 +105,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="uav_sim.ros.worker")
     ap.add_argument("--nodes", required=True, help="comma-separated node names")
     ap.add_argument("--executor", choices=EXECUTORS, default="single")
+    ap.add_argument("--kill-at", type=int, help="fault: SIGKILL this process before computing this step")
+    ap.add_argument("--pause-at", type=int, help="fault: SIGSTOP this process before this step ...")
+    ap.add_argument("--pause-s", type=float, default=1.0, help="... for this long (the orchestrator resumes it)")
     args = ap.parse_args(own)
 
     rclpy.init(args=["worker", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
@@ -115,6 +124,10 @@ def main(argv: list[str] | None = None) -> int:
     executor = make_executor(args.executor)
     for node in nodes:
         executor.add_node(node)
+        if isinstance(node, MissionNode):
+            node.kill_at_step = args.kill_at
+            if args.pause_at is not None:
+                node.pause_at = (args.pause_at, args.pause_s, _pause_self)
     control = Control()
     signal.signal(signal.SIGTERM, control.on_signal)
     signal.signal(signal.SIGINT, control.on_signal)
