@@ -263,3 +263,27 @@ def test_bad_fault_specs_exit_2(spec, message, capsys):
     assert main(["run", "--config", str(LINE3), "--mode", "lockstep", "--bag", "x", "--fault", spec]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_realtime_neighbours_leave_out_a_silent_uav_and_take_it_back(tmp_path):
+    """Realtime has no clock to time out: a neighbour silent for STALE_STEPS is left out of
+    the sums and taken back when it publishes again (a pause); a killed one stays out."""
+    from uav_sim.ros.mission_node import STALE_STEPS
+
+    s = load_scenario(PAPER)
+    plan = [p for p in mission_plan(s, "realtime") if p.role == "uav"]
+    hearers_of = {u: {p.name for p in plan if f"/{u}/consensus" in p.subscribes} for u in ("uav_1", "uav_4")}
+    try:
+        code, record, err = _run(["--config", str(PAPER), "--mode", "realtime", "--bag", str(tmp_path / "bag"),
+                                  "--fault", "pause:uav_1@3.0+1.5", "--fault", "kill:uav_4@6.0"])
+    finally:
+        assert not kill_strays(tmp_path / "bag.run" / "run.json")
+    assert code == 0, err[-600:]
+    assert record["killed"] == ["uav_4"] and record["scored_uavs"] == 5 and record["recorded_pct"] == 100.0
+    reports = {r["node"]: r for r in json.loads((tmp_path / "bag.run" / "result.json").read_text())["reports"]}
+    for name in hearers_of["uav_1"] - {"uav_4"}:
+        events = [(kind, step) for step, node, kind in reports[name]["source_events"] if node == "uav_1"]
+        assert [k for k, _ in events] == ["dropped", "restored"], events
+        assert events[0][1] >= 300 + STALE_STEPS
+    for name in hearers_of["uav_4"]:
+        assert "uav_4" in reports[name]["dropped_sources"]

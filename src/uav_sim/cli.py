@@ -76,8 +76,9 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
                   "domain": out["domain"], "steps": scenario.steps}
         (Path(out["run_dir"]) / "result.json").write_text(json.dumps(record | {"reports": out["reports"]}, indent=2))
         return record
-    dropped = next((r.get("dropped") or {} for r in out["reports"] if r.get("role") == "clock"), {})
-    lost = {int(n.split("_")[1]) - 1 for n in dropped if n.startswith("uav_")}
+    dropped = dict(next((r.get("dropped") or {} for r in out["reports"] if r.get("role") == "clock"), {}))
+    killed = {n for f in out.get("faults", []) if f["fault"] == "kill" for n in f.get("nodes", [])}
+    lost = {int(n.split("_")[1]) - 1 for n in set(dropped) | killed if n.startswith("uav_")}
     metrics = score_bag(bag, lost)
     delivery = recorded_vs_sent(out["reports"], scenario, args.mode)
     record: dict[str, Any] = {"variant": variant, "mode": args.mode, "scenario": scenario.name,
@@ -89,7 +90,8 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
     record["recorded_pct"] = delivery["total_pct"]
     if faults or dropped:
         record["faults"] = [f"{f.kind}:{f.node}@step {f.step}" for f in faults]
-        record["dropped"] = dict(dropped)  # node -> the step the clock gave up on it
+        record["dropped"] = dict(dropped)  # lockstep: node -> the step the clock gave up on it
+        record["killed"] = sorted(killed)
         record["scored_uavs"] = scenario.n - len(lost)
     (Path(out["run_dir"]) / "result.json").write_text(json.dumps(
         {k: _json_value(v) for k, v in record.items()} | {"recorded_vs_sent": delivery, "reports": out["reports"]},

@@ -46,6 +46,7 @@ class FormationViewNode(Node):
         self._listen(JointState, LEADER_REFERENCE, ("ref", 0), lambda m: convert.vector_arrays(m)[0])
         self._needed = 2 * s.n + 1
         self._last: dict[tuple, Any] = {}
+        self._newest: dict[tuple, int] = {}  # step of the newest message of each key
         self._gone: set[tuple] = set()  # keys of dropped UAVs: drawn where they were last seen
         self.sent = 0
         if self.mode == "lockstep":
@@ -66,10 +67,17 @@ class FormationViewNode(Node):
         for k in sorted(self._pending):
             self._try(k)
 
+    def _stale(self, k: int) -> set[tuple]:
+        """Realtime: UAV keys silent for STALE_STEPS by step k (a UAV that died)."""
+        from uav_sim.ros.mission_node import STALE_STEPS
+
+        return {key for key, newest in self._newest.items() if k - newest > STALE_STEPS}
+
     def _try(self, k: int) -> None:
         got = self._pending.get(k, {})
-        if len(set(got) | self._gone) >= self._needed and all(key in got or key in self._last for key in self._gone):
-            self._publish(k, {**{key: self._last[key] for key in self._gone if key not in got}, **self._pending.pop(k)})
+        gone = self._gone | (self._stale(max(self._newest.values(), default=k)) if self.mode == "realtime" else set())
+        if len(set(got) | gone) >= self._needed and all(key in got or key in self._last for key in gone):
+            self._publish(k, {**{key: self._last[key] for key in gone if key not in got}, **self._pending.pop(k)})
 
     def _listen(self, msg_type: type, topic: str, key: tuple, parse) -> None:
         def callback(msg, key=key, parse=parse):
@@ -78,7 +86,9 @@ class FormationViewNode(Node):
                 value = parse(msg)
                 self._pending[k][key] = value
                 self._last[key] = value
-                self._try(k)
+                self._newest[key] = max(k, self._newest.get(key, k))
+                for step in sorted(s for s in self._pending if s <= k):
+                    self._try(step)
         self._subs.append(self.create_subscription(msg_type, topic, callback, profile_for(topic)))
 
     def _publish(self, k: int, got: dict) -> None:

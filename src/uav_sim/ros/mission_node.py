@@ -45,6 +45,9 @@ def parse_dropped(msg: Any) -> tuple[int, set[str]]:
     return int(doc["k"]), set(doc["nodes"])
 
 
+STALE_STEPS = 50  # realtime: a neighbour silent this many steps (0.5 s at 100 Hz) is left out until it returns
+
+
 class MissionNode(Node):
     """Base class: subclasses declare inputs and outputs, and implement compute(k)."""
 
@@ -79,6 +82,7 @@ class MissionNode(Node):
         self.step_wall: list[float] = []  # realtime: wall time of each step (jitter statistics)
         self.latencies_ns: list[int] = []  # source -> receive time of input messages
         self.dropped_sources: dict[str, int] = {}  # neighbour node -> the step it was dropped at
+        self.source_events: list[tuple[int, str, str]] = []  # (step, node, "dropped" | "restored")
         self.kill_at_step: int | None = None  # fault injection (the worker sets these)
         self.pause_at: tuple[int, float, Callable[[float], None]] | None = None
         if self.mode == "lockstep":
@@ -150,6 +154,12 @@ class MissionNode(Node):
             self.advance()
         else:
             self._latest[topic] = (step, payload)
+            owner = self._senders[topic]
+            if owner in self.dropped_sources and step >= self.k - STALE_STEPS:
+                del self.dropped_sources[owner]  # it is back: take it into the sums again
+                self.source_events.append((step, owner, "restored"))
+                self.get_logger().warning(f"{owner} publishes again: back in the consensus")
+                self.on_sources_restored({owner})
 
     def _on_dropped(self, msg: Any) -> None:
         """The clock gave up on these nodes: stop waiting for their messages, leave them out."""
@@ -161,6 +171,8 @@ class MissionNode(Node):
         mine = {n for n in new if n in self._senders.values()}
         for n in new:
             self.dropped_sources[n] = k
+            if n in mine:
+                self.source_events.append((k, n, "dropped"))
         if not mine:
             return
         for topic, owner in self._senders.items():
@@ -173,6 +185,25 @@ class MissionNode(Node):
 
     def on_sources_dropped(self, nodes: set[str]) -> None:
         """Hook: neighbours left the mission (their last values stay where they are)."""
+
+    def on_sources_restored(self, nodes: set[str]) -> None:
+        """Hook: neighbours that were dropped publish again (realtime)."""
+
+    def _drop_stale(self, k: int) -> None:
+        """Realtime: leave out the neighbours whose newest message is STALE_STEPS old."""
+        stale = set()
+        for topic, owner in self._senders.items():
+            latest = self._latest.get(topic)
+            newest = latest[0] if latest else 0
+            if owner not in self.dropped_sources and k - newest > STALE_STEPS:
+                stale.add(owner)
+        if stale:
+            for owner in sorted(stale):
+                self.dropped_sources[owner] = k
+                self.source_events.append((k, owner, "dropped"))
+            self.get_logger().warning(f"nothing from {', '.join(sorted(stale))} for {STALE_STEPS} steps: "
+                                      f"left out from step {k} until it publishes again")
+            self.on_sources_dropped(stale)
 
     def _check_fault(self, k: int) -> None:
         if self.kill_at_step is not None and k >= self.kill_at_step:
@@ -244,6 +275,7 @@ class MissionNode(Node):
         while self.k < target:
             k = self.k + 1
             self._check_fault(k)
+            self._drop_stale(k)
             self.compute(k, dict(self._latest))
             self.publish_step(k)
             self._diagnostics(k)
@@ -297,7 +329,8 @@ class MissionNode(Node):
                                "sent": dict(self.sent), "received": dict(self.received),
                                "rejected": {t: dict(r) for t, r in self.rejected.items()},
                                "extra_publishers": dict(self.extra_publishers),
-                               "dropped_sources": dict(self.dropped_sources)}
+                               "dropped_sources": dict(self.dropped_sources),
+                               "source_events": [list(e) for e in self.source_events]}
         if self.latencies_ns:
             lat = np.array(self.latencies_ns) / 1e6
             out["latency_ms"] = {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),

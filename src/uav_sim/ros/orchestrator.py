@@ -280,7 +280,10 @@ class Mission:
             code = w.proc.wait()
             if code == -signal.SIGKILL and any(f.kind == "kill" and f.node in w.nodes for f in self.faults):
                 w.faulted = True  # the injected kill: the mission goes on without it
-                self.fault_log.append({"fault": "kill", "worker": w.name, "wall": time.time()})
+                self.fault_log.append({"fault": "kill", "worker": w.name, "nodes": w.nodes, "wall": time.time()})
+                rec = self._recorder()
+                if rec is not None:
+                    rec.send("LOST " + " ".join(w.nodes))
                 return
             if not (w.done or w.recorded) or code != 0:
                 tail = _log_tail(w.log)

@@ -91,13 +91,19 @@ class UavNode(MissionNode):
         uav_group(s, self.wiring).step(self.w_xi.copy(), self.w_dxi.copy(), self.w_ddxi.copy(), self.w_zeta.copy(),
                                        self.w_veh.copy())
 
-    def on_sources_dropped(self, nodes: set[str]) -> None:
+    def _rows_of(self, nodes: set[str]) -> set[int]:
         rows = set()
         for name in nodes:
             agent = int(name.split("_")[1]) - 1 if name.startswith("uav_") else self.scenario.n  # n: the VL
             if agent in self.wiring.world:
                 rows.add(self.wiring.row_of(agent))
-        self.group.drop(rows)
+        return rows
+
+    def on_sources_dropped(self, nodes: set[str]) -> None:
+        self.group.drop(self._rows_of(nodes))
+
+    def on_sources_restored(self, nodes: set[str]) -> None:
+        self.group.restore(self._rows_of(nodes))
 
     def report(self) -> dict[str, Any]:
         out = super().report()

@@ -75,6 +75,7 @@ class Control:
     def __init__(self):
         self.start_at: float | None = None
         self.stop = False
+        self.lost: set[str] = set()  # nodes the orchestrator saw die (a recorder stops waiting for them)
         threading.Thread(target=self._read, daemon=True).start()
 
     def _read(self) -> None:
@@ -86,6 +87,8 @@ class Control:
                 self.start_at = float(parts[1]) if len(parts) > 1 else time.time()
             elif parts[0] == "STOP":
                 self.stop = True
+            elif parts[0] == "LOST":
+                self.lost |= set(parts[1:])
         self.stop = True  # orchestrator gone: stop rather than run headless
 
     def on_signal(self, *_: Any) -> None:
@@ -166,6 +169,8 @@ def main(argv: list[str] | None = None) -> int:
             state["done"] = True
             cpu_marks["done"] = cpu_now()
             emit("done", nodes=[n.get_name() for n in mission + clocks])
+        for r in recorders:
+            r.dropped |= control.lost
         if recorders and not state["recorded"]:
             if all(r.complete() for r in recorders):
                 state["recorded"] = True
