@@ -6,7 +6,7 @@ CLI    := $(VENV)/bin/uav-formation
 STAMP  := $(VENV)/.installed-stamp
 PYTEST_ARGS ?=
 
-.PHONY: setup demo test lint bench bench-optimizers bench-tuners lock clean
+.PHONY: setup demo test lint bench bench-optimizers bench-tuners bench-faults lock clean
 
 setup: $(STAMP)
 
@@ -38,6 +38,9 @@ bench-optimizers: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[ros,dev,bench]"
 	$(PY) benchmarks/optimizers.py --dims 10 30 --seeds 25 --out benchmarks/results/optimizers.md \
 		--cache benchmarks/results/optimizer_runs.jsonl
+
+bench-faults: $(STAMP)
+	$(PY) benchmarks/faults.py --out benchmarks/results/faults.md
 
 bench-tuners: $(STAMP)
 	$(PY) benchmarks/tuners.py --budget 300 --seeds 3 --out benchmarks/results/tuners.md

@@ -67,14 +67,16 @@ def main() -> int:
     lines = [f"# Fault table ({date.today().isoformat()})", "",
              f"Command: `python benchmarks/faults.py`; paper scenario (6 UAVs, 12 s), ref_pd; {platform.machine()}, "
              f"Python {platform.python_version()}. Metrics from each run's bag, over the UAVs that flew to the end.",
-             "", "| fault | mode | " + " | ".join(COLUMNS) + " | dropped | wall (s) |",
+             "", "| fault | mode | " + " | ".join(COLUMNS) + " | lost | wall (s) |",
              "|---|---|" + "---|" * (len(COLUMNS) + 2)]
     for name, mode, rec, wall, error in rows:
         if rec is None:
             lines.append(f"| {name} | {mode} | failed: {error} |" + " |" * (len(COLUMNS) + 1))
             continue
         cells = [fmt(rec.get(c, 6 if c == "scored_uavs" else None)) for c in COLUMNS]
-        dropped = ", ".join(f"{n} at step {k}" for n, k in (rec.get("dropped") or {}).items()) or "-"
+        dropped = ", ".join([f"{n} at step {k} (clock)" for n, k in (rec.get("dropped") or {}).items()]
+                            + [f"{n} (killed)" for n in rec.get("killed") or []
+                               if n not in (rec.get("dropped") or {})]) or "-"
         lines.append(f"| {name} | {mode} | " + " | ".join(cells) + f" | {dropped} | {wall:.1f} |")
     lines += ["", "Not measured yet (issue 7 still open): " + "; ".join(NOT_YET) + "."]
     text = "\n".join(lines)
