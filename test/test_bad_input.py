@@ -100,3 +100,14 @@ def test_console_script_gives_no_traceback(tmp_path, paper_yaml, write_scenario)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.count("\n") == 1 and "self-loop on UAV 1" in proc.stderr
+
+
+def test_a_mission_the_machine_cannot_hold_is_refused_before_it_starts():
+    from uav_sim.ros.orchestrator import WORKER_MEMORY_MB, check_capacity
+    from uav_sim.scenario import ConfigError
+
+    check_capacity(9, available_mb=24_000, max_processes=100_000)  # the paper graph here: fine
+    with pytest.raises(ConfigError, match="need about .* MB.*--nodes-per-process"):
+        check_capacity(200, available_mb=200 * WORKER_MEMORY_MB)
+    with pytest.raises(ConfigError, match="process limit"):
+        check_capacity(60, available_mb=1e9, max_processes=64)

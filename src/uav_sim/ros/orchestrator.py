@@ -28,6 +28,7 @@ from uav_msgs_py.topics import CLOCK_NODE, LEADER_NODE, RECORDER_NODE, VIEW_NODE
 from uav_sim.plan import mission_plan
 from uav_sim.scenario import ConfigError, Scenario, dump_scenario
 
+WORKER_MEMORY_MB = 100.0  # proportional set size of one worker process (measured: 92-104 MB)
 READY_TIMEOUT_S = 120.0  # discovery of every endpoint (slow on a loaded 2-core machine)
 STALL_TIMEOUT_S = 60.0  # no event from any worker for this long = the mission is stuck
 STOP_TIMEOUT_S = 15.0
@@ -55,6 +56,31 @@ class Worker:
         with contextlib.suppress(BrokenPipeError, OSError, ValueError):
             self.proc.stdin.write(line + "\n")
             self.proc.stdin.flush()
+
+
+def check_capacity(processes: int, available_mb: float | None = None, max_processes: int | None = None) -> None:
+    """Refuse, before anything starts, a mission this machine cannot hold (ConfigError).
+
+    available_mb / max_processes default to /proc/meminfo's MemAvailable and RLIMIT_NPROC.
+    """
+    import resource
+
+    if available_mb is None:
+        try:
+            meminfo = Path("/proc/meminfo").read_text().split("\n")
+            available_mb = next(float(x.split()[1]) / 1024 for x in meminfo if x.startswith("MemAvailable:"))
+        except (OSError, StopIteration, ValueError, IndexError):
+            available_mb = float("inf")
+    need = processes * WORKER_MEMORY_MB
+    if need > 0.9 * available_mb:
+        raise ConfigError("scenario", "", f"{processes} worker processes need about {need:.0f} MB, "
+                          f"{available_mb:.0f} MB are available; pack UAV nodes with --nodes-per-process K")
+    if max_processes is None:
+        soft = resource.getrlimit(resource.RLIMIT_NPROC)[0]
+        max_processes = None if soft == resource.RLIM_INFINITY else int(soft)
+    if max_processes is not None and processes + 16 > max_processes:
+        raise ConfigError("scenario", "", f"{processes} worker processes exceed the process limit "
+                          f"({max_processes}, ulimit -u); pack UAV nodes with --nodes-per-process K")
 
 
 def run_directory(bag: Path) -> Path:
@@ -299,6 +325,7 @@ class Mission:
     # --- run --------------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
         t0 = time.monotonic()
+        check_capacity(len(node_groups(self.s, self.mode, self.nodes_per_process, self.part)))
         params = self.prepare()
         self.spawn(params)
         self._wait(lambda: all(w.ready for w in self.workers), READY_TIMEOUT_S, "every endpoint to match")
