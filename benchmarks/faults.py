@@ -3,8 +3,8 @@
     python benchmarks/faults.py [--out benchmarks/results/faults.md]
 
 Each row is one ROS 2 graph run (`uav-formation run --json`, its own free domain), scored
-from its bag. Rows the stack cannot run yet (packet loss, delay, respawn: issue 7) are
-listed as not measured rather than left out.
+from its bag. Rows the stack cannot run yet (packet loss, respawn: issue 7) are listed as
+not measured rather than left out.
 """
 
 from __future__ import annotations
@@ -28,8 +28,10 @@ CASES = [
     ("uav_4 killed at 6 s", "realtime", ["--fault", "kill:uav_4@6.0"]),
     ("uav_1 (leader-linked) paused 1 s at 6 s", "lockstep", ["--fault", "pause:uav_1@6.0+1.0"]),
     ("uav_1 (leader-linked) paused 1 s at 6 s", "realtime", ["--fault", "pause:uav_1@6.0+1.0"]),
+    ("delay 20 ms (emulated on receipt)", "realtime", ["--delay", "20"]),
+    ("delay 50 ms (emulated on receipt)", "realtime", ["--delay", "50"]),
 ]
-NOT_YET = ["packet loss 10 / 20 / 40 %", "delay 20 / 50 ms", "uav_4 killed at 6 s, respawned"]
+NOT_YET = ["packet loss 10 / 20 / 40 %", "uav_4 killed at 6 s, respawned"]
 COLUMNS = ("J_total", "recovery_time_s", "final_task_error_m", "min_separation_m", "accel_violation_s",
            "scored_uavs", "recorded_pct")
 

@@ -287,3 +287,16 @@ def test_realtime_neighbours_leave_out_a_silent_uav_and_take_it_back(tmp_path):
         assert events[0][1] >= 300 + STALE_STEPS
     for name in hearers_of["uav_4"]:
         assert "uav_4" in reports[name]["dropped_sources"]
+
+
+def test_delay_is_emulated_on_receipt_and_said_so(tmp_path):
+    r = subprocess.run([*CLI, "run", "--config", str(LINE3), "--mode", "lockstep", "--bag", str(tmp_path / "bag"),
+                        "--delay", "20", "--json"], capture_output=True, text=True, timeout=300)
+    assert not kill_strays(tmp_path / "bag.run" / "run.json")
+    assert r.returncode == 0, r.stderr[-600:]
+    assert "emulated in the nodes' receive path" in r.stderr
+    record = json.loads(r.stdout.strip().splitlines()[-1])
+    single = run_inproc(str(LINE3), "ref_pd", [], None)
+    assert all(record[k] == single[k] for k in METRIC_KEYS)  # lockstep: later, not different
+    s = load_scenario(LINE3)
+    assert record["delay_ms"] == 20 and record["wall_s"] >= s.steps * 0.020  # one delayed hop per step at least

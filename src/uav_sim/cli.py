@@ -68,7 +68,7 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
                       discovery_server=getattr(args, "discovery_server", None),
                       start_discovery_server=getattr(args, "start_discovery_server", False),
                       transport=args.transport, split_s=args.bag_split, faults=faults,
-                      node_timeout_s=args.node_timeout)
+                      node_timeout_s=args.node_timeout, delay_ms=args.delay)
     timing = out["timing"]
     if part is not None and RECORDER_NODE not in part:  # the recorder's host scores the bag
         record = {"variant": variant, "mode": args.mode, "scenario": scenario.name, "part": sorted(part),
@@ -88,6 +88,9 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
                               "tuned": str(tuned_used) if tuned_used else None}
     record.update({k: metrics[k] for k in METRIC_KEYS})
     record["recorded_pct"] = delivery["total_pct"]
+    if args.delay:
+        record["delay_ms"] = args.delay
+        record["delay_emulated"] = "receive path"
     if faults or dropped:
         record["faults"] = [f"{f.kind}:{f.node}@step {f.step}" for f in faults]
         record["dropped"] = dict(dropped)  # lockstep: node -> the step the clock gave up on it
@@ -152,6 +155,11 @@ def fault_options(args: argparse.Namespace, scenario: Any) -> list:
     specs = getattr(args, "fault", None) or []
     if not math.isfinite(args.node_timeout) or args.node_timeout <= 0:
         raise ConfigError("--node-timeout", "", f"must be a positive number of seconds, got {args.node_timeout}")
+    if not math.isfinite(args.delay) or not 0 <= args.delay <= 10_000:
+        raise ConfigError("--delay", "", f"must be 0..10000 ms, got {args.delay}")
+    if args.delay:
+        print(f"uav-formation: note: --delay {args.delay:g} ms is emulated in the nodes' receive path "
+              "(no kernel delay queue on this machine)", file=sys.stderr)
     names = [p.name for p in mission_plan(scenario, args.mode) if p.role in ("uav", "leader")]
     faults = [parse_fault(spec, names, scenario.dt, scenario.steps) for spec in specs]
     if faults and args.nodes_per_process != 1:
@@ -247,6 +255,9 @@ def graph_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fault", action="append", metavar="SPEC",
                    help="inject a fault: kill:uav_4@6.0 (SIGKILL at mission time 6 s) or pause:uav_1@6.0+1.0 "
                         "(SIGSTOP for 1 s of wall time); repeatable")
+    p.add_argument("--delay", type=float, default=0.0, metavar="MS",
+                   help="delay every message a UAV or the leader receives by MS milliseconds (emulated in the "
+                        "nodes' receive path: this kernel has no delay queue)")
     p.add_argument("--node-timeout", type=float, default=2.0, metavar="S",
                    help="lockstep: the clock drops a node that sends nothing for a step for S seconds (default 2)")
     p.add_argument("--bag-split", type=float, default=2.0, metavar="S",

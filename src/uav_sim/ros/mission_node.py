@@ -12,7 +12,7 @@ a per-step inbox. realtime: a wall-clock timer at 1/dt steps with the latest val
 from __future__ import annotations
 
 import time
-from collections import defaultdict
+from collections import defaultdict, deque
 from collections.abc import Callable
 from typing import Any
 
@@ -85,6 +85,12 @@ class MissionNode(Node):
         self.source_events: list[tuple[int, str, str]] = []  # (step, node, "dropped" | "restored")
         self.kill_at_step: int | None = None  # fault injection (the worker sets these)
         self.pause_at: tuple[int, float, Callable[[float], None]] | None = None
+        # --delay: no kernel delay queue on this machine, so it is emulated here, on receipt
+        self.declare_parameter("receive_delay_ms", 0.0)
+        self.receive_delay_s = float(self.get_parameter("receive_delay_ms").value) / 1000.0
+        self._delayed: deque = deque()
+        if self.receive_delay_s > 0:
+            self.create_timer(0.002, self._release_delayed)
         if self.mode == "lockstep":
             self._mission_subs.append(self.create_subscription(Clock, CLOCK, self._on_clock, profile_for(CLOCK)))
             self.create_subscription(String, DROPPED, self._on_dropped, dropped_qos())
@@ -134,6 +140,18 @@ class MissionNode(Node):
         return int((time.time() - self.t0_wall) / self.scenario.dt) + 2
 
     def _on_input(self, topic: str, msg: Any, info: dict) -> None:
+        if self.receive_delay_s > 0:  # held back, then handled as if it had just arrived
+            self._delayed.append((time.monotonic() + self.receive_delay_s, topic, msg, info))
+            return
+        self._handle_input(topic, msg, info)
+
+    def _release_delayed(self) -> None:
+        now = time.monotonic()
+        while self._delayed and self._delayed[0][0] <= now:
+            _, topic, msg, info = self._delayed.popleft()
+            self._handle_input(topic, msg, info)
+
+    def _handle_input(self, topic: str, msg: Any, info: dict) -> None:
         header = msg.header
         step = convert.stamp_ns(header.stamp) // self.dt_ns
         reason = check_sender(header.frame_id, self._senders[topic]) or check_step(step, self.newest_possible_step())
@@ -269,6 +287,8 @@ class MissionNode(Node):
         every node keeps mission time = wall time and no node drifts behind its neighbours."""
         if self.done:
             return
+        if self._delayed:
+            self._release_delayed()
         target = min(self.steps, int((time.monotonic() - self._t0_mono) / self.scenario.dt + 1e-6))
         target = max(target, self.k + 1)
         self.catch_up_steps += target - self.k - 1

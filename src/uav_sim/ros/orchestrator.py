@@ -100,7 +100,7 @@ def node_groups(s: Scenario, mode: str, nodes_per_process: int, part: set[str] |
 
 
 def write_params(s: Scenario, run_dir: Path, mode: str, bag: Path, split_s: float = 2.0,
-                 node_timeout_s: float = 2.0) -> Path:
+                 node_timeout_s: float = 2.0, delay_ms: float = 0.0) -> Path:
     """ROS 2 parameter file with one section per node."""
     scenario_file = str((run_dir / "scenario.yaml").resolve())
     common = {"scenario_file": scenario_file, "mode": mode}
@@ -114,6 +114,8 @@ def write_params(s: Scenario, run_dir: Path, mode: str, bag: Path, split_s: floa
                 p["neighbours"] = nb
         if node.role == "clock":
             p["node_timeout_s"] = float(node_timeout_s)
+        if node.role in ("uav", "leader") and delay_ms:
+            p["receive_delay_ms"] = float(delay_ms)
         if node.role == "recorder":
             p["bag"] = str(bag.resolve())
             p["split_s"] = float(split_s)
@@ -191,7 +193,7 @@ class Mission:
                  extra_info: dict | None = None, part: set[str] | None = None,
                  discovery_server: str | None = None, start_discovery_server: bool = False,
                  transport: str = "default", split_s: float = 2.0, faults: list | None = None,
-                 node_timeout_s: float = 2.0):
+                 node_timeout_s: float = 2.0, delay_ms: float = 0.0):
         self.s, self.mode, self.bag = s, mode, bag
         self.run_dir = run_directory(bag)
         self.nodes_per_process = max(1, nodes_per_process)
@@ -201,6 +203,7 @@ class Mission:
         self.split_s = split_s
         self.faults = list(faults or [])
         self.node_timeout_s = node_timeout_s
+        self.delay_ms = delay_ms
         self.fault_log: list[dict[str, Any]] = []
         self.server: subprocess.Popen | None = None
         self.coordinator = None
@@ -217,7 +220,8 @@ class Mission:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         (self.run_dir / "logs").mkdir(exist_ok=True)
         dump_scenario(self.s, self.run_dir / "scenario.yaml")
-        return write_params(self.s, self.run_dir, self.mode, self.bag, self.split_s, self.node_timeout_s)
+        return write_params(self.s, self.run_dir, self.mode, self.bag, self.split_s, self.node_timeout_s,
+                            self.delay_ms)
 
     def spawn(self, params: Path) -> None:
         env = ros_environment(self.domain, self.discovery, self.discovery_server, self.transport)
