@@ -30,13 +30,13 @@ PAPER = CONFIG / "paper.yaml"
 
 @pytest.fixture(scope="module")
 def mission(tmp_path_factory):
-    """A 60 s realtime mission in the background: yields (domain, run directory)."""
+    """A realtime mission in the background (600 s, interrupted after the tests): yields (domain, run dir, cwd)."""
     from domain_coordinator import domain_id
 
     tmp = tmp_path_factory.mktemp("inspect")
     bag = tmp / "runs" / "rt"
     with domain_id() as domain:
-        proc = subprocess.Popen([*CLI, "run", "--config", str(PAPER), "--mode", "realtime", "--set", "duration=60",
+        proc = subprocess.Popen([*CLI, "run", "--config", str(PAPER), "--mode", "realtime", "--set", "duration=600",
                                  "--bag", str(bag), "--domain", str(domain)], cwd=tmp,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
         run_dir = bag.with_name("rt.run")
