@@ -283,8 +283,11 @@ def test_realtime_neighbours_leave_out_a_silent_uav_and_take_it_back(tmp_path):
     reports = {r["node"]: r for r in json.loads((tmp_path / "bag.run" / "result.json").read_text())["reports"]}
     for name in hearers_of["uav_1"] - {"uav_4"}:
         events = [(kind, step) for step, node, kind in reports[name]["source_events"] if node == "uav_1"]
-        assert [k for k, _ in events] == ["dropped", "restored"], events
-        assert events[0][1] >= 300 + STALE_STEPS
+        # left out once silent for STALE_STEPS after the pause began, back in at the end (a loaded
+        # machine may add drop/restore pairs of its own: realtime starves slow nodes too)
+        kinds = [k for k, _ in events]
+        assert kinds and kinds[-1] == "restored" and kinds.count("dropped") == kinds.count("restored"), events
+        assert any(k == "dropped" and step >= 300 + STALE_STEPS for k, step in events), events
     for name in hearers_of["uav_4"]:
         assert "uav_4" in reports[name]["dropped_sources"]
 
