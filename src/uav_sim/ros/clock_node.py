@@ -30,6 +30,7 @@ from uav_msgs_py.topics import (
     LEADER_REFERENCE,
     RECORDER_LAG_STEPS,
     RECORDER_PROGRESS,
+    expected_sender,
     uav_topic,
 )
 from uav_sim.plan import expected_subscribers, mission_plan
@@ -110,7 +111,7 @@ class ClockNode(Node):
         if not missing:
             return
         for topic in sorted(missing):
-            node = topic.strip("/").split("/")[0] if topic.startswith("/uav_") else "virtual_leader"
+            node = expected_sender(topic)
             self.dropped[node] = self.k
             self.get_logger().error(f"{node} sent nothing for step {self.k} in {self.node_timeout_s:.1f} s: "
                                     "dropped from the mission, which goes on without it")

@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from uav_msgs_py import convert
-from uav_msgs_py.topics import LEADER_REFERENCE, MARKER_EVERY, MARKERS, VIEW_NODE, WORLD_FRAME, uav_topic
+from uav_msgs_py.topics import LEADER_REFERENCE, MARKER_EVERY, MARKERS, VIEW_NODE, WORLD_FRAME, uav_name, uav_topic
 from uav_sim.metrics import adjacent_pairs
 from uav_sim.plan import expected_subscribers, mission_plan
 from uav_sim.ros.node_params import mission_parameters
@@ -62,7 +62,7 @@ class FormationViewNode(Node):
 
         _, nodes = parse_dropped(msg)
         for i in range(self.scenario.n):
-            if f"uav_{i + 1}" in nodes:
+            if uav_name(i) in nodes:
                 self._gone |= {("pos", i), ("des", i)}
         for k in sorted(self._pending):
             self._try(k)
