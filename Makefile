@@ -6,9 +6,18 @@ CLI    := $(VENV)/bin/uav-formation
 STAMP  := $(VENV)/.installed-stamp
 PYTEST_ARGS ?=
 
-.PHONY: setup demo test lint bench bench-optimizers bench-tuners bench-faults lock clean
+.PHONY: setup system-deps demo test lint bench bench-optimizers bench-tuners bench-faults lock clean
 
-setup: $(STAMP)
+setup: system-deps $(STAMP)
+
+# `run --loss` filters packets with nftables inside network namespaces (iproute2): as root,
+# install what is missing from Debian; otherwise say so (those runs and tests then say why).
+system-deps:
+	@command -v nft >/dev/null 2>&1 && command -v ip >/dev/null 2>&1 || { \
+	  [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
+	  { apt-get install -y -qq nftables iproute2 >/dev/null 2>&1 || \
+	    { apt-get update -qq >/dev/null 2>&1 && apt-get install -y -qq nftables iproute2 >/dev/null 2>&1; }; }; } || \
+	  echo "note: nftables/iproute2 not installed (needs root and apt): uav-formation run --loss is unavailable"
 
 # Re-install whenever the dependency list or the pins change.
 $(STAMP): pyproject.toml constraints.txt
@@ -17,12 +26,12 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[ros,dev]"
 	@touch $(STAMP)
 
-demo: $(STAMP)
+demo: system-deps $(STAMP)
 	$(CLI) compare --config config/paper.yaml --mode lockstep --runs runs --overwrite
 	$(CLI) report runs/paper-line6/*-lockstep --out runs/paper-line6/report
 	@echo "Report: runs/paper-line6/report/report.md"
 
-test: $(STAMP)
+test: system-deps $(STAMP)
 	$(PY) -m ruff check src test benchmarks
 	$(PY) -m pytest $(PYTEST_ARGS)
 
@@ -39,7 +48,7 @@ bench-optimizers: $(STAMP)
 	$(PY) benchmarks/optimizers.py --dims 10 30 --seeds 25 --out benchmarks/results/optimizers.md \
 		--cache benchmarks/results/optimizer_runs.jsonl
 
-bench-faults: $(STAMP)
+bench-faults: system-deps $(STAMP)
 	$(PY) benchmarks/faults.py --out benchmarks/results/faults.md
 
 bench-tuners: $(STAMP)

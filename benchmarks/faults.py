@@ -3,8 +3,8 @@
     python benchmarks/faults.py [--out benchmarks/results/faults.md]
 
 Each row is one ROS 2 graph run (`uav-formation run --json`, its own free domain), scored
-from its bag. Rows the stack cannot run yet (packet loss, respawn: issue 7) are listed as
-not measured rather than left out.
+from its bag; with --repeat N the realtime rows run N times and show the range. Packet
+loss needs root (network namespaces + nftables): without it those rows say so.
 """
 
 from __future__ import annotations
@@ -28,12 +28,15 @@ CASES = [
     ("uav_4 killed at 6 s", "realtime", ["--fault", "kill:uav_4@6.0"]),
     ("uav_1 (leader-linked) paused 1 s at 6 s", "lockstep", ["--fault", "pause:uav_1@6.0+1.0"]),
     ("uav_1 (leader-linked) paused 1 s at 6 s", "realtime", ["--fault", "pause:uav_1@6.0+1.0"]),
+    ("uav_4 killed at 6 s, respawned", "lockstep", ["--fault", "kill:uav_4@6.0", "--respawn"]),
+    ("uav_4 killed at 6 s, respawned", "realtime", ["--fault", "kill:uav_4@6.0", "--respawn"]),
     ("delay 20 ms (emulated on receipt)", "realtime", ["--delay", "20"]),
     ("delay 50 ms (emulated on receipt)", "realtime", ["--delay", "50"]),
+    *[(f"loss {p} % (UAV/leader links)", mode, ["--loss", str(p)]) for p in (0, 10, 20, 40)
+      for mode in ("lockstep", "realtime")],
 ]
-NOT_YET = ["packet loss 10 / 20 / 40 %", "uav_4 killed at 6 s, respawned"]
 COLUMNS = ("J_total", "recovery_time_s", "final_task_error_m", "min_separation_m", "accel_violation_s",
-           "scored_uavs", "recorded_pct")
+           "scored_uavs", "recorded_pct", "radio_dropped_pct", "respawned_final_error_m")
 
 
 def run_case(mode: str, extra: list[str], workdir: Path) -> tuple[dict | None, float, str]:
@@ -44,7 +47,20 @@ def run_case(mode: str, extra: list[str], workdir: Path) -> tuple[dict | None, f
     wall = time.perf_counter() - t0
     if r.returncode != 0:
         return None, wall, (r.stderr.strip().splitlines() or ["?"])[-1]
-    return json.loads(r.stdout.strip().splitlines()[-1]), wall, ""
+    rec = json.loads(r.stdout.strip().splitlines()[-1])
+    respawned = rec.get("respawned") or {}
+    if respawned:  # the respawned UAV's own error at the end (it is not in the formation metrics)
+        rec["respawned_final_error_m"] = max(v["final_task_error_m"] for v in respawned.values())
+        rec["rejoin_steps"] = [v["rejoin_step"] for v in respawned.values()]
+    return rec, wall, ""
+
+
+def cell(values: list) -> str:
+    """One value, or the range of several runs' values."""
+    nums = [v for v in values if isinstance(v, (int, float)) and v is not None]
+    if len(nums) > 1 and min(nums) != max(nums):
+        return f"{fmt(min(nums))}-{fmt(max(nums))}"
+    return fmt(values[-1])
 
 
 def fmt(v) -> str:
@@ -58,29 +74,43 @@ def fmt(v) -> str:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=None)
+    ap.add_argument("--repeat", type=int, default=1, help="runs of each realtime row (its cells show the range)")
+    ap.add_argument("--only", help="only the rows whose fault contains this text")
     args = ap.parse_args()
     from tqdm import tqdm
 
-    rows = []
+    cases = [c for c in CASES if not args.only or args.only in c[0]]
+    todo = [(c, i) for c in cases for i in range(args.repeat if c[1] == "realtime" else 1)]
+    runs: dict[tuple, list] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, mode, extra in tqdm(CASES, file=sys.stderr):
-            record, wall, error = run_case(mode, extra, Path(tmp))
-            rows.append((name, mode, record, wall, error))
+        for (name, mode, extra), _ in tqdm(todo, file=sys.stderr):
+            runs.setdefault((name, mode), []).append(run_case(mode, extra, Path(tmp)))
+    rows = []
+    for (name, mode), results in runs.items():
+        ok = [r for r, _, _ in results if r is not None]
+        walls = [w for _, w, _ in results]
+        errors = [e for r, _, e in results if r is None]
+        rows.append((name, mode, ok, sum(walls) / len(walls), errors))
     lines = [f"# Fault table ({date.today().isoformat()})", "",
              f"Command: `python benchmarks/faults.py`; paper scenario (6 UAVs, 12 s), ref_pd; {platform.machine()}, "
-             f"Python {platform.python_version()}. Metrics from each run's bag, over the UAVs that flew to the end.",
-             "", "| fault | mode | " + " | ".join(COLUMNS) + " | lost | wall (s) |",
+             f"Python {platform.python_version()}. Metrics from each run's bag, over the UAVs that flew to the end; "
+             f"realtime rows: {args.repeat} run(s) each, cells give the range.",
+             "", "| fault | mode | " + " | ".join(COLUMNS) + " | lost / rejoined | wall (s) |",
              "|---|---|" + "---|" * (len(COLUMNS) + 2)]
-    for name, mode, rec, wall, error in rows:
-        if rec is None:
-            lines.append(f"| {name} | {mode} | failed: {error} |" + " |" * (len(COLUMNS) + 1))
+    for name, mode, recs, wall, errors in rows:
+        if not recs:
+            lines.append(f"| {name} | {mode} | failed: {errors[0]} |" + " |" * (len(COLUMNS) + 1))
             continue
-        cells = [fmt(rec.get(c, 6 if c == "scored_uavs" else None)) for c in COLUMNS]
+        cells = [cell([r.get(c, 6 if c == "scored_uavs" else None) for r in recs]) for c in COLUMNS]
+        rec = recs[-1]
         dropped = ", ".join([f"{n} at step {k} (clock)" for n, k in (rec.get("dropped") or {}).items()]
                             + [f"{n} (killed)" for n in rec.get("killed") or []
-                               if n not in (rec.get("dropped") or {})]) or "-"
+                               if n not in (rec.get("dropped") or {})]
+                            + [f"rejoined at step {', '.join(map(str, sorted(r['rejoin_steps'])))}"
+                               for r in recs if r.get("rejoin_steps")]) or "-"
+        if errors:
+            dropped += f"; {len(errors)} run(s) failed: {errors[0]}"
         lines.append(f"| {name} | {mode} | " + " | ".join(cells) + f" | {dropped} | {wall:.1f} |")
-    lines += ["", "Not measured yet (issue 7 still open): " + "; ".join(NOT_YET) + "."]
     text = "\n".join(lines)
     print(text)
     if args.out:

@@ -47,6 +47,8 @@ CASES = [
     ("weak vehicle", "vehicle", {"preset": "drones2024", "f_max": 5.35}, "vehicle.f_max", "cannot lift"),
     ("segment backwards", "reference.accel", [[2, 1, [0, 0, 0, 0, 0, 0]]], "reference.accel[0]", "after"),
     ("string number", "duration", "twelve", "duration", "expected a number"),
+    ("name leaves the run folder", "name", "../../outside", "name", "it names the run folder"),
+    ("name with a slash", "name", "a/b", "name", "it names the run folder"),
 ]
 
 

@@ -194,3 +194,35 @@ def test_a_dropped_neighbour_leaves_the_sums_and_an_isolated_uav_holds():
     xi[0], dxi[0] = alone.xi[0], alone.dxi[0]
     alone.step(xi, dxi, w_ddxi, zeta, None)
     np.testing.assert_array_equal(alone.xi[0], held)
+
+
+def test_a_rejoining_uav_takes_its_state_from_its_neighbours():
+    """UavGroup.rejoin: the weighted mean of the neighbours' estimates one step along their
+    rates (a dropped neighbour left out), their mean rate, and the max/min of zeta with its
+    own r_rel; with no neighbour left it refuses."""
+    from conftest import CONFIG
+    from uav_consensus.graph import Csr
+    from uav_sim.agents import UavGroup
+    from uav_sim.scenario import load_scenario
+
+    p = load_scenario(CONFIG / "paper.yaml").vehicle.packed()
+    csr = Csr(np.array([0, 3]), np.array([1, 2, 3], dtype=np.int64), np.array([1.0, 3.0, 1.0]))
+    md = Csr(np.array([0, 2]), np.array([1, 2], dtype=np.int64), np.array([1.0, 1.0]))
+    r_rel = np.array([[0.5, -4.0, 0.0]])
+    g = UavGroup(np.array([0]), r_rel, np.zeros(6), "ren", 5.0, 0.01, 1, p, csr, md)
+    rng = np.random.default_rng(7)
+    w_xi, w_dxi, w_ddxi = (rng.normal(size=(4, 6)) for _ in range(3))
+    w_zeta = rng.normal(size=(4, 6))
+    g.drop({3})
+    veh = rng.normal(size=12)
+    g.rejoin(w_xi, w_dxi, w_ddxi, w_zeta, veh)
+    want = (1.0 * (w_xi[1] + 0.01 * w_dxi[1]) + 3.0 * (w_xi[2] + 0.01 * w_dxi[2])) / 4.0
+    np.testing.assert_allclose(g.xi[0], want, rtol=1e-12)
+    np.testing.assert_allclose(g.dxi[0], (w_dxi[1] + 3.0 * w_dxi[2]) / 4.0, rtol=1e-12)
+    own = np.concatenate([r_rel[0], r_rel[0]])
+    np.testing.assert_array_equal(g.zeta[0, :3], np.maximum.reduce([own[:3], w_zeta[1, :3], w_zeta[2, :3]]))
+    np.testing.assert_array_equal(g.zeta[0, 3:], np.minimum.reduce([own[3:], w_zeta[1, 3:], w_zeta[2, 3:]]))
+    np.testing.assert_array_equal(g.veh[0], veh)
+    g.drop({1, 2})
+    with pytest.raises(ValueError, match="none of them"):
+        g.rejoin(w_xi, w_dxi, w_ddxi, w_zeta, veh)

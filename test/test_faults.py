@@ -239,6 +239,93 @@ def test_a_killed_uav_neither_hangs_the_mission_nor_crashes_its_neighbours(tmp_p
         assert sorted(steps[f"/uav_1/{kind}"]) == list(range(s.steps + 1))
     for key in ("J_total", "final_error_m", "min_separation_m"):
         assert np.isfinite(record[key]), key
+    assert record["final_task_error_m"] > 1.0  # uav_5 lost its only neighbour: the formation stays broken
+
+
+def _steps_of(bag) -> dict[str, list[int]]:
+    from rosbags.highlevel import AnyReader
+
+    dt_ns = round(load_scenario(PAPER).dt * 1e9)
+    steps: dict[str, list[int]] = {}
+    with AnyReader([bag]) as reader:
+        for conn, t, _ in reader.messages():
+            steps.setdefault(conn.topic, []).append(t // dt_ns)
+    return steps
+
+
+def _consensus_at(bag, topic: str, step: int) -> tuple[np.ndarray, np.ndarray]:
+    from rosbags.highlevel import AnyReader
+
+    dt_ns = round(load_scenario(PAPER).dt * 1e9)
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        for conn, t, raw in reader.messages(connections=conns):
+            if t // dt_ns == step:
+                m = reader.deserialize(raw, conn.msgtype)
+                return np.array(m.position), np.array(m.velocity)
+    raise AssertionError(f"{topic} has no step {step}")
+
+
+def test_a_respawned_uav_rejoins_from_its_neighbours_and_the_formation_recovers(tmp_path):
+    """kill:uav_4@6 --respawn (lockstep): the clock drops uav_4, holds before step 700 until
+    the new process is up; uav_4 publishes again from step 700 with the neighbours' consensus
+    state (not xi_r(0)), its neighbours take it back at step 701, and the formation that the
+    kill alone leaves broken (uav_5's only neighbour was uav_4) closes again."""
+    bag = tmp_path / "bag"
+    try:
+        code, record, err = _run(["--config", str(PAPER), "--mode", "lockstep", "--bag", str(bag),
+                                  "--fault", "kill:uav_4@6.0", "--respawn"])
+    finally:
+        assert not kill_strays(tmp_path / "bag.run" / "run.json")
+    assert code == 0, err[-600:]
+    assert record["dropped"] == {"uav_4": 600}
+    assert record["respawned"]["uav_4"]["rejoin_step"] == 700 and record["respawned"]["uav_4"]["state_from_step"] == 599
+    assert record["final_task_error_m"] < 0.1 and record["respawned"]["uav_4"]["final_task_error_m"] < 0.1
+    assert record["recorded_pct"] == 100.0
+    s = load_scenario(PAPER)
+    steps = _steps_of(bag)
+    for kind in ("state", "consensus", "maxdist", "desired"):  # before the kill, and from the rejoin on
+        assert sorted(steps[f"/uav_4/{kind}"]) == list(range(600)) + list(range(700, s.steps + 1)), kind
+    reports = {r["node"]: r for r in json.loads((tmp_path / "bag.run" / "result.json").read_text())["reports"]}
+    for name in ("uav_5", "uav_6"):  # uav_4's neighbours
+        assert [e for e in reports[name]["source_events"] if e[1] == "uav_4"] == [[600, "uav_4", "dropped"],
+                                                                                 [701, "uav_4", "restored"]]
+    # its estimate at 700 is its neighbours' (uav_5, uav_6; weights 1) of 699, one step along their rates
+    parts = [_consensus_at(bag, f"/uav_{j}/consensus", 699) for j in (5, 6)]
+    want = np.mean([xi + s.dt * dxi for xi, dxi in parts], axis=0)
+    got, _ = _consensus_at(bag, "/uav_4/consensus", 700)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+
+
+def test_a_respawned_uav_rejoins_a_realtime_mission(tmp_path):
+    try:
+        code, record, err = _run(["--config", str(PAPER), "--mode", "realtime", "--bag", str(tmp_path / "bag"),
+                                  "--fault", "kill:uav_4@4.0", "--respawn"])
+    finally:
+        assert not kill_strays(tmp_path / "bag.run" / "run.json")
+    assert code == 0, err[-600:]
+    back = record["respawned"]["uav_4"]
+    assert back["rejoin_step"] >= 500 and back["state_from_step"] == 399  # no sooner than 1 s after the kill
+    assert np.isfinite(back["final_task_error_m"]) and record["recorded_pct"] == 100.0
+    reports = {r["node"]: r for r in json.loads((tmp_path / "bag.run" / "result.json").read_text())["reports"]}
+    for name in ("uav_5", "uav_6"):
+        kinds = [e[2] for e in reports[name]["source_events"] if e[1] == "uav_4"]
+        assert kinds and kinds[0] == "dropped" and kinds[-1] == "restored", kinds
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--respawn"], "nothing to respawn"),
+    (["--respawn", "--fault", "kill:virtual_leader@1"], "only UAV nodes rejoin"),
+    (["--respawn", "--fault", "kill:uav_1@1.5", "--respawn-after", "1"], "after the end of the mission"),
+    (["--respawn", "--fault", "kill:uav_1@1", "--respawn-after", "0.01"], "at least 2 steps"),
+    (["--fault", "kill:uav_1@1", "--fault", "kill:uav_1@1.5"], "one fault of each kind per node"),
+])
+def test_bad_respawn_options_exit_2(extra, message, capsys):
+    from uav_sim.cli import main
+
+    assert main(["run", "--config", str(LINE3), "--mode", "lockstep", "--bag", "x", *extra]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
 
 
 def test_a_pause_shorter_than_the_node_timeout_only_delays_a_lockstep_mission(tmp_path):

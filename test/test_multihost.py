@@ -55,34 +55,19 @@ def _netns_unavailable() -> str | None:
 
 @pytest.fixture
 def namespaces():
-    """Namespaces <tag>a, <tag>b, <tag>c on one bridge (in namespace <tag>hub); removed after."""
+    """One namespace per part on one bridge (uav_sim.ros.netns, no loss rule); removed after."""
+    from uav_sim.ros.netns import NamespaceNet
+
     reason = _netns_unavailable()
     if reason:
         pytest.skip(reason)
-    tag = f"uav{os.getpid() % 100000}"
-    hub = f"{tag}hub"
-    names = {k: f"{tag}{k}" for k in PARTS}
-    created = []
+    net = NamespaceNet(f"uavt{os.getpid() % 100000}")
     try:
-        for ns in [hub, *names.values()]:
-            _ip("netns", "add", ns)
-            created.append(ns)
-            _ip("-n", ns, "link", "set", "lo", "up")
-        _ip("-n", hub, "link", "add", "br0", "type", "bridge", "mcast_snooping", "0")
-        _ip("-n", hub, "link", "set", "br0", "up")
-        for i, (k, ns) in enumerate(names.items(), start=1):
-            here, there = f"{tag}{k}0", f"{tag}{k}1"
-            _ip("link", "add", here, "type", "veth", "peer", "name", there)
-            _ip("link", "set", here, "netns", ns)
-            _ip("link", "set", there, "netns", hub)
-            _ip("-n", hub, "link", "set", there, "master", "br0", "up")
-            _ip("-n", ns, "addr", "add", f"10.213.0.{i}/24", "dev", here)
-            _ip("-n", ns, "link", "set", here, "up", "multicast", "on")
-            _ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", here)
-        yield names
+        for k in PARTS:
+            net.add_host(k, radio=False)
+        yield dict(net.hosts)
     finally:
-        for ns in reversed(created):
-            subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
+        net.close()
 
 
 def _run_parts(commands: dict[str, list[str]], tmp_path: Path, timeout: float = 400) -> dict[str, tuple]:

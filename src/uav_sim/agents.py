@@ -120,6 +120,33 @@ class UavGroup:
             if self.weights[c.ptr[r]:c.ptr[r + 1]].sum() > 0.0:
                 self.isolated_steps[r] = 0
 
+    def rejoin(self, w_xi: np.ndarray, w_dxi: np.ndarray, w_ddxi: np.ndarray, w_zeta: np.ndarray,
+               veh: np.ndarray) -> None:
+        """A restarted UAV takes its step-k state from its neighbours' step k-1 values.
+
+        Frame estimate: the consensus-weighted mean of the neighbours' (and the leader's)
+        estimates, one step along their rates, with their mean rate and acceleration, so
+        the newcomer starts where the consensus already is instead of at xi_r(0). Extent:
+        the max/min of its own r_rel with the neighbours' zeta (what max-distance consensus
+        has spread). Vehicle: `veh` (its last known true state). No neighbour: ValueError.
+        """
+        c, w = self.ccsr, self.weights
+        for r in range(self.rows.size):
+            q = slice(c.ptr[r], c.ptr[r + 1])
+            wr, nb = w[q], c.idx[q]
+            eta = wr.sum()
+            if eta == 0.0:
+                raise ValueError("a UAV rejoins from its neighbours' state, and none of them is there")
+            self.dxi[r] = wr @ w_dxi[nb] / eta
+            self.ddxi[r] = wr @ w_ddxi[nb] / eta
+            self.xi[r] = wr @ (w_xi[nb] + self.dt * w_dxi[nb]) / eta
+        own = w_zeta.copy()
+        own[self.rows] = np.hstack([self.r_rel, self.r_rel])
+        maxdist_step(own, self.rows, self.ucsr.ptr, self.ucsr.idx, self.zeta)
+        desired_states(self.xi, self.dxi, self.ddxi, self.r_rel, self.r_d, self.v_d, self.a_d)
+        self.veh[:] = veh
+        self.isolated_steps[:] = 0
+
     def _hold_when_isolated_too_long(self, w_dxi: np.ndarray) -> None:
         """Past HOLD_HORIZON_S without any input, stop extrapolating: hold the estimate."""
         limit = int(round(HOLD_HORIZON_S / self.dt))

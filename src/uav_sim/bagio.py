@@ -146,9 +146,14 @@ def score_bag(bag: str | Path, lost: set[int] = frozenset()) -> dict:
 
     r = read_bag(bag, lost)
     if not lost:
-        return score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
-    s, keep = survivors(r.scenario, lost)
-    return score_scenario(s, r.t, r.pos[:, keep], r.r_d[:, keep], r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
+        out = score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
+    else:
+        s, keep = survivors(r.scenario, lost)
+        out = score_scenario(s, r.t, r.pos[:, keep], r.r_d[:, keep], r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
+    # every UAV's own error at the end (NaN for one that did not fly to the end): how a
+    # respawned UAV came back, which the formation metrics above leave out
+    out["final_task_error_per_uav_m"] = np.linalg.norm(r.pos[-1] - r.r_d[-1], axis=1).tolist()
+    return out
 
 
 def survivors(s: Scenario, lost: set[int]) -> tuple[Scenario, list[int]]:

@@ -68,7 +68,9 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
                       discovery_server=getattr(args, "discovery_server", None),
                       start_discovery_server=getattr(args, "start_discovery_server", False),
                       transport=args.transport, split_s=args.bag_split, faults=faults,
-                      node_timeout_s=args.node_timeout, delay_ms=args.delay)
+                      node_timeout_s=args.node_timeout, delay_ms=args.delay,
+                      respawn_after_s=args.respawn_after if args.respawn else None,
+                      loss_pct=loss_options(args, part))
     timing = out["timing"]
     if part is not None and RECORDER_NODE not in part:  # the recorder's host scores the bag
         record = {"variant": variant, "mode": args.mode, "scenario": scenario.name, "part": sorted(part),
@@ -80,7 +82,7 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
     killed = {n for f in out.get("faults", []) if f["fault"] == "kill" for n in f.get("nodes", [])}
     lost = {int(n.split("_")[1]) - 1 for n in set(dropped) | killed if n.startswith("uav_")}
     metrics = score_bag(bag, lost)
-    delivery = recorded_vs_sent(out["reports"], scenario, args.mode)
+    delivery = recorded_vs_sent(out["reports"], scenario, args.mode, killed)
     record: dict[str, Any] = {"variant": variant, "mode": args.mode, "scenario": scenario.name,
                               "n_uavs": scenario.n, "steps": scenario.steps,
                               "wall_s": timing.get("stepping_wall_s", timing.get("mission_wall_s")),
@@ -91,20 +93,39 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
     if args.delay:
         record["delay_ms"] = args.delay
         record["delay_emulated"] = "receive path"
+    if "loss" in out:  # measured by the nftables counters of the radio hosts
+        lo = out["loss"]
+        record["loss_pct"] = lo["percent"]
+        record["radio_packets"] = lo["radio_packets"]
+        seen = lo["radio_packets"]
+        record["radio_dropped_pct"] = 100.0 * lo["dropped_packets"] / seen if seen else None
     if faults or dropped:
         record["faults"] = [f"{f.kind}:{f.node}@step {f.step}" for f in faults]
         record["dropped"] = dict(dropped)  # lockstep: node -> the step the clock gave up on it
         record["killed"] = sorted(killed)
         record["scored_uavs"] = scenario.n - len(lost)
+        respawns = [f for f in out.get("faults", []) if f["fault"] == "respawn"]
+        if respawns:  # scored without them (they have a gap); here is how each one came back
+            per_uav = metrics["final_task_error_per_uav_m"]
+            rejoined = {n: k for r in out["reports"] if r.get("role") == "uav"
+                        for k, n, what in r.get("source_events", []) if what == "rejoined"}
+            record["respawned"] = {f["nodes"][0]: {
+                "rejoin_step": rejoined.get(f["nodes"][0]), "state_from_step": f["state_step"],
+                "final_task_error_m": per_uav[int(f["nodes"][0].split("_")[1]) - 1]} for f in respawns}
     (Path(out["run_dir"]) / "result.json").write_text(json.dumps(
-        {k: _json_value(v) for k, v in record.items()} | {"recorded_vs_sent": delivery, "reports": out["reports"]},
+        {k: _json_value(v) for k, v in record.items()} | {"recorded_vs_sent": delivery, "reports": out["reports"],
+                                                           "fault_events": out.get("faults", [])},
         indent=2))
     return record
 
 
-def recorded_vs_sent(reports: list[dict], scenario: Any, mode: str) -> dict[str, Any]:
-    """Per topic: what the nodes say they sent, what the recorder holds, and the ratio."""
-    from uav_msgs_py.topics import all_topics
+def recorded_vs_sent(reports: list[dict], scenario: Any, mode: str, killed: set[str] = frozenset()) -> dict[str, Any]:
+    """Per topic: what the nodes say they sent, what the recorder holds, and the ratio.
+
+    killed: nodes a fault killed. Their process reports nothing, so what they sent is
+    unknown (a respawned process reports only its own part): no ratio for their topics.
+    """
+    from uav_msgs_py.topics import all_topics, expected_sender
 
     sent: dict[str, int] = {}
     recorded: dict[str, int] = {}
@@ -116,11 +137,11 @@ def recorded_vs_sent(reports: list[dict], scenario: Any, mode: str) -> dict[str,
                 sent[t] = sent.get(t, 0) + int(n)
     topics = {t: {"sent": sent.get(t, 0), "recorded": recorded.get(t, 0)} for t in all_topics(scenario.n,
                                                                                              mode == "lockstep")}
-    for v in topics.values():
-        v["pct"] = 100.0 * v["recorded"] / v["sent"] if v["sent"] else None
+    for t, v in topics.items():
+        v["pct"] = 100.0 * v["recorded"] / v["sent"] if v["sent"] and expected_sender(t) not in killed else None
     # a node killed by a fault reports nothing: its topics have no sent count and stay out, and
     # so does /diagnostics, which holds its messages too
-    if any(v["recorded"] and not v["sent"] for v in topics.values()) and "/diagnostics" in topics:
+    if (killed or any(v["recorded"] and not v["sent"] for v in topics.values())) and "/diagnostics" in topics:
         topics["/diagnostics"]["pct"] = None
     known = [v for v in topics.values() if v["sent"] and v["pct"] is not None]
     total_sent = sum(v["sent"] for v in known)
@@ -164,7 +185,47 @@ def fault_options(args: argparse.Namespace, scenario: Any) -> list:
     faults = [parse_fault(spec, names, scenario.dt, scenario.steps) for spec in specs]
     if faults and args.nodes_per_process != 1:
         raise ConfigError("--fault", "", "faults act on whole processes: use --nodes-per-process 1")
+    if len({(f.kind, f.node) for f in faults}) < len(faults):
+        raise ConfigError("--fault", "", "one fault of each kind per node")
+    if getattr(args, "respawn", False):
+        respawn_options(args, scenario, faults)
     return faults
+
+
+def loss_options(args: argparse.Namespace, part: set[str] | None) -> int | None:
+    """--loss P: 0..100, the whole mission on this host, and a machine that can do it."""
+    loss = getattr(args, "loss", None)
+    if loss is None:
+        return None
+    if not 0 <= loss <= 100:
+        raise ConfigError("--loss", "", f"a percentage 0..100, got {loss}")
+    if part is not None or getattr(args, "discovery_server", None):
+        raise ConfigError("--loss", "", "lossy links are built on this host: no --only/--role/--discovery-server")
+    from uav_sim.ros.netns import check_support
+
+    check_support()
+    print(f"uav-formation: note: --loss {loss} drops {loss} % of the UDP packets between UAV and leader "
+          "processes (one network namespace each, nftables); UDP transport and subnet discovery forced",
+          file=sys.stderr)
+    return loss
+
+
+def respawn_options(args: argparse.Namespace, scenario: Any, faults: list) -> None:
+    """--respawn needs a killed UAV, the recorder here, and a rejoin step inside the mission."""
+    kills = [f for f in faults if f.kind == "kill"]
+    if not kills:
+        raise ConfigError("--respawn", "", "nothing to respawn: add a kill fault, e.g. --fault kill:uav_4@6.0")
+    if any(not f.node.startswith("uav_") for f in kills):
+        raise ConfigError("--respawn", "", "only UAV nodes rejoin from their neighbours; the virtual leader "
+                          "has no neighbours to take its state from")
+    if getattr(args, "only", None) or getattr(args, "role", None):
+        raise ConfigError("--respawn", "", "a respawn needs the whole mission on this host (no --only/--role)")
+    after = args.respawn_after
+    if not (math.isfinite(after) and after >= 2 * scenario.dt):
+        raise ConfigError("--respawn-after", "", f"must be at least 2 steps ({2 * scenario.dt:g} s), got {after}")
+    for f in kills:
+        if f.step + round(after / scenario.dt) > scenario.steps:
+            raise ConfigError("--respawn-after", "", f"{f.node} would rejoin after the end of the mission")
 
 
 def _print_table(record: dict[str, Any]) -> None:
@@ -223,6 +284,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             records.append(run_inproc(args.config, variant, args.set, args.tuned))
         else:
             bag = str(Path(args.runs) / name / f"{variant}-{args.mode}")
+            if not Path(bag).resolve().is_relative_to(Path(args.runs).resolve()):
+                raise ConfigError("--runs", "", f"{bag} would be outside {args.runs}")
             prepare_bag(bag, args.overwrite)
             records.append(run_distributed(args, variant, bag))
     if args.json:
@@ -258,6 +321,14 @@ def graph_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--delay", type=float, default=0.0, metavar="MS",
                    help="delay every message a UAV or the leader receives by MS milliseconds (emulated in the "
                         "nodes' receive path: this kernel has no delay queue)")
+    p.add_argument("--respawn", action="store_true",
+                   help="restart every UAV node a kill fault took down; it rejoins from its neighbours' "
+                        "consensus and max-distance state --respawn-after seconds of mission time later")
+    p.add_argument("--respawn-after", type=float, default=1.0, metavar="S",
+                   help="mission time between a kill and the respawned node's first step (default 1)")
+    p.add_argument("--loss", type=int, default=None, metavar="P",
+                   help="drop P %% of the UDP packets between UAVs and the leader: every such node runs in its "
+                        "own network namespace behind an nftables rule (root; forces UDP and subnet discovery)")
     p.add_argument("--node-timeout", type=float, default=2.0, metavar="S",
                    help="lockstep: the clock drops a node that sends nothing for a step for S seconds (default 2)")
     p.add_argument("--bag-split", type=float, default=2.0, metavar="S",

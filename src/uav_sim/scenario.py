@@ -13,6 +13,7 @@ Schema (keys marked * are required; the rest have the defaults shown in config/R
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -370,6 +371,9 @@ def parse_scenario(data: Any, source: str, scenario_dir: Path | None = None) -> 
     scenario_dir = scenario_dir or Path(".")
     r = _Reader(source, data)
     name = r.string("name")
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}", name) or ".." in name:
+        # it names folders (compare writes runs/<name>/...): no path may lead out of them
+        r.fail(f"{name!r}: letters, digits, '.', '_' and '-' only (it names the run folder)", "name")
     vehicle = _vehicle(r, scenario_dir)
     duration = r.number("duration", positive=True, required=True)
     dt = r.number("dt", positive=True, required=True)

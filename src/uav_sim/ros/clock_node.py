@@ -34,7 +34,7 @@ from uav_msgs_py.topics import (
     uav_topic,
 )
 from uav_sim.plan import expected_subscribers, mission_plan
-from uav_sim.ros.node_params import mission_parameters
+from uav_sim.ros.node_params import mission_parameters, rejoin_schedule
 from uav_sim.ros.qos_profiles import profile_for
 
 
@@ -54,6 +54,12 @@ class ClockNode(Node):
         self.declare_parameter("node_timeout_s", 2.0)
         self.node_timeout_s = float(self.get_parameter("node_timeout_s").value)
         self.dropped: dict[str, int] = {}  # node -> the step it failed to send
+        # --respawn: node -> the step its restarted process publishes first. The clock holds
+        # before step-1 until the orchestrator says the new process is up (ready_rejoiners),
+        # so the newcomer hears its neighbours' messages of step-1, and waits for it from then on.
+        self.rejoin_at = rejoin_schedule(self)
+        self.ready_rejoiners: set[str] = set()
+        self.rejoined: dict[str, int] = {}
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import String
 
@@ -87,6 +93,11 @@ class ClockNode(Node):
         self._tick(0)
 
     def _tick(self, k: int) -> None:
+        for node, step in self.rejoin_at.items():
+            if step == k and node in self.dropped:  # its state of step k is awaited again
+                self.active.add(uav_topic(int(node.split("_")[1]) - 1, "state"))
+                self.rejoined[node] = k
+                self.get_logger().warning(f"{node} restarted: it rejoins at step {k}")
         self.k = k
         self._last_progress = time.monotonic()
         self.pub.publish(convert.clock_msg(k * self.dt_ns))
@@ -129,10 +140,23 @@ class ClockNode(Node):
                 return
             if self.k + 1 - self.recorded_k > RECORDER_LAG_STEPS:
                 return  # the recorder's next progress message resumes the stepping
+            if self._waiting_for_rejoin(self.k + 1):
+                return  # rejoin_ready() resumes it
             del self._seen[self.k]
             self._tick(self.k + 1)
+
+    def _waiting_for_rejoin(self, k: int) -> bool:
+        return any(step - 1 == k and node in self.dropped and node not in self.ready_rejoiners
+                   for node, step in self.rejoin_at.items())
+
+    def rejoin_ready(self, node: str) -> None:
+        """The restarted process of `node` is up and matched: let the mission go on."""
+        if node not in self.ready_rejoiners:
+            self.ready_rejoiners.add(node)
+            self._last_progress = time.monotonic()
+            self._advance()
 
     def report(self) -> dict[str, Any]:
         wall = (self.t_last - self.t_first) if self.t_last and self.t_first else None
         return {"node": self.get_name(), "role": self.role, "steps": self.k, "sent": {CLOCK: self.sent},
-                "stepping_wall_s": wall, "dropped": dict(self.dropped)}
+                "stepping_wall_s": wall, "dropped": dict(self.dropped), "rejoined": dict(self.rejoined)}

@@ -25,7 +25,7 @@ from uav_msgs_py import convert
 from uav_msgs_py.topics import CLOCK, DIAGNOSTICS, DROPPED, diagnostics_step, expected_sender
 from uav_msgs_py.validation import check_sender, check_step
 from uav_sim.plan import expected_subscribers, mission_plan
-from uav_sim.ros.node_params import mission_parameters
+from uav_sim.ros.node_params import mission_parameters, rejoin_schedule
 from uav_sim.ros.qos_profiles import profile_for
 
 Parser = Callable[[Any], tuple | str]  # message -> payload, or the reason it is invalid
@@ -71,6 +71,7 @@ class MissionNode(Node):
         self.extra_publishers: dict[str, int] = {}  # input topic -> publishers beyond its owner
         self.received: dict[str, int] = defaultdict(int)
         self._inbox: dict[str, dict[int, tuple]] = {}
+        self._parked: dict[str, dict[int, tuple]] = {}  # lockstep: inputs of dropped nodes, kept aside
         self._latest: dict[str, tuple] = {}
         self._parsers: dict[str, Parser] = {}
         self._senders: dict[str, str] = {}
@@ -85,6 +86,10 @@ class MissionNode(Node):
         self.source_events: list[tuple[int, str, str]] = []  # (step, node, "dropped" | "restored")
         self.kill_at_step: int | None = None  # fault injection (the worker sets these)
         self.pause_at: tuple[int, float, Callable[[float], None]] | None = None
+        # --respawn: node -> the step it publishes again; a restarted node gets its last true
+        # state here (the worker sets it) and takes the rest from its neighbours (rejoin)
+        self.rejoin_at = rejoin_schedule(self)
+        self.rejoin_state: np.ndarray | None = None
         # --delay: no kernel delay queue on this machine, so it is emulated here, on receipt
         self.declare_parameter("receive_delay_ms", 0.0)
         self.receive_delay_s = float(self.get_parameter("receive_delay_ms").value) / 1000.0
@@ -168,7 +173,8 @@ class MissionNode(Node):
         if src:
             self.latencies_ns.append(int(info["received_timestamp"]) - int(src))
         if self.mode == "lockstep":
-            self._inbox[topic][step] = payload
+            box = self._inbox.get(topic)
+            (box if box is not None else self._parked[topic])[step] = payload
             self.advance()
         else:
             self._latest[topic] = (step, payload)
@@ -195,7 +201,7 @@ class MissionNode(Node):
             return
         for topic, owner in self._senders.items():
             if owner in mine:
-                self._inbox.pop(topic, None)
+                self._parked[topic] = self._inbox.pop(topic, None) or {}
                 self._latest.pop(topic, None)
         self.get_logger().warning(f"dropped {', '.join(sorted(mine))} at step {k} (the clock timed out on it)")
         self.on_sources_dropped(mine)
@@ -205,7 +211,27 @@ class MissionNode(Node):
         """Hook: neighbours left the mission (their last values stay where they are)."""
 
     def on_sources_restored(self, nodes: set[str]) -> None:
-        """Hook: neighbours that were dropped publish again (realtime)."""
+        """Hook: neighbours that were dropped publish again."""
+
+    def rejoin(self, k: int, inputs: dict[str, tuple]) -> None:
+        """Hook of a restarted node: its step-k state from its neighbours' inputs."""
+        raise NotImplementedError(f"{self.role} nodes cannot rejoin a mission")
+
+    def _restore_rejoined(self, k: int) -> None:
+        """lockstep: from the step after its rejoin step, a respawned neighbour's messages are
+        inputs again (every node switches at the same step, so the run stays deterministic)."""
+        back = {n for n, step in self.rejoin_at.items() if n in self.dropped_sources and k > step}
+        if not back:
+            return
+        for topic, owner in self._senders.items():
+            if owner in back:
+                box = self._parked.pop(topic, {})
+                self._inbox[topic] = {s: v for s, v in box.items() if s >= k - 1}
+        for n in sorted(back):
+            del self.dropped_sources[n]
+            self.source_events.append((k, n, "restored"))
+        self.get_logger().warning(f"{', '.join(sorted(back))} rejoined: back in the consensus from step {k}")
+        self.on_sources_restored(back)
 
     def _drop_stale(self, k: int) -> None:
         """Realtime: leave out the neighbours whose newest message is STALE_STEPS old."""
@@ -257,7 +283,15 @@ class MissionNode(Node):
         """lockstep: publish every step that the clock and the inbox allow."""
         while not self.done and self.k < self.clock_k:
             k = self.k + 1
+            if self.rejoin_state is not None:  # restarted: come back at the scheduled step
+                k = self.rejoin_at[self.get_name()]
+                inputs = self.inputs_of(k - 1) if self.clock_k >= k else None
+                if inputs is None:
+                    return
+                self._rejoin_now(k, inputs)
+                continue
             self._check_fault(k)
+            self._restore_rejoined(k)
             if k == 0:
                 self.publish_step(0)
             else:
@@ -271,14 +305,27 @@ class MissionNode(Node):
             self.k = k
             self.done = self.k >= self.steps
 
+    def _rejoin_now(self, k: int, inputs: dict[str, tuple]) -> None:
+        self.rejoin(k, inputs)
+        self.rejoin_state = None
+        self._drop_before(k)
+        self.publish_step(k)
+        self._diagnostics(k)
+        self.k = k
+        self.source_events.append((k, self.get_name(), "rejoined"))
+        self.get_logger().warning(f"restarted: rejoined the mission at step {k} from its neighbours' state")
+
     def start_realtime(self, t0_wall: float) -> None:
         """Publish step 0 now; a timer at 1/dt then keeps step k at wall time t0 + k dt."""
         self.t0_wall = t0_wall
         self._t0_mono = time.monotonic() - (time.time() - t0_wall)
+        self.catch_up_steps = 0
+        if self.rejoin_state is not None:  # restarted: no step 0, the timer rejoins when it can
+            self._timer = self.create_timer(self.scenario.dt, self._tick)
+            return
         self.publish_step(0)
         self._diagnostics(0)
         self.k = 0
-        self.catch_up_steps = 0
         self.step_wall.append(time.monotonic())
         self._timer = self.create_timer(self.scenario.dt, self._tick)
 
@@ -290,6 +337,13 @@ class MissionNode(Node):
         if self._delayed:
             self._release_delayed()
         target = min(self.steps, int((time.monotonic() - self._t0_mono) / self.scenario.dt + 1e-6))
+        if self.rejoin_state is not None:
+            # restarted: once the scheduled step has come and every input has been heard
+            if target < self.rejoin_at[self.get_name()] or not all(t in self._latest for t in self._inbox):
+                return
+            self._rejoin_now(target, dict(self._latest))
+            self.step_wall.append(time.monotonic())
+            return
         target = max(target, self.k + 1)
         self.catch_up_steps += target - self.k - 1
         while self.k < target:

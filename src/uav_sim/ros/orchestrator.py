@@ -24,7 +24,7 @@ from typing import Any
 
 import yaml
 
-from uav_msgs_py.topics import CLOCK_NODE, LEADER_NODE, RECORDER_NODE, VIEW_NODE, uav_name
+from uav_msgs_py.topics import CLOCK_NODE, LEADER_NODE, RECORDER_NODE, VIEW_NODE, expected_sender, uav_name, uav_topic
 from uav_sim.plan import mission_plan
 from uav_sim.scenario import ConfigError, Scenario, dump_scenario
 
@@ -49,6 +49,7 @@ class Worker:
     done: bool = False
     recorded: bool = False
     faulted: bool = False  # killed by an injected fault: its exit is expected
+    respawn_of: str | None = None  # --respawn: the killed node this process restarts
     reports: list[dict] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
 
@@ -100,8 +101,8 @@ def node_groups(s: Scenario, mode: str, nodes_per_process: int, part: set[str] |
 
 
 def write_params(s: Scenario, run_dir: Path, mode: str, bag: Path, split_s: float = 2.0,
-                 node_timeout_s: float = 2.0, delay_ms: float = 0.0) -> Path:
-    """ROS 2 parameter file with one section per node."""
+                 node_timeout_s: float = 2.0, delay_ms: float = 0.0, rejoins: dict[str, int] | None = None) -> Path:
+    """ROS 2 parameter file with one section per node (rejoins: node -> its respawn step)."""
     scenario_file = str((run_dir / "scenario.yaml").resolve())
     common = {"scenario_file": scenario_file, "mode": mode}
     params: dict[str, Any] = {}
@@ -116,6 +117,8 @@ def write_params(s: Scenario, run_dir: Path, mode: str, bag: Path, split_s: floa
             p["node_timeout_s"] = float(node_timeout_s)
         if node.role in ("uav", "leader") and delay_ms:
             p["receive_delay_ms"] = float(delay_ms)
+        if node.role in ("uav", "leader", "clock") and rejoins:
+            p["rejoins"] = [f"{n}:{k}" for n, k in sorted(rejoins.items())]
         if node.role == "recorder":
             p["bag"] = str(bag.resolve())
             p["split_s"] = float(split_s)
@@ -193,7 +196,8 @@ class Mission:
                  extra_info: dict | None = None, part: set[str] | None = None,
                  discovery_server: str | None = None, start_discovery_server: bool = False,
                  transport: str = "default", split_s: float = 2.0, faults: list | None = None,
-                 node_timeout_s: float = 2.0, delay_ms: float = 0.0):
+                 node_timeout_s: float = 2.0, delay_ms: float = 0.0, respawn_after_s: float | None = None,
+                 loss_pct: int | None = None):
         self.s, self.mode, self.bag = s, mode, bag
         self.run_dir = run_directory(bag)
         self.nodes_per_process = max(1, nodes_per_process)
@@ -204,6 +208,13 @@ class Mission:
         self.faults = list(faults or [])
         self.node_timeout_s = node_timeout_s
         self.delay_ms = delay_ms
+        # --respawn: a killed UAV node is started again and publishes from kill step + this
+        self.rejoins = {f.node: f.step + int(round(respawn_after_s / s.dt)) for f in self.faults
+                        if f.kind == "kill"} if respawn_after_s is not None else {}
+        self.start_at: float | None = None
+        self.loss_pct, self.net = loss_pct, None
+        if loss_pct is not None:  # lossy links between namespaces: UDP only, found over the subnet
+            self.transport, self.discovery = "udp", "subnet"
         self.fault_log: list[dict[str, Any]] = []
         self.server: subprocess.Popen | None = None
         self.coordinator = None
@@ -221,10 +232,12 @@ class Mission:
         (self.run_dir / "logs").mkdir(exist_ok=True)
         dump_scenario(self.s, self.run_dir / "scenario.yaml")
         return write_params(self.s, self.run_dir, self.mode, self.bag, self.split_s, self.node_timeout_s,
-                            self.delay_ms)
+                            self.delay_ms, self.rejoins)
 
     def spawn(self, params: Path) -> None:
         env = ros_environment(self.domain, self.discovery, self.discovery_server, self.transport)
+        if self.loss_pct is not None:  # repair lost samples in tens of ms (the default heartbeat is 3 s)
+            env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(Path(__file__).with_name("data") / "fastdds_lossy_radio.xml")
         if self.start_server:
             cmd, server_env = discovery_server_command(self.discovery_server)
             with open(self.run_dir / "logs" / "discovery_server.log", "w") as log_file:
@@ -236,25 +249,29 @@ class Mission:
 
             self.coordinator = PartCoordinator(self.domain, env, self.part,
                                                {p.name for p in mission_plan(self.s, self.mode)})
-        for nodes in node_groups(self.s, self.mode, self.nodes_per_process, self.part):
-            name = "+".join(nodes) if len(nodes) <= 3 else f"{nodes[0]}..{nodes[-1]}"
-            log = self.run_dir / "logs" / f"{nodes[0]}.log"
-            cmd = [sys.executable, "-m", "uav_sim.ros.worker", "--nodes", ",".join(nodes),
-                   "--executor", self.executor]
+        self._env, self._params = env, params
+        groups = node_groups(self.s, self.mode, self.nodes_per_process, self.part)
+        if self.loss_pct is not None:
+            from uav_sim.ros.netns import NamespaceNet
+
+            try:
+                self.net = NamespaceNet(f"uav{os.getpid() % 100000}")
+                for nodes in groups:
+                    self.net.add_host(nodes[0], radio=any(n.startswith("uav_") or n == LEADER_NODE for n in nodes))
+                self.net.set_loss(self.loss_pct)
+            except subprocess.CalledProcessError as exc:
+                raise MissionError(f"cannot build the lossy network: {' '.join(exc.cmd[:4])}: "
+                                   f"{(exc.stderr or '').strip()[:200]}") from None
+        for nodes in groups:
+            extra = []
             for f in self.faults:
                 if f.node in nodes:
                     if len(nodes) > 1:
                         raise ConfigError("--fault", "", f"{f.node} shares its process with {len(nodes) - 1} other "
                                           "nodes; inject faults with --nodes-per-process 1")
-                    cmd += ["--kill-at", str(f.step)] if f.kind == "kill" else \
+                    extra += ["--kill-at", str(f.step)] if f.kind == "kill" else \
                         ["--pause-at", str(f.step), "--pause-s", str(f.pause_s)]
-            cmd += ["--ros-args", "--params-file", str(params)]
-            with open(log, "w") as log_file:
-                proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log_file,
-                                        text=True, env=env, start_new_session=True)
-            w = Worker(name, nodes, proc, log=log)
-            threading.Thread(target=_pump, args=(w, self.events), daemon=True).start()
-            self.workers.append(w)
+            self._start_worker(nodes, extra)
         info = {"domain": self.domain, "mode": self.mode, "discovery": self.discovery, "bag": str(self.bag),
                 "executor": self.executor, "pids": {w.name: w.proc.pid for w in self.workers},
                 "nodes": {w.name: w.nodes for w in self.workers}, **self.extra_info}
@@ -262,9 +279,48 @@ class Mission:
             info["part"] = sorted(self.part)
         if self.discovery_server:
             info["discovery_server"] = self.discovery_server
+        if self.net is not None:
+            info["namespaces"] = dict(self.net.hosts)
         if self.server is not None:
             info["pids"]["discovery_server"] = self.server.pid
         self._write_info(info)
+
+    def _start_worker(self, nodes: list[str], extra: list[str], suffix: str = "") -> Worker:
+        name = ("+".join(nodes) if len(nodes) <= 3 else f"{nodes[0]}..{nodes[-1]}") + suffix
+        log = self.run_dir / "logs" / f"{nodes[0]}{suffix.replace(' ', '_')}.log"
+        cmd = [sys.executable, "-m", "uav_sim.ros.worker", "--nodes", ",".join(nodes), "--executor", self.executor,
+               *extra, "--ros-args", "--params-file", str(self._params)]
+        if self.net is not None:
+            cmd = self.net.wrap(nodes[0], cmd)
+        with open(log, "w") as log_file:
+            proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log_file,
+                                    text=True, env=self._env, start_new_session=True)
+        w = Worker(name, nodes, proc, log=log)
+        threading.Thread(target=_pump, args=(w, self.events), daemon=True).start()
+        self.workers.append(w)
+        return w
+
+    def _respawn(self, node: str, event: dict) -> None:
+        """The recorder's newest state of a killed UAV is in: start its node again from it."""
+        if event.get("state") is None:
+            raise MissionError(f"cannot respawn {node}: the recorder holds no state of it")
+        path = self.run_dir / "respawn" / f"{node}.json"
+        path.parent.mkdir(exist_ok=True)
+        path.write_text(json.dumps({"node": node, "step": event["step"], "state": event["state"]}))
+        w = self._start_worker([node], ["--rejoin-state", str(path)], suffix=" (respawned)")
+        w.respawn_of = node
+        self.fault_log.append({"fault": "respawn", "worker": w.name, "nodes": [node], "wall": time.time(),
+                               "state_step": event["step"], "rejoin_step": self.rejoins[node]})
+        self._write_info({**self.info, "pids": {**self.info["pids"], w.name: w.proc.pid}})
+
+    def _rejoiner_ready(self, w: Worker) -> None:
+        """A respawned node is up: start it, and (lockstep) let the clock go on a second later,
+        so that its subscriptions are matched on the publishers' side too."""
+        if self.start_at is not None:
+            w.send(f"START {self.start_at:.6f}")
+        clock = next((c for c in self.workers if CLOCK_NODE in c.nodes), None)
+        if clock is not None:
+            threading.Timer(1.0, lambda: clock.send(f"REJOINED {w.respawn_of}")).start()
 
     def _write_info(self, info: dict[str, Any]) -> None:
         self.info = info
@@ -291,6 +347,11 @@ class Mission:
         kind = event.get("event")
         if kind == "ready":
             w.ready = True
+            if w.respawn_of is not None:
+                self._rejoiner_ready(w)
+        elif kind == "last_state":
+            node = expected_sender(event["topic"])
+            self._respawn(node, event)
         elif kind == "done":
             w.done = True
         elif kind == "recorded":
@@ -308,12 +369,17 @@ class Mission:
             raise MissionError(f"worker {w.name} failed: {w.errors[-1]} (log: {w.log})")
         elif kind == "exit":
             code = w.proc.wait()
-            if code == -signal.SIGKILL and any(f.kind == "kill" and f.node in w.nodes for f in self.faults):
+            if code == -signal.SIGKILL and w.respawn_of is None and any(
+                    f.kind == "kill" and f.node in w.nodes for f in self.faults):
                 w.faulted = True  # the injected kill: the mission goes on without it
                 self.fault_log.append({"fault": "kill", "worker": w.name, "nodes": w.nodes, "wall": time.time()})
                 rec = self._recorder()
                 if rec is not None:
                     rec.send("LOST " + " ".join(w.nodes))
+                    for node in w.nodes:
+                        if node in self.rejoins:  # --respawn: first the state it was last seen in
+                            kill = next(f for f in self.faults if f.kind == "kill" and f.node == node)
+                            rec.send(f"LAST {uav_topic(int(node.split('_')[1]) - 1, 'state')} {kill.step - 1}")
                 return
             if not (w.done or w.recorded) or code != 0:
                 tail = _log_tail(w.log)
@@ -347,6 +413,7 @@ class Mission:
             self._wait(parts_ready, READY_TIMEOUT_S, "the other parts of the mission")
             start_at = coord.start_at() if self.mode == "realtime" else time.time()
         self.timing["startup_s"] = time.monotonic() - t0
+        self.start_at = start_at
         for w in self.workers:
             w.send(f"START {start_at:.6f}")
         self._write_info({**self.info, "started_at": start_at})
@@ -379,7 +446,10 @@ class Mission:
         return f"short: {listed}" + (f" and {len(short) - 6} more topics" if len(short) > 6 else "")
 
     def close_extras(self) -> None:
-        """The coordinator node and a discovery server this run started."""
+        """The coordinator node, a discovery server and the namespaces this run started."""
+        if self.net is not None:
+            self.net.close()
+            self.net = None
         if self.coordinator is not None:
             with contextlib.suppress(Exception):
                 self.coordinator.close()
@@ -435,7 +505,10 @@ class Mission:
         clock = next((r for r in reports if r.get("role") == "clock"), None)
         if clock and clock.get("stepping_wall_s"):
             self.timing["stepping_wall_s"] = clock["stepping_wall_s"]
-        return {"reports": reports, "timing": dict(self.timing), "faults": list(self.fault_log)}
+        out = {"reports": reports, "timing": dict(self.timing), "faults": list(self.fault_log)}
+        if self.net is not None:
+            out["loss"] = {"percent": self.loss_pct, **self.net.counters()}
+        return out
 
 
 def _kill_group(proc: subprocess.Popen, sig: int) -> None:

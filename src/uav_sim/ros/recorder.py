@@ -86,6 +86,9 @@ class RecorderNode(Node):
 
         self._owner = {t: expected_sender(t) for t in self.topics if t not in (CLOCK, DIAGNOSTICS, MARKERS)}
         self.foreign: dict[str, int] = {}
+        # the newest true state of each UAV: what a respawned UAV node resumes its vehicle from
+        self._state_topics = {t for t in self.topics if t.endswith("/state")}
+        self.last_state: dict[str, bytes] = {}
         self.dropped: set[str] = set()  # nodes the lockstep clock gave up on: their topics end early
         if self.mode == "lockstep":
             from std_msgs.msg import String
@@ -120,6 +123,8 @@ class RecorderNode(Node):
             return
         self.counts[topic] += 1
         self._received += 1
+        if topic in self._state_topics:
+            self.last_state[topic] = data
         if self.progress_pub is not None:
             self.publish_progress()  # every message: a trailing topic (markers) may be the one that moves it
 
@@ -129,6 +134,18 @@ class RecorderNode(Node):
         if k > self._progress_k:
             self._progress_k = k
             self.progress_pub.publish(convert.clock_msg(k * self.dt_ns))
+
+    def newest_state(self, topic: str) -> tuple[int, list[float]] | None:
+        """(step, 12-vector) of the newest recorded state message on a UAV's state topic."""
+        data = self.last_state.get(topic)
+        if data is None:
+            return None
+        from nav_msgs.msg import Odometry
+        from rclpy.serialization import deserialize_message
+
+        msg = deserialize_message(bytes(data), Odometry)
+        step = convert.stamp_ns(msg.header.stamp) // convert.dt_ns(self.scenario.dt)
+        return int(step), [float(x) for x in convert.odometry_to_state(msg)]
 
     def matched(self) -> bool:
         if self.progress_pub is not None and self.progress_pub.get_subscription_count() < 1:

@@ -111,6 +111,17 @@ class UavNode(MissionNode):
         return out
 
     def compute(self, k: int, inputs: dict[str, tuple]) -> None:
+        self._fill_world(k, inputs)
+        self.group.step(self.w_xi, self.w_dxi, self.w_ddxi, self.w_zeta, self.w_veh)
+
+    def rejoin(self, k: int, inputs: dict[str, tuple]) -> None:
+        """Restarted: step k's estimate and extent from the neighbours, the vehicle from its
+        last published state (UavGroup.rejoin)."""
+        self._fill_world(k, inputs)
+        self.group.rejoin(self.w_xi, self.w_dxi, self.w_ddxi, self.w_zeta, self.rejoin_state)
+
+    def _fill_world(self, k: int, inputs: dict[str, tuple]) -> None:
+        """The world rows of step k-1: this UAV's own values and its neighbours' messages."""
         g = self.group
         self.w_xi[0], self.w_dxi[0], self.w_ddxi[0] = g.xi[0], g.dxi[0], g.ddxi[0]
         self.w_zeta[0], self.w_veh[0] = g.zeta[0], g.veh[0]
@@ -132,7 +143,6 @@ class UavNode(MissionNode):
                     veh = veh.copy()
                     veh[0:3] += h * veh[3:6]
                 self.w_veh[row] = veh
-        g.step(self.w_xi, self.w_dxi, self.w_ddxi, self.w_zeta, self.w_veh)
 
     def publish_step(self, k: int) -> None:
         g = self.group

@@ -76,6 +76,8 @@ class Control:
         self.start_at: float | None = None
         self.stop = False
         self.lost: set[str] = set()  # nodes the orchestrator saw die (a recorder stops waiting for them)
+        self.rejoined: set[str] = set()  # restarted nodes that are up (the clock may go on)
+        self.state_requests: dict[str, int] = {}  # topic -> step: a recorder's newest state, for a respawn
         threading.Thread(target=self._read, daemon=True).start()
 
     def _read(self) -> None:
@@ -89,6 +91,10 @@ class Control:
                 self.stop = True
             elif parts[0] == "LOST":
                 self.lost |= set(parts[1:])
+            elif parts[0] == "REJOINED":
+                self.rejoined |= set(parts[1:])
+            elif parts[0] == "LAST" and len(parts) == 3:
+                self.state_requests[parts[1]] = int(parts[2])
         self.stop = True  # orchestrator gone: stop rather than run headless
 
     def on_signal(self, *_: Any) -> None:
@@ -111,6 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--kill-at", type=int, help="fault: SIGKILL this process before computing this step")
     ap.add_argument("--pause-at", type=int, help="fault: SIGSTOP this process before this step ...")
     ap.add_argument("--pause-s", type=float, default=1.0, help="... for this long (the orchestrator resumes it)")
+    ap.add_argument("--rejoin-state", help="respawn: JSON file with the vehicle's last recorded state")
     args = ap.parse_args(own)
 
     rclpy.init(args=["worker", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
@@ -131,6 +138,11 @@ def main(argv: list[str] | None = None) -> int:
             node.kill_at_step = args.kill_at
             if args.pause_at is not None:
                 node.pause_at = (args.pause_at, args.pause_s, _pause_self)
+            if args.rejoin_state:
+                import numpy as np
+
+                with open(args.rejoin_state) as f:
+                    node.rejoin_state = np.array(json.load(f)["state"], dtype=float)
     control = Control()
     signal.signal(signal.SIGTERM, control.on_signal)
     signal.signal(signal.SIGINT, control.on_signal)
@@ -171,6 +183,17 @@ def main(argv: list[str] | None = None) -> int:
             emit("done", nodes=[n.get_name() for n in mission + clocks])
         for r in recorders:
             r.dropped |= control.lost
+            for topic, step in list(control.state_requests.items()):
+                newest = r.newest_state(topic)
+                asked = state.setdefault("asked", {}).setdefault(topic, time.monotonic())
+                # the state of the step before the kill; after 2 s, the newest there is
+                if (newest is not None and newest[0] >= step) or time.monotonic() - asked > 2.0:
+                    del control.state_requests[topic]
+                    emit("last_state", topic=topic, step=newest[0] if newest else None,
+                         state=newest[1] if newest else None)
+        for c in clocks:
+            for name in control.rejoined - c.ready_rejoiners:
+                c.rejoin_ready(name)
         if recorders and not state["recorded"]:
             if all(r.complete() for r in recorders):
                 state["recorded"] = True
