@@ -13,14 +13,12 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from uav_consensus.frames import rotation
 from uav_msgs_py import convert
-from uav_msgs_py.topics import LEADER_REFERENCE, uav_name, uav_topic
+from uav_msgs_py.topics import uav_name, uav_topic
 from uav_msgs_py.validation import check_extent, check_state, check_vector
 from uav_sim.agents import UavGroup
-from uav_sim.plan import uav_subscriptions
+from uav_sim.local_world import LocalWorld
 from uav_sim.ros.mission_node import MissionNode
-from uav_sim.vehicle import STATE_DIM, hover_state
 from uav_sim.wiring import uav_group, uav_wiring
 
 
@@ -57,28 +55,10 @@ class UavNode(MissionNode):
             raise ValueError(f"node {name}: parameter neighbours {declared} differs from the scenario's {graph_nb}")
         self.wiring = uav_wiring(s, i)
         self.group: UavGroup = uav_group(s, self.wiring)
-        rows = len(self.wiring.world)
-        self.w_xi = np.tile(s.reference.start, (rows, 1))
-        self.w_dxi = np.zeros((rows, 6))
-        self.w_ddxi = np.zeros((rows, 6))
-        self.w_zeta = np.zeros((rows, 6))
-        self.w_veh = np.zeros((rows, STATE_DIM))
-        start_pos = s.reference.start[:3] + s.formation @ rotation(s.reference.start[3:]).T
-        for r, agent in enumerate(self.wiring.world):  # everyone's step-0 values are known
-            if agent < s.n:
-                self.w_zeta[r] = np.concatenate([s.formation[agent], s.formation[agent]])
-                self.w_veh[r] = hover_state(start_pos[agent])
-        self._row_of_topic: dict[str, tuple[int, str]] = {}
-        for topic in uav_subscriptions(s, i, self.mode == "lockstep"):
-            if topic == LEADER_REFERENCE:
-                self._row_of_topic[topic] = (self.wiring.row_of(s.n), "consensus")
-                self.input(JointState, topic, _parse_consensus)
-            elif topic.startswith("/uav_"):
-                agent = int(topic.split("/")[1].split("_")[1]) - 1
-                kind = topic.rsplit("/", 1)[1]
-                self._row_of_topic[topic] = (self.wiring.row_of(agent), kind)
-                parser = {"consensus": _parse_consensus, "maxdist": _parse_maxdist, "state": _parse_state}[kind]
-                self.input({"state": Odometry}.get(kind, JointState), topic, parser)
+        self.world = LocalWorld(s, self.wiring)
+        parsers = {"consensus": _parse_consensus, "maxdist": _parse_maxdist, "state": _parse_state}
+        for topic, (_, kind) in self.world.row_of_topic.items():
+            self.input(Odometry if kind == "state" else JointState, topic, parsers[kind])
         self.pub_consensus = self.output(JointState, uav_topic(i, "consensus"))
         self.pub_maxdist = self.output(JointState, uav_topic(i, "maxdist"))
         self.pub_desired = self.output(PointStamped, uav_topic(i, "desired"))
@@ -88,8 +68,8 @@ class UavNode(MissionNode):
         self.msg_desired = convert.new_point(name)
         self.msg_state = convert.new_odometry(name)
         # compile/load every kernel now, not in the first (timed) step
-        uav_group(s, self.wiring).step(self.w_xi.copy(), self.w_dxi.copy(), self.w_ddxi.copy(), self.w_zeta.copy(),
-                                       self.w_veh.copy())
+        w = self.world
+        uav_group(s, self.wiring).step(w.xi.copy(), w.dxi.copy(), w.ddxi.copy(), w.zeta.copy(), w.veh.copy())
 
     def _rows_of(self, nodes: set[str]) -> set[int]:
         rows = set()
@@ -111,38 +91,14 @@ class UavNode(MissionNode):
         return out
 
     def compute(self, k: int, inputs: dict[str, tuple]) -> None:
-        self._fill_world(k, inputs)
-        self.group.step(self.w_xi, self.w_dxi, self.w_ddxi, self.w_zeta, self.w_veh)
+        self.world.fill(k, self.group, inputs)
+        self.world.step(self.group)
 
     def rejoin(self, k: int, inputs: dict[str, tuple]) -> None:
         """Restarted: step k's estimate and extent from the neighbours, the vehicle from its
         last published state (UavGroup.rejoin)."""
-        self._fill_world(k, inputs)
-        self.group.rejoin(self.w_xi, self.w_dxi, self.w_ddxi, self.w_zeta, self.rejoin_state)
-
-    def _fill_world(self, k: int, inputs: dict[str, tuple]) -> None:
-        """The world rows of step k-1: this UAV's own values and its neighbours' messages."""
-        g = self.group
-        self.w_xi[0], self.w_dxi[0], self.w_ddxi[0] = g.xi[0], g.dxi[0], g.ddxi[0]
-        self.w_zeta[0], self.w_veh[0] = g.zeta[0], g.veh[0]
-        for topic, (step, payload) in inputs.items():
-            row, kind = self._row_of_topic[topic]
-            # realtime: bring a message of another step to step k-1 along its own rates
-            # (in lockstep it is of step k-1 and nothing changes)
-            h = (k - 1 - step) * self.scenario.dt
-            if kind == "consensus":
-                xi, dxi, ddxi = payload
-                if h:
-                    xi, dxi = xi + h * dxi + 0.5 * h * h * ddxi, dxi + h * ddxi
-                self.w_xi[row], self.w_dxi[row], self.w_ddxi[row] = xi, dxi, ddxi
-            elif kind == "maxdist":
-                self.w_zeta[row] = payload[0]
-            else:
-                veh = payload[0]
-                if h:
-                    veh = veh.copy()
-                    veh[0:3] += h * veh[3:6]
-                self.w_veh[row] = veh
+        self.world.fill(k, self.group, inputs)
+        self.world.rejoin(self.group, self.rejoin_state)
 
     def publish_step(self, k: int) -> None:
         g = self.group

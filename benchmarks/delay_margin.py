@@ -1,0 +1,86 @@
+"""Delay margin of the formation: the paper scenario with every link D steps late, in process.
+
+    python benchmarks/delay_margin.py [--out benchmarks/results/delay_margin.md]
+
+uav_sim.delayed runs the ROS graph's arithmetic (one LocalWorld per UAV) without ROS, so
+the table isolates what a communication delay does to the method from what a loaded
+machine does to a realtime run. Rows: consensus gain kappa; columns: delay. Each cell is
+J_total / final task error (m); "div" marks a diverged formation (J_total above 1,000:
+the estimates' rates grow without bound, the vehicles saturate). The
+second table is the ablation: late messages moved to step k-1 along their own rates
+(what the nodes did before), which diverges at one step of delay.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+from datetime import date
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+KAPPAS = (1.0, 2.0, 5.0, 7.0, 8.0, 10.0)
+DELAYS = (0, 1, 2, 3, 5, 10, 20)  # steps of dt = 0.01 s
+DIVERGED_J = 1e3
+
+
+def cell(s, delay: int, extrapolate: bool) -> str:
+    from uav_sim.delayed import run_delayed
+    from uav_sim.metrics import score_scenario
+
+    r = run_delayed(s, delay, extrapolate)
+    if np.isnan(r["pos"][-1]).any():
+        return "div (left the 1 km box)"
+    t = np.arange(s.steps + 1) * s.dt
+    m = score_scenario(s, t, r["pos"], r["r_d"], r["xi_r"], r["xi_c"], r["dxi_c"], r["ddxi_c"], r["qp_status"])
+    if not m["J_total"] <= DIVERGED_J:
+        return f"div (J {m['J_total']:.1e})"
+    return f"{m['J_total']:.3g} / {m['final_task_error_m']:.2g}"
+
+
+def table(config: str, extrapolate: bool, kappas, delays, bar) -> list[str]:
+    from uav_sim.variants import load_variant
+
+    lines = ["| kappa | " + " | ".join(f"{d * 10} ms" for d in delays) + " |", "|---|" + "---|" * len(delays)]
+    for kappa in kappas:
+        s, _ = load_variant(config, "ref_pd", [f"consensus.kappa={kappa:g}"], None)
+        cells = []
+        for d in delays:
+            cells.append(cell(s, d, extrapolate))
+            bar.update()
+        lines.append(f"| {kappa:g} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=str(ROOT / "config" / "paper.yaml"))
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+    from tqdm import tqdm
+
+    t0 = time.perf_counter()
+    with tqdm(total=2 * len(KAPPAS) * len(DELAYS), file=sys.stderr, unit="run") as bar:
+        held = table(args.config, False, KAPPAS, DELAYS, bar)
+        moved = table(args.config, True, KAPPAS, DELAYS, bar)
+    lines = [f"# Delay margin ({date.today().isoformat()})", "",
+             f"Command: `python benchmarks/delay_margin.py`; {Path(args.config).name}, ref_pd, in process "
+             f"(uav_sim.delayed); {platform.machine()}, Python {platform.python_version()}, "
+             f"{time.perf_counter() - t0:.0f} s.", "",
+             "Cells: J_total / final task error (m) with every UAV-UAV and UAV-leader message late by the "
+             "column's delay; div = diverged (J_total > 1,000).", "",
+             "## Late messages used as they are (the nodes' rule: the latest neighbour data)", "", *held, "",
+             "## Ablation: late messages moved to step k-1 along their own rates", "", *moved]
+    text = "\n".join(lines)
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
