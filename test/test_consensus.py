@@ -226,3 +226,12 @@ def test_a_rejoining_uav_takes_its_state_from_its_neighbours():
     g.drop({1, 2})
     with pytest.raises(ValueError, match="none of them"):
         g.rejoin(w_xi, w_dxi, w_ddxi, w_zeta, veh)
+
+
+def test_the_spectral_radius_of_the_discrete_law_predicts_the_engine():
+    """Paper graph: kappa 5 below 1 (the engine flies), kappa 8 above (the engine's J is 706,
+    benchmarks/results/delay_margin.md); a 24-UAV path is above 1 even at kappa 0.5."""
+    g = paper_graph()
+    assert g.ren_spectral_radius(5.0, 0.01) < 1.0 < g.ren_spectral_radius(8.0, 0.01)
+    path = FormationGraph.from_edges(24, [(i, i + 1) for i in range(23)], [0])
+    assert path.ren_spectral_radius(0.5, 0.01) > 1.0

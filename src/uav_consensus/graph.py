@@ -116,6 +116,22 @@ class FormationGraph:
         i, j = np.nonzero(np.triu(self.adjacency, 1))
         return list(zip(i.tolist(), j.tolist(), strict=True))
 
+    def ren_spectral_radius(self, kappa: float, dt: float) -> float:
+        """Spectral radius of one step of the discrete Ren law (uav_consensus.consensus.ren_step)
+        about consensus; below 1 the estimates converge, above 1 they diverge.
+
+        Per axis, with P = D^-1 A (D = diag(eta_i), A the UAV links) and the leader at rest:
+        xi'(k) = P xi'(k-1) - kappa (I - P) xi(k-1),  xi(k) = xi(k-1) + dt xi'(k). The
+        neighbours' rates are fed forward one step old with unit gain, so eigenvalues of P
+        near -1 (long paths and rings: bipartite graphs) leave no room for kappa.
+        """
+        a = self.adjacency
+        n = a.shape[0]
+        p = a / self.eta()[:, None]
+        eye = np.eye(n)
+        step = np.block([[eye - kappa * dt * (eye - p), dt * p], [-kappa * (eye - p), p]])
+        return float(np.abs(np.linalg.eigvals(step)).max())
+
     def consensus_csr(self) -> Csr:
         """Neighbour lists for reference consensus: UAV neighbours and the VL (index n)."""
         ext = self.extended_adjacency()[: self.n]
