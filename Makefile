@@ -6,7 +6,7 @@ CLI    := $(VENV)/bin/uav-formation
 STAMP  := $(VENV)/.installed-stamp
 PYTEST_ARGS ?=
 
-.PHONY: setup system-deps demo test lint bench bench-optimizers bench-tuners bench-faults lock clean
+.PHONY: setup system-deps demo test lint bench bench-optimizers bench-tuners bench-faults bench-delay lock clean
 
 setup: system-deps $(STAMP)
 
@@ -50,6 +50,9 @@ bench-optimizers: $(STAMP)
 
 bench-faults: system-deps $(STAMP)
 	$(PY) benchmarks/faults.py --out benchmarks/results/faults.md
+
+bench-delay: $(STAMP)
+	$(PY) benchmarks/delay_margin.py --out benchmarks/results/delay_margin.md
 
 bench-tuners: $(STAMP)
 	$(PY) benchmarks/tuners.py --budget 300 --seeds 3 --out benchmarks/results/tuners.md

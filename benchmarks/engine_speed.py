@@ -16,6 +16,7 @@ import time
 from datetime import date
 from pathlib import Path
 
+from report_io import publish
 from uav_sim.engine import run
 from uav_sim.variants import VARIANTS, load_variant
 
@@ -52,10 +53,8 @@ def main() -> int:
         lines.append(f"| {variant} | {med * 1e3:.1f} | {min(walls) * 1e3:.1f} | {max(walls) * 1e3:.1f} "
                      f"| {scenario.duration / med:.0f}x |")
     text = "\n".join(lines)
-    print(text)
+    publish(text, args.out)
     print(f"\n(total {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
-    if args.out:
-        Path(args.out).write_text(text + "\n")
     return 0
 
 

@@ -19,6 +19,8 @@ import time
 from datetime import date
 from pathlib import Path
 
+from report_io import publish
+
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "config" / "paper.yaml"
 CASES = [
@@ -112,9 +114,7 @@ def main() -> int:
             dropped += f"; {len(errors)} run(s) failed: {errors[0]}"
         lines.append(f"| {name} | {mode} | " + " | ".join(cells) + f" | {dropped} | {wall:.1f} |")
     text = "\n".join(lines)
-    print(text)
-    if args.out:
-        Path(args.out).write_text(text + "\n")
+    publish(text, args.out)
     return 0
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from report_io import publish
 from uav_sim.ros.orchestrator import run_mission
 from uav_sim.variants import load_variant
 
@@ -78,9 +79,7 @@ def main() -> int:
             f"{date.today().isoformat()}.", ""]
     text = "\n".join(head + ["Lockstep:", ""] + lockstep_rows(config, args.repeat)
                      + ["", "Realtime (100 Hz), one process per node:", ""] + realtime_rows(config))
-    print(text)
-    if args.out:
-        Path(args.out).write_text(text + "\n")
+    publish(text, args.out)
     return 0
 
 

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import wilcoxon
 
+from report_io import publish
 from uav_consensus.aasca import OPTIMIZERS, run
 
 LOW, HIGH = -100.0, 100.0
@@ -218,9 +219,7 @@ def main() -> int:
         print(f"{len(missing)} runs still missing: the table is not made yet", file=sys.stderr)
         return 1
     text = report(args, results, overhead, time.perf_counter() - t0)
-    print(text)
-    if args.out:
-        Path(args.out).write_text(text + "\n")
+    publish(text, args.out)
     return 0
 
 

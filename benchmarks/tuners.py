@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from report_io import publish
 from uav_sim.tuning import TUNERS, tune
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,9 +56,7 @@ def main() -> int:
         f"Rollout throughput: {rollouts} rollouts in {wall:.0f} s = {rollouts / wall:.1f} rollouts/s "
         f"on {args.workers} workers (tuner overhead included).",
     ])
-    print(text)
-    if args.out:
-        Path(args.out).write_text(text + "\n")
+    publish(text, args.out)
     return 0
 
 

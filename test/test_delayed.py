@@ -34,7 +34,7 @@ def test_late_messages_used_as_they_are_fly_and_moved_along_their_rates_diverge(
     held = _score(s, run_delayed(s, 2))
     assert held["J_total"] < 3.0 and 0.1 < held["final_task_error_m"] < 1.0, held
     assert held["final_task_error_m"] > _score(s, run_delayed(s, 1))["final_task_error_m"]
-    moved = _score(s, run_delayed(s, 1, extrapolate=True))
+    moved = _score(s, run_delayed(s, 1, extrapolate_after=0))
     assert not moved["J_total"] < 1e3, moved["J_total"]
 
 

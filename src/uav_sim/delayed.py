@@ -1,11 +1,11 @@
 """In-process run with a communication delay: the ROS graph's arithmetic, without ROS.
 
 Every UAV steps its own one-UAV group over its own LocalWorld, as a UAV node does, but the
-neighbours' messages it reads are `delay_steps` steps older than k-1 (used as they are,
-as a realtime node uses its latest message); the leader reads the linked UAVs' extents
-equally late. With delay_steps = 0 it reproduces the in-process engine
-to the last bit. It separates what a delay does to the method from what a loaded machine
-does to a realtime run: the delay margin of the consensus gain (benchmarks/delay_margin.py).
+neighbours' messages it reads are `delay_steps` steps older than k-1 (treated as a node
+treats a late message); the leader reads the linked UAVs' extents equally late. With
+delay_steps = 0 it reproduces the in-process engine to the last bit. It separates what a
+delay does to the method from what a loaded machine does to a realtime run: the delay
+margin of the consensus gain (benchmarks/delay_margin.py).
 """
 
 from __future__ import annotations
@@ -16,16 +16,17 @@ import numpy as np
 
 from uav_msgs_py.topics import LEADER_REFERENCE, uav_topic
 from uav_sim.agents import LeaderAgent
-from uav_sim.local_world import LocalWorld
+from uav_sim.local_world import EXTRAPOLATE_AFTER_STEPS, LocalWorld
 from uav_sim.scenario import Scenario
 from uav_sim.wiring import uav_group, uav_wiring
 
 
-def run_delayed(s: Scenario, delay_steps: int, extrapolate: bool = False) -> dict[str, np.ndarray]:
+def run_delayed(s: Scenario, delay_steps: int,
+                extrapolate_after: int | None = EXTRAPOLATE_AFTER_STEPS) -> dict[str, np.ndarray]:
     """Simulate with every UAV-UAV and UAV-leader message delay_steps late.
 
-    extrapolate: move each late message to step k-1 along its rates first (the ablation
-    that shows why the nodes do not, LocalWorld.fill).
+    extrapolate_after: the nodes' rule (LocalWorld.fill) by default: messages more than
+    this many steps late are moved to step k-1 along their rates; None never, 0 always.
     Returns per-step arrays pos, r_d (K+1, n, 3), xi_r, xi_c, dxi_c, ddxi_c (K+1, 6) and
     qp_status (K+1,), what uav_sim.metrics.score_scenario takes. The run stops early (the
     rest NaN) once a UAV is more than 1 km off, a diverged formation.
@@ -35,7 +36,7 @@ def run_delayed(s: Scenario, delay_steps: int, extrapolate: bool = False) -> dic
     n, K, dt = s.n, s.steps, s.dt
     wirings = [uav_wiring(s, i) for i in range(n)]
     groups = [uav_group(s, w) for w in wirings]
-    worlds = [LocalWorld(s, w, extrapolate) for w in wirings]
+    worlds = [LocalWorld(s, w, extrapolate_after) for w in wirings]
     leader = LeaderAgent(s.reference, s.ref_ctrl, s.vehicle.packed(), dt, K)
     linked = np.flatnonzero(s.graph.leader_links)
     leader_rows = np.arange(linked.size, dtype=np.int64)

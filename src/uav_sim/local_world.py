@@ -19,14 +19,18 @@ from uav_sim.scenario import Scenario
 from uav_sim.vehicle import STATE_DIM, hover_state
 from uav_sim.wiring import UavWiring
 
+# a message more than this many steps late (a paused or starved node catching up), or newer
+# than k-1, is moved to step k-1 along its rates; the others are used as they are (fill)
+EXTRAPOLATE_AFTER_STEPS = 10
+
 
 class LocalWorld:
     """World rows (self first, the agents it hears) and which input topic fills which row."""
 
-    def __init__(self, s: Scenario, wiring: UavWiring, extrapolate: bool = False):
+    def __init__(self, s: Scenario, wiring: UavWiring, extrapolate_after: int | None = EXTRAPOLATE_AFTER_STEPS):
         rows = len(wiring.world)
         self.dt = s.dt
-        self.extrapolate = extrapolate  # ablation only (benchmarks/delay_margin.py): see fill()
+        self.extrapolate_after = extrapolate_after  # None: never; 0: always (ablations of delay_margin.py)
         self.xi = np.tile(s.reference.start, (rows, 1))
         self.dxi = np.zeros((rows, 6))
         self.ddxi = np.zeros((rows, 6))
@@ -48,19 +52,26 @@ class LocalWorld:
     def fill(self, k: int, own: UavGroup, inputs: dict[str, tuple[int, Any]]) -> None:
         """Row 0 from `own`; the others from {topic: (step of the message, payload)}.
 
-        A message of another step than k-1 (realtime, a late link) is used as it is: the
-        latest neighbour data (DESIGN.md section 3). It is *not* moved to step k-1 along
-        its rates: in Ren's law xi_i' = mean(xi_j' - kappa (xi_i - xi_j)), replacing xi_j
-        by xi_j + h xi_j' feeds the neighbours' rates forward with gain 1 + kappa h > 1,
-        and around every edge of the graph the rates then grow without bound (measured by
-        benchmarks/delay_margin.py: one step of delay diverges at every kappa from 1 to 5).
+        A message up to EXTRAPOLATE_AFTER_STEPS late (realtime jitter, a slow link) is used
+        as it is: the latest neighbour data (DESIGN.md section 3). Moving it to step k-1
+        along its rates would feed the neighbours' rates forward with gain 1 + kappa h > 1
+        in Ren's law xi_i' = mean(xi_j' - kappa (xi_i - xi_j)), and around every edge of the
+        graph the rates then grow without bound: a sustained delay of one step diverges at
+        every kappa from 1 to 10 (benchmarks/delay_margin.py). Two kinds of message are
+        moved along their rates: an older one, which only a node catching up after a pause
+        or a stall sees, and a newer one (of step k or later), which a node that lags its
+        neighbours sees; both are one-off gaps, not a loop, and replaying a second of
+        missed steps on frozen or future values throws the formation about (measured,
+        realtime 1 s pause of uav_1: J 48-148 and 0.18 m separation as they are, J 3.8-21
+        and 0.63 m moved).
         """
         self.xi[0], self.dxi[0], self.ddxi[0] = own.xi[0], own.dxi[0], own.ddxi[0]
         self.zeta[0], self.veh[0] = own.zeta[0], own.veh[0]
         for topic, (step, payload) in inputs.items():
             row, kind = self.row_of_topic[topic]
-            if self.extrapolate and step != k - 1:  # the unstable alternative, for the ablation
-                payload = _along_rates(kind, payload, (k - 1 - step) * self.dt)
+            late = k - 1 - step
+            if self.extrapolate_after is not None and (late < 0 or late > self.extrapolate_after):
+                payload = _along_rates(kind, payload, late * self.dt)
             if kind == "consensus":
                 self.xi[row], self.dxi[row], self.ddxi[row] = payload
             elif kind == "maxdist":
