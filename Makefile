@@ -41,6 +41,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/engine_speed.py --out benchmarks/results/engine_speed.md
 	$(PY) benchmarks/graph_speed.py --out benchmarks/results/graph_speed.md
+	$(PY) benchmarks/scale.py --out benchmarks/results/scale.md
 
 # The optimiser benchmark of issue 5 (about 5 hours on 2 cores at the full protocol).
 bench-optimizers: $(STAMP)
