@@ -235,3 +235,24 @@ def test_the_spectral_radius_of_the_discrete_law_predicts_the_engine():
     assert g.ren_spectral_radius(5.0, 0.01) < 1.0 < g.ren_spectral_radius(8.0, 0.01)
     path = FormationGraph.from_edges(24, [(i, i + 1) for i in range(23)], [0])
     assert path.ren_spectral_radius(0.5, 0.01) > 1.0
+
+
+def test_the_own_rate_weight_keeps_consensus_and_stabilises_a_long_path():
+    """ren_step_self_weighted: at consensus with equal rates it moves everyone along that
+    rate, as ren_step does; on a 24-UAV path its spectral radius is below 1 where the
+    plain law's is above."""
+    from uav_consensus.consensus import ren_step_self_weighted
+
+    g = paper_graph()
+    c = g.consensus_csr()
+    n = g.n
+    rate = np.array([0.5, -0.2, 1.0, 0.1, 0.0, -0.3])
+    xi = np.tile(np.array([1.0, 2.0, 3.0, 0.1, 0.2, 0.3]), (n + 1, 1))
+    dxi = np.tile(rate, (n + 1, 1))
+    ddxi = np.zeros((n + 1, 6))
+    outs = [np.zeros((n, 6)) for _ in range(3)]
+    ren_step_self_weighted(xi, dxi, ddxi, np.arange(n), c.ptr, c.idx, c.w, 5.0, 0.01, 1.0, *outs)
+    np.testing.assert_allclose(outs[1], dxi[:n], atol=1e-12)
+    np.testing.assert_allclose(outs[0], xi[:n] + 0.01 * dxi[:n], atol=1e-12)
+    path = FormationGraph.from_edges(24, [(i, i + 1) for i in range(23)], [0])
+    assert path.ren_spectral_radius(5.0, 0.01, 1.0) < 1.0 < path.ren_spectral_radius(5.0, 0.01)

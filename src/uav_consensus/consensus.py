@@ -61,6 +61,44 @@ def ren_step(xi_prev: np.ndarray, dxi_prev: np.ndarray, ddxi_prev: np.ndarray, r
 
 
 @njit(cache=True)
+def ren_step_self_weighted(xi_prev: np.ndarray, dxi_prev: np.ndarray, ddxi_prev: np.ndarray, rows: np.ndarray,
+                           ptr: np.ndarray, idx: np.ndarray, w: np.ndarray, kappa: float, dt: float,
+                           self_w: float, xi_out: np.ndarray, dxi_out: np.ndarray, ddxi_out: np.ndarray) -> None:
+    """ren_step with the agent's own last rate in the rate feed-forward (weight self_w > 0).
+
+    xi_i' = (self_w xi_i' + sum_j a_ij xi_j') / (eta_i + self_w) - (kappa/eta_i) sum_j a_ij (xi_i - xi_j),
+    all at step k-1. Equal rates stay equal (the reference is still tracked without lag at
+    constant rate), but the feed-forward matrix (self_w I + A) / (eta + self_w) has no
+    eigenvalue near -1, which in the plain law makes long paths and rings diverge at any
+    kappa (FormationGraph.ren_spectral_radius). Not in the paper: the switch
+    consensus.rate_self_weight, 0 (off) by default.
+    """
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        eta = 0.0
+        for q in range(ptr[r], ptr[r + 1]):
+            eta += w[q]
+        if eta == 0.0:
+            _dead_reckon(xi_prev, dxi_prev, i, r, dt, xi_out, dxi_out, ddxi_out)
+            continue
+        for c in range(6):
+            ff = self_w * dxi_prev[i, c]
+            ff2 = self_w * ddxi_prev[i, c]
+            pull = 0.0
+            pull2 = 0.0
+            for q in range(ptr[r], ptr[r + 1]):
+                j = idx[q]
+                ff += w[q] * dxi_prev[j, c]
+                ff2 += w[q] * ddxi_prev[j, c]
+                pull += w[q] * (xi_prev[i, c] - xi_prev[j, c])
+                pull2 += w[q] * (dxi_prev[i, c] - dxi_prev[j, c])
+            rate = ff / (eta + self_w) - kappa * pull / eta
+            dxi_out[r, c] = rate
+            xi_out[r, c] = xi_prev[i, c] + dt * rate
+            ddxi_out[r, c] = ff2 / (eta + self_w) - kappa * pull2 / eta
+
+
+@njit(cache=True)
 def pinned_step(xi_prev: np.ndarray, dxi_prev: np.ndarray, rows: np.ndarray, ptr: np.ndarray, idx: np.ndarray,
                 w: np.ndarray, kappa: float, dt: float,
                 xi_out: np.ndarray, dxi_out: np.ndarray, ddxi_out: np.ndarray) -> None:

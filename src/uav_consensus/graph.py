@@ -116,7 +116,7 @@ class FormationGraph:
         i, j = np.nonzero(np.triu(self.adjacency, 1))
         return list(zip(i.tolist(), j.tolist(), strict=True))
 
-    def ren_spectral_radius(self, kappa: float, dt: float) -> float:
+    def ren_spectral_radius(self, kappa: float, dt: float, rate_self_weight: float = 0.0) -> float:
         """Spectral radius of one step of the discrete Ren law (uav_consensus.consensus.ren_step)
         about consensus; below 1 the estimates converge, above 1 they diverge.
 
@@ -124,12 +124,15 @@ class FormationGraph:
         xi'(k) = P xi'(k-1) - kappa (I - P) xi(k-1),  xi(k) = xi(k-1) + dt xi'(k). The
         neighbours' rates are fed forward one step old with unit gain, so eigenvalues of P
         near -1 (long paths and rings: bipartite graphs) leave no room for kappa.
+        rate_self_weight > 0 puts the agent's own rate into that average (the switch
+        consensus.rate_self_weight, uav_consensus.consensus.ren_step_self_weighted).
         """
         a = self.adjacency
         n = a.shape[0]
-        p = a / self.eta()[:, None]
         eye = np.eye(n)
-        step = np.block([[eye - kappa * dt * (eye - p), dt * p], [-kappa * (eye - p), p]])
+        p = a / self.eta()[:, None]
+        ff = (rate_self_weight * eye + a) / (self.eta() + rate_self_weight)[:, None]  # rate feed-forward
+        step = np.block([[eye - kappa * dt * (eye - p), dt * ff], [-kappa * (eye - p), ff]])
         return float(np.abs(np.linalg.eigvals(step)).max())
 
     def consensus_csr(self) -> Csr:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uav_consensus.consensus import pinned_step, ren_step
+from uav_consensus.consensus import pinned_step, ren_step, ren_step_self_weighted
 from uav_consensus.frames import desired_states, rotation
 from uav_consensus.graph import Csr
 from uav_consensus.leader_follower import follower_setpoints
@@ -42,11 +42,12 @@ class UavGroup:
 
     def __init__(self, rows: np.ndarray, r_rel: np.ndarray, start: np.ndarray, law: str, kappa: float,
                  dt: float, substeps: int, vehicle_packed: np.ndarray, consensus_csr: Csr, maxdist_csr: Csr,
-                 leader_follower: LeaderFollowerWiring | None = None):
+                 leader_follower: LeaderFollowerWiring | None = None, rate_self_weight: float = 0.0):
         self.rows = np.asarray(rows, dtype=np.int64)
         self.r_rel = np.ascontiguousarray(r_rel, dtype=float)
         m = self.rows.size
         self.law, self.kappa, self.dt, self.substeps = law, kappa, dt, substeps
+        self.rate_self_weight = float(rate_self_weight)  # 0: the paper's law (ren_step)
         self.p = vehicle_packed
         self.ccsr, self.ucsr, self.lf = consensus_csr, maxdist_csr, leader_follower
         # step-0 values: hovering at the desired positions of xi_r(0), estimates = xi_r(0)
@@ -79,7 +80,10 @@ class UavGroup:
         rows, c, w = self.rows, self.ccsr, self.weights
         if self.isolated_steps.any():
             self._hold_when_isolated_too_long(w_dxi)
-        if self.law == "ren":
+        if self.law == "ren" and self.rate_self_weight > 0.0:
+            ren_step_self_weighted(w_xi, w_dxi, w_ddxi, rows, c.ptr, c.idx, w, self.kappa, dt,
+                                   self.rate_self_weight, xi_new, dxi_new, self.ddxi)
+        elif self.law == "ren":
             ren_step(w_xi, w_dxi, w_ddxi, rows, c.ptr, c.idx, w, self.kappa, dt, xi_new, dxi_new, self.ddxi)
         elif self.law == "first_order":
             pinned_step(w_xi, w_dxi, rows, c.ptr, c.idx, w, self.kappa, dt, xi_new, dxi_new, self.ddxi)

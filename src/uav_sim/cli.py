@@ -527,12 +527,14 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
         tmp.unlink()
         raise
     tmp.replace(out)
-    rho = s.graph.ren_spectral_radius(s.kappa, s.dt)
+    rho = s.graph.ren_spectral_radius(s.kappa, s.dt, s.rate_self_weight)
+    switched = f", consensus.rate_self_weight {s.rate_self_weight:g} (the plain law diverges here)" \
+        if s.rate_self_weight else ""
     print(f"{out}: {s.n} UAVs ({args.shape}, {len(doc['graph']['edges'])} links, leader at UAV "
-          f"{doc['graph']['leader'][0]}), {s.duration:g} s; discrete consensus spectral radius {rho:.4f}")
+          f"{doc['graph']['leader'][0]}), {s.duration:g} s; discrete consensus spectral radius {rho:.4f}{switched}")
     if rho >= 1.0:
         print(f"uav-formation: warning: the discrete consensus diverges on this graph at kappa {s.kappa:g} "
-              f"(spectral radius {rho:.4f} >= 1); more links (--graph random) or fewer UAVs fix it",
+              f"(spectral radius {rho:.4f} >= 1); more links (--graph random) or fewer UAVs may fix it",
               file=sys.stderr)
     return 0
 

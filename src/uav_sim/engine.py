@@ -78,7 +78,7 @@ def make_group(s: Scenario) -> UavGroup:
     """All UAVs of the scenario as one group over the whole-formation world."""
     lf = leader_follower_wiring(s) if s.law == "leader_follower" else None
     return UavGroup(np.arange(s.n), s.formation, s.reference.start, s.law, s.kappa, s.dt, s.substeps,
-                    s.vehicle.packed(), s.graph.consensus_csr(), s.graph.uav_csr(), lf)
+                    s.vehicle.packed(), s.graph.consensus_csr(), s.graph.uav_csr(), lf, s.rate_self_weight)
 
 
 def run(s: Scenario, variant: str = "custom") -> Trajectory:

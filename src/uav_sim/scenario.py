@@ -4,7 +4,7 @@ Schema (keys marked * are required; the rest have the defaults shown in config/R
 
   name*, vehicle* (preset name or mapping), duration*, dt*, formation* (n x 3),
   graph*: {edges*, leader*}, reference*: {start*, accel*},
-  sim: {substeps}, consensus: {law, kappa},
+  sim: {substeps}, consensus: {law, kappa, rate_self_weight},
   reference_ctrl: {enabled, kp, kd, ki, weights, extreme_points, rotate_offsets, include_origin,
                    drag_at_point, limit_margin, trigger_margin},
   scoring: {whole_tol, recovery_tol, separation_floor, disturbance_onset, adjacent_pairs}
@@ -64,6 +64,7 @@ class Scenario:
     kappa: float
     ref_ctrl: ReferenceCtrlSettings
     scoring: ScoringSettings
+    rate_self_weight: float = 0.0  # consensus.rate_self_weight: own rate in the feed-forward (0: the paper)
 
     @property
     def n(self) -> int:
@@ -391,6 +392,7 @@ def parse_scenario(data: Any, source: str, scenario_dir: Path | None = None) -> 
     cons = r.sub("consensus")
     law = cons.string("law", "ren", CONSENSUS_LAWS)
     kappa = cons.number("kappa", 5.0, positive=True)
+    self_w = cons.number("rate_self_weight", 0.0, nonneg=True)
     cons.finish()
     if kappa * dt >= 1.0:
         raise ConfigError(source, "consensus.kappa", f"kappa * dt = {kappa * dt:.3g} must be < 1 for a stable step")
@@ -399,7 +401,7 @@ def parse_scenario(data: Any, source: str, scenario_dir: Path | None = None) -> 
     r.raw("tuned", None)  # resolved by load_scenario
     r.finish()
     return Scenario(name, source, vehicle, duration, dt, formation, graph, reference,
-                    substeps, law, kappa, ref_ctrl, scoring)
+                    substeps, law, kappa, ref_ctrl, scoring, self_w)
 
 
 def set_path(data: dict, dotted: str, value: Any, source: str = "--set") -> None:
@@ -493,7 +495,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "reference": {"start": _plain(s.reference.start),
                       "accel": [[seg.t_from, seg.t_to, _plain(seg.accel)] for seg in s.reference.segments]},
         "sim": {"substeps": s.substeps},
-        "consensus": {"law": s.law, "kappa": s.kappa},
+        "consensus": {"law": s.law, "kappa": s.kappa, "rate_self_weight": s.rate_self_weight},
         "reference_ctrl": {"enabled": rc.enabled, "kp": _plain(rc.kp), "kd": _plain(rc.kd), "ki": _plain(rc.ki),
                            "weights": _plain(rc.weights), "extreme_points": rc.extreme_points,
                            "rotate_offsets": rc.rotate_offsets, "include_origin": rc.include_origin,

@@ -66,4 +66,4 @@ def uav_wiring(s: Scenario, i: int) -> UavWiring:
 def uav_group(s: Scenario, w: UavWiring) -> UavGroup:
     """The one-UAV group a node steps, over its local world."""
     return UavGroup(np.array([0]), s.formation[[w.uav]], s.reference.start, s.law, s.kappa, s.dt, s.substeps,
-                    s.vehicle.packed(), w.consensus, w.maxdist, w.leader_follower)
+                    s.vehicle.packed(), w.consensus, w.maxdist, w.leader_follower, s.rate_self_weight)
