@@ -295,6 +295,15 @@ def test_a_respawned_uav_rejoins_from_its_neighbours_and_the_formation_recovers(
     want = np.mean([xi + s.dt * dxi for xi, dxi in parts], axis=0)
     got, _ = _consensus_at(bag, "/uav_4/consensus", 700)
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    # the same mission when the new process is up before the clock even drops uav_4 (a long
+    # node timeout): the clock then never holds, and the run is still the same to the last bit
+    try:
+        code, again, err = _run(["--config", str(PAPER), "--mode", "lockstep", "--bag", str(tmp_path / "bag5"),
+                                 "--fault", "kill:uav_4@6.0", "--respawn", "--node-timeout", "5"])
+    finally:
+        assert not kill_strays(tmp_path / "bag5.run" / "run.json")
+    assert code == 0, err[-600:]
+    assert again["J_total"] == record["J_total"] and again["respawned"] == record["respawned"]
 
 
 def test_a_respawned_uav_rejoins_a_realtime_mission(tmp_path):

@@ -90,6 +90,7 @@ class MissionNode(Node):
         # state here (the worker sets it) and takes the rest from its neighbours (rejoin)
         self.rejoin_at = rejoin_schedule(self)
         self.rejoin_state: np.ndarray | None = None
+        self._rejoined_sources: set[str] = set()
         # --delay: no kernel delay queue on this machine, so it is emulated here, on receipt
         self.declare_parameter("receive_delay_ms", 0.0)
         self.receive_delay_s = float(self.get_parameter("receive_delay_ms").value) / 1000.0
@@ -139,6 +140,8 @@ class MissionNode(Node):
         """The latest step a neighbour can have published: lockstep, one past our clock; realtime,
         the wall-clock step plus two (timer jitter, clocks of other hosts)."""
         if self.mode == "lockstep":
+            if self.rejoin_state is not None:  # restarted: the clock holds everyone at our rejoin step
+                return max(self.clock_k + 1, self.rejoin_at[self.get_name()])
             return self.clock_k + 1
         if self.t0_wall is None:
             return 2
@@ -220,9 +223,11 @@ class MissionNode(Node):
     def _restore_rejoined(self, k: int) -> None:
         """lockstep: from the step after its rejoin step, a respawned neighbour's messages are
         inputs again (every node switches at the same step, so the run stays deterministic)."""
-        back = {n for n, step in self.rejoin_at.items() if n in self.dropped_sources and k > step}
+        back = {n for n, step in self.rejoin_at.items()
+                if n in self.dropped_sources and k > step and n not in self._rejoined_sources}
         if not back:
             return
+        self._rejoined_sources |= back  # once: a node that fails again stays out
         for topic, owner in self._senders.items():
             if owner in back:
                 box = self._parked.pop(topic, {})
