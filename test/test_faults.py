@@ -36,6 +36,7 @@ INJECTOR = textwrap.dedent("""
     import math, sys, time
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
     dt_ns, steps = int(sys.argv[1]), int(sys.argv[2])
@@ -58,6 +59,7 @@ INJECTOR = textwrap.dedent("""
         pub_c.publish(msg("uav_2", k, [math.nan] * 6))  # non_finite
         pub_c.publish(msg("uav_2", 10**6 + k, [1.0] * 6))  # future_step
         pub_m.publish(msg("uav_9", k, [1.0, 0, 0, -1.0, 0, 0]))  # unexpected_sender
+        pub_c.publish(serialize_message(msg("uav_2", k, [1.0] * 6))[:60])  # truncated: wrong_size
         k = (k + 1) % (steps + 1)
         time.sleep(0.004)
 """)
@@ -107,6 +109,7 @@ def test_bad_messages_are_dropped_counted_and_change_nothing(impostor, tmp_path)
             rejected = reports[name]["rejected"]
             assert rejected["/uav_2/consensus"]["non_finite"] > 0 and rejected["/uav_2/consensus"]["future_step"] > 0
             assert rejected["/uav_2/maxdist"]["unexpected_sender"] > 0
+            assert rejected["/uav_2/consensus"]["wrong_size"] > 0
             assert reports[name]["extra_publishers"] == {"/uav_2/consensus": 1, "/uav_2/maxdist": 1}
             assert reports[name]["received"]["/uav_2/consensus"] == s.steps + 1  # every real message
         assert reports["recorder"]["foreign"]["/uav_2/maxdist"] > 0  # recorded as evidence, not counted

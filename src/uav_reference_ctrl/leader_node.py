@@ -11,8 +11,16 @@ from typing import Any
 import numpy as np
 from sensor_msgs.msg import JointState
 
-from uav_msgs_py import convert
-from uav_msgs_py.topics import LEADER_CORRECTION, LEADER_DESIRED, LEADER_NODE, LEADER_REFERENCE, uav_topic
+from uav_msgs_py import cdr
+from uav_msgs_py.topics import (
+    CORRECTION_NAMES,
+    LEADER_CORRECTION,
+    LEADER_DESIRED,
+    LEADER_NODE,
+    LEADER_REFERENCE,
+    XI_NAMES,
+    uav_topic,
+)
 from uav_reference_ctrl.qp import STATUS_INACTIVE
 from uav_sim.agents import LeaderAgent
 from uav_sim.ros.mission_node import MissionNode
@@ -37,9 +45,9 @@ class LeaderNode(MissionNode):
         self.pub_desired = self.output(JointState, LEADER_DESIRED)
         self.pub_correction = self.output(JointState, LEADER_CORRECTION)
         self.pub_reference = self.output(JointState, LEADER_REFERENCE)
-        self.msg_desired = convert.new_consensus(name)
-        self.msg_correction = convert.new_correction(name)
-        self.msg_reference = convert.new_consensus(name)
+        self.out_desired = cdr.VectorWriter(name, XI_NAMES, (6, 6, 6))
+        self.out_correction = cdr.VectorWriter(name, CORRECTION_NAMES, (7, 7, 0))  # [c_a, status], [u_r, 0]
+        self.out_reference = cdr.VectorWriter(name, XI_NAMES, (6, 6, 6))
         self.last = None
         # compile/load the kernels and set OSQP up now, not in the first (timed) step
         LeaderAgent(s.reference, s.ref_ctrl, s.vehicle.packed(), s.dt, s.steps).step(1, self.zetas.copy(), self.rows)
@@ -58,6 +66,7 @@ class LeaderNode(MissionNode):
             ddxi_c, u_r, c_a, status = zero, zero, zero, STATUS_INACTIVE
         else:
             ddxi_c, u_r, c_a, status = self.last.ddxi_c, self.last.u_r, self.last.c_a, self.last.status
-        self.publish(self.pub_desired, convert.fill_vector(self.msg_desired, t, a.xi_r[k], a.dxi_r[k], a.ddxi_r[k]))
-        self.publish(self.pub_correction, convert.fill_correction(self.msg_correction, t, c_a, u_r, status))
-        self.publish(self.pub_reference, convert.fill_vector(self.msg_reference, t, a.xi_c, a.dxi_c, ddxi_c))
+        self.publish(self.pub_desired, self.out_desired.encode(t, a.xi_r[k], a.dxi_r[k], a.ddxi_r[k]))
+        self.publish(self.pub_correction, self.out_correction.encode(t, np.append(c_a, float(status)),
+                                                                     np.append(u_r, 0.0)))
+        self.publish(self.pub_reference, self.out_reference.encode(t, a.xi_c, a.dxi_c, ddxi_c))

@@ -77,6 +77,9 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
                   LEADER_CORRECTION: ("leader_correction", None)})
     counts: dict[str, int] = {}
     skipped: dict[str, int] = {}
+    from rosbags.highlevel import AnyReaderError
+    from rosbags.serde import SerdeError
+
     from uav_msgs_py.convert import quaternion_to_euler
     from uav_msgs_py.topics import expected_sender
 
@@ -86,7 +89,11 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
         with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
             conns = [c for c in reader.connections if c.topic in where]
             for conn, _, raw in reader.messages(connections=conns):
-                msg = reader.deserialize(raw, conn.msgtype)
+                try:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                except (AnyReaderError, SerdeError):  # malformed bytes someone published: recorded, not read
+                    skipped[conn.topic] = skipped.get(conn.topic, 0) + 1
+                    continue
                 kind, i = where[conn.topic]
                 k = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) // dt_ns
                 if not 0 <= k <= K:

@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from uav_msgs_py import convert
+from uav_msgs_py import cdr, convert
 from uav_msgs_py.topics import (
     CLOCK,
     CLOCK_NODE,
@@ -72,8 +72,8 @@ class ClockNode(Node):
         self._watch_subs = []
         for topic in watched:
             msg_type = Odometry if topic.endswith("/state") else JointState
-            self._watch_subs.append(self.create_subscription(
-                msg_type, topic, lambda m, t=topic: self._on_step(t, m), profile_for(topic)))
+            self._watch_subs.append(self.create_subscription(  # raw: only the stamp is read
+                msg_type, topic, lambda data, t=topic: self._on_step(t, data), profile_for(topic), raw=True))
         self.recorded_k = -1
         self._progress_sub = self.create_subscription(Clock, RECORDER_PROGRESS, self._on_progress,
                                                       profile_for(RECORDER_PROGRESS))
@@ -100,11 +100,14 @@ class ClockNode(Node):
                 self.get_logger().warning(f"{node} restarted: it rejoins at step {k}")
         self.k = k
         self._last_progress = time.monotonic()
-        self.pub.publish(convert.clock_msg(k * self.dt_ns))
+        self.pub.publish(cdr.encode_clock(k * self.dt_ns))
         self.sent += 1
 
-    def _on_step(self, topic: str, msg: Any) -> None:
-        k = convert.stamp_ns(msg.header.stamp) // self.dt_ns
+    def _on_step(self, topic: str, data: bytes) -> None:
+        try:
+            k = cdr.stamp_ns(data) // self.dt_ns
+        except cdr.CdrError:
+            return  # malformed: the owner's next valid message counts
         self._seen[k].add(topic)
         self._advance()
 

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
-from uav_msgs_py import convert
+from uav_msgs_py import cdr, convert
 from uav_msgs_py.topics import LEADER_REFERENCE, MARKER_EVERY, MARKERS, VIEW_NODE, WORLD_FRAME, uav_name, uav_topic
 from uav_sim.metrics import adjacent_pairs
 from uav_sim.plan import expected_subscribers, mission_plan
@@ -41,9 +41,9 @@ class FormationViewNode(Node):
         self._pending: dict[int, dict] = defaultdict(dict)
         self._subs = []
         for i in range(s.n):
-            self._listen(Odometry, uav_topic(i, "state"), ("pos", i), lambda m: convert.odometry_to_state(m)[:3])
-            self._listen(PointStamped, uav_topic(i, "desired"), ("des", i), convert.point_array)
-        self._listen(JointState, LEADER_REFERENCE, ("ref", 0), lambda m: convert.vector_arrays(m)[0])
+            self._listen(Odometry, uav_topic(i, "state"), ("pos", i), lambda d: cdr.decode_odometry(d)[1][:3])
+            self._listen(PointStamped, uav_topic(i, "desired"), ("des", i), lambda d: cdr.decode_point(d)[1])
+        self._listen(JointState, LEADER_REFERENCE, ("ref", 0), lambda d: cdr.decode_vector(d)[1])
         self._needed = 2 * s.n + 1
         self._last: dict[tuple, Any] = {}
         self._newest: dict[tuple, int] = {}  # step of the newest message of each key
@@ -80,16 +80,20 @@ class FormationViewNode(Node):
             self._publish(k, {**{key: self._last[key] for key in gone if key not in got}, **self._pending.pop(k)})
 
     def _listen(self, msg_type: type, topic: str, key: tuple, parse) -> None:
-        def callback(msg, key=key, parse=parse):
-            k = convert.stamp_ns(msg.header.stamp) // self.dt_ns
-            if k % MARKER_EVERY == 0:
-                value = parse(msg)
-                self._pending[k][key] = value
-                self._last[key] = value
-                self._newest[key] = max(k, self._newest.get(key, k))
-                for step in sorted(s for s in self._pending if s <= k):
-                    self._try(step)
-        self._subs.append(self.create_subscription(msg_type, topic, callback, profile_for(topic)))
+        def callback(data, key=key, parse=parse):  # serialized: most steps need only the stamp
+            try:
+                k = cdr.stamp_ns(data) // self.dt_ns
+                if k % MARKER_EVERY:
+                    return
+                value = parse(data)
+            except cdr.CdrError:
+                return  # malformed: the step is drawn from the last good value
+            self._pending[k][key] = value
+            self._last[key] = value
+            self._newest[key] = max(k, self._newest.get(key, k))
+            for step in sorted(s for s in self._pending if s <= k):
+                self._try(step)
+        self._subs.append(self.create_subscription(msg_type, topic, callback, profile_for(topic), raw=True))
 
     def _publish(self, k: int, got: dict) -> None:
         n = self.scenario.n

@@ -21,14 +21,15 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from uav_msgs_py import convert
+from uav_msgs_py import cdr, convert
 from uav_msgs_py.topics import CLOCK, DIAGNOSTICS, DROPPED, diagnostics_step, expected_sender
 from uav_msgs_py.validation import check_sender, check_step
 from uav_sim.plan import expected_subscribers, mission_plan
 from uav_sim.ros.node_params import mission_parameters, rejoin_schedule
 from uav_sim.ros.qos_profiles import profile_for
 
-Parser = Callable[[Any], tuple | str]  # message -> payload, or the reason it is invalid
+# serialized message -> (sender, payload or the reason it is invalid); raises cdr.CdrError
+Parser = Callable[[bytes], tuple[bytes, tuple | str]]
 
 
 def dropped_qos():
@@ -75,6 +76,7 @@ class MissionNode(Node):
         self._latest: dict[str, tuple] = {}
         self._parsers: dict[str, Parser] = {}
         self._senders: dict[str, str] = {}
+        self._sender_ids: dict[str, bytes] = {}  # the same, as header.frame_id bytes
         self._input_subs: dict[str, Any] = {}
         self._mission_pubs: list = []
         self._mission_subs: list = []
@@ -115,8 +117,10 @@ class MissionNode(Node):
         self.sent[pub.topic_name] += 1
 
     def input(self, msg_type: type, topic: str, parser: Parser) -> None:
+        """Subscribe to `topic` as serialized bytes (cdr decodes them, no rclpy message objects)."""
         self._parsers[topic] = parser
         self._senders[topic] = expected_sender(topic)
+        self._sender_ids[topic] = expected_sender(topic).encode()
         self._inbox[topic] = {}
         if self.with_message_info:
             def callback(msg, info, t=topic):
@@ -124,7 +128,7 @@ class MissionNode(Node):
         else:
             def callback(msg, t=topic):
                 self._on_input(t, msg, None)
-        sub = self.create_subscription(msg_type, topic, callback, profile_for(topic))
+        sub = self.create_subscription(msg_type, topic, callback, profile_for(topic), raw=True)
         self._mission_subs.append(sub)
         self._input_subs[topic] = sub
 
@@ -159,15 +163,15 @@ class MissionNode(Node):
             _, topic, msg, info = self._delayed.popleft()
             self._handle_input(topic, msg, info)
 
-    def _handle_input(self, topic: str, msg: Any, info: dict) -> None:
-        header = msg.header
-        step = convert.stamp_ns(header.stamp) // self.dt_ns
-        reason = check_sender(header.frame_id, self._senders[topic]) or check_step(step, self.newest_possible_step())
-        payload = None
-        if reason is None:
-            payload = self._parsers[topic](msg)
-            if isinstance(payload, str):
-                reason = payload
+    def _handle_input(self, topic: str, data: bytes, info: dict) -> None:
+        try:
+            step = cdr.stamp_ns(data) // self.dt_ns
+            sender, payload = self._parsers[topic](data)
+        except cdr.CdrError:
+            reason = "wrong_size"  # truncated or malformed bytes
+        else:
+            reason = (check_sender(sender, self._sender_ids[topic]) or check_step(step, self.newest_possible_step())
+                      or (payload if isinstance(payload, str) else None))
         if reason is not None:  # dropped before it can touch the algorithms, and counted
             self.rejected[topic][reason] += 1
             return

@@ -19,7 +19,7 @@ from typing import Any
 from rclpy.node import Node
 from rosbags.typesys import Stores, get_typestore
 
-from uav_msgs_py import convert
+from uav_msgs_py import cdr, convert
 from uav_msgs_py.qos import qos_for
 from uav_msgs_py.topics import MARKERS, RECORDER_NODE, RECORDER_PROGRESS, expected_messages, recorded_through
 from uav_sim.plan import topic_types
@@ -30,7 +30,6 @@ from uav_sim.splitbag import SPLIT_S, SplitBagWriter, Topic
 
 SCENARIO_FILE = "scenario.yaml"
 _STAMP = struct.Struct("<iI")
-_LEN = struct.Struct("<I")
 _ZERO = {"sec": 0, "nsec": 0}
 
 
@@ -40,13 +39,6 @@ def bag_qos(topic: str) -> list[dict[str, Any]]:
     return [{"avoid_ros_namespace_conventions": False, "deadline": dict(_ZERO), "depth": q.depth,
              "durability": q.durability, "history": q.history, "lifespan": dict(_ZERO),
              "liveliness": "automatic", "liveliness_lease_duration": dict(_ZERO), "reliability": q.reliability}]
-
-
-def header_frame_id(data: bytes | memoryview) -> str:
-    """header.frame_id of a serialized message that starts with a std_msgs/Header (CDR string
-    after the stamp: uint32 length including the NUL, then the bytes)."""
-    (n,) = _LEN.unpack_from(data, 12)
-    return bytes(data[16:16 + max(0, n - 1)]).decode("utf-8", "replace")
 
 
 def header_stamp_ns(data: bytes | memoryview, topic: str = "") -> int:
@@ -85,6 +77,7 @@ class RecorderNode(Node):
         from uav_msgs_py.topics import CLOCK, DIAGNOSTICS, MARKERS, expected_sender
 
         self._owner = {t: expected_sender(t) for t in self.topics if t not in (CLOCK, DIAGNOSTICS, MARKERS)}
+        self._owner_id = {t: o.encode() for t, o in self._owner.items()}  # as header.frame_id bytes
         self.foreign: dict[str, int] = {}
         # the newest true state of each UAV: what a respawned UAV node resumes its vehicle from
         self._state_topics = {t for t in self.topics if t.endswith("/state")}
@@ -112,40 +105,59 @@ class RecorderNode(Node):
 
             self.progress_pub = self.create_publisher(Clock, RECORDER_PROGRESS, profile_for(RECORDER_PROGRESS))
             self.dt_ns = convert.dt_ns(self.scenario.dt)
+        self._count_levels()
 
     def _on_message(self, topic: str, data: bytes) -> None:
         if self.closed:
             return
         self.writer.write(topic, header_stamp_ns(data, topic), data)
-        owner = self._owner.get(topic)
-        if owner is not None and header_frame_id(data) != owner:
+        owner = self._owner_id.get(topic)
+        if owner is not None and not self._from_owner(topic, data, owner):
             self.foreign[topic] = self.foreign.get(topic, 0) + 1
             return
-        self.counts[topic] += 1
+        count = self.counts[topic] = self.counts[topic] + 1
         self._received += 1
         if topic in self._state_topics:
             self.last_state[topic] = data
-        if self.progress_pub is not None:
-            self.publish_progress()  # every message: a trailing topic (markers) may be the one that moves it
+        if self.progress_pub is not None and topic in self._levels_of:
+            # progress can only move when the last topic at the lowest level moves up
+            old = self._levels_of[topic]
+            self._levels_of[topic] = recorded_through(topic, count)
+            self._at_level[self._levels_of[topic]] += 1
+            self._at_level[old] -= 1
+            if not self._at_level[old]:
+                del self._at_level[old]
+                if old <= self._progress_k + 1:
+                    self.publish_progress()
+
+    def _from_owner(self, topic: str, data: bytes, owner: bytes) -> bool:
+        """A whole, well-formed message whose frame_id is the topic's owner (only those count)."""
+        try:
+            return cdr.sender_of(data, self.topics[topic]) == owner
+        except cdr.CdrError:
+            return False
+
+    def _count_levels(self) -> None:
+        """Step each topic that still counts (its owner was not dropped) is recorded through."""
+        from collections import Counter
+
+        self._levels_of = {t: recorded_through(t, c) for t, c in self.counts.items()
+                           if self._owner.get(t) not in self.dropped}
+        self._at_level = Counter(self._levels_of.values())  # level -> topics at it (no zeros)
 
     def publish_progress(self) -> None:
-        k = min((recorded_through(t, c) for t, c in self.counts.items() if self._owner.get(t) not in self.dropped),
-                default=self.scenario.steps)
+        k = min((lvl for lvl, n in self._at_level.items() if n), default=self.scenario.steps)
         if k > self._progress_k:
             self._progress_k = k
-            self.progress_pub.publish(convert.clock_msg(k * self.dt_ns))
+            self.progress_pub.publish(cdr.encode_clock(k * self.dt_ns))
 
     def newest_state(self, topic: str) -> tuple[int, list[float]] | None:
         """(step, 12-vector) of the newest recorded state message on a UAV's state topic."""
         data = self.last_state.get(topic)
         if data is None:
             return None
-        from nav_msgs.msg import Odometry
-        from rclpy.serialization import deserialize_message
-
-        msg = deserialize_message(bytes(data), Odometry)
-        step = convert.stamp_ns(msg.header.stamp) // convert.dt_ns(self.scenario.dt)
-        return int(step), [float(x) for x in convert.odometry_to_state(msg)]
+        step = cdr.stamp_ns(data) // convert.dt_ns(self.scenario.dt)
+        return int(step), [float(x) for x in cdr.decode_odometry(data)[1]]
 
     def matched(self) -> bool:
         if self.progress_pub is not None and self.progress_pub.get_subscription_count() < 1:
@@ -155,7 +167,14 @@ class RecorderNode(Node):
     def _on_dropped(self, msg: Any) -> None:
         from uav_sim.ros.mission_node import parse_dropped
 
-        self.dropped |= parse_dropped(msg)[1]
+        self.drop(parse_dropped(msg)[1])
+
+    def drop(self, nodes: set[str]) -> None:
+        """These nodes are out of the mission: their topics end early and stop counting."""
+        if nodes <= self.dropped:
+            return
+        self.dropped |= nodes
+        self._count_levels()
         if self.progress_pub is not None:
             self.publish_progress()  # the dropped node's topics no longer hold the clock back
 

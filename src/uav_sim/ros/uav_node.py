@@ -13,8 +13,8 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from uav_msgs_py import convert
-from uav_msgs_py.topics import uav_name, uav_topic
+from uav_msgs_py import cdr
+from uav_msgs_py.topics import XI_NAMES, ZETA_NAMES, uav_name, uav_topic
 from uav_msgs_py.validation import check_extent, check_state, check_vector
 from uav_sim.agents import UavGroup
 from uav_sim.local_world import LocalWorld
@@ -22,19 +22,19 @@ from uav_sim.ros.mission_node import MissionNode
 from uav_sim.wiring import uav_group, uav_wiring
 
 
-def _parse_consensus(msg: JointState) -> tuple | str:
-    xi, dxi, ddxi = convert.vector_arrays(msg)
-    return check_vector(xi, dxi, ddxi) or (xi, dxi, ddxi)
+def _parse_consensus(data: bytes) -> tuple[bytes, tuple | str]:
+    sender, xi, dxi, ddxi = cdr.decode_vector(data)
+    return sender, check_vector(xi, dxi, ddxi) or (xi, dxi, ddxi)
 
 
-def _parse_maxdist(msg: JointState) -> tuple | str:
-    zeta, _, _ = convert.vector_arrays(msg)
-    return check_extent(zeta) or (zeta,)
+def _parse_maxdist(data: bytes) -> tuple[bytes, tuple | str]:
+    sender, zeta, _, _ = cdr.decode_vector(data)
+    return sender, check_extent(zeta) or (zeta,)
 
 
-def _parse_state(msg: Odometry) -> tuple | str:
-    s = convert.odometry_to_state(msg)
-    return check_state(s) or (s,)
+def _parse_state(data: bytes) -> tuple[bytes, tuple | str]:
+    sender, s = cdr.decode_odometry(data)
+    return sender, check_state(s) or (s,)
 
 
 class UavNode(MissionNode):
@@ -63,10 +63,10 @@ class UavNode(MissionNode):
         self.pub_maxdist = self.output(JointState, uav_topic(i, "maxdist"))
         self.pub_desired = self.output(PointStamped, uav_topic(i, "desired"))
         self.pub_state = self.output(Odometry, uav_topic(i, "state"))
-        self.msg_consensus = convert.new_consensus(name)
-        self.msg_maxdist = convert.new_maxdist(name)
-        self.msg_desired = convert.new_point(name)
-        self.msg_state = convert.new_odometry(name)
+        self.out_consensus = cdr.VectorWriter(name, XI_NAMES, (6, 6, 6))
+        self.out_maxdist = cdr.VectorWriter(name, ZETA_NAMES, (6, 0, 0))
+        self.out_desired = cdr.PointWriter(name)
+        self.out_state = cdr.OdometryWriter(name)
         # compile/load every kernel now, not in the first (timed) step
         w = self.world
         uav_group(s, self.wiring).step(w.xi.copy(), w.dxi.copy(), w.ddxi.copy(), w.zeta.copy(), w.veh.copy())
@@ -103,7 +103,7 @@ class UavNode(MissionNode):
     def publish_step(self, k: int) -> None:
         g = self.group
         t = k * self.dt_ns
-        self.publish(self.pub_consensus, convert.fill_vector(self.msg_consensus, t, g.xi[0], g.dxi[0], g.ddxi[0]))
-        self.publish(self.pub_maxdist, convert.fill_vector(self.msg_maxdist, t, g.zeta[0]))
-        self.publish(self.pub_desired, convert.fill_point(self.msg_desired, t, g.r_d[0]))
-        self.publish(self.pub_state, convert.fill_odometry(self.msg_state, t, g.veh[0]))  # last: the clock waits on it
+        self.publish(self.pub_consensus, self.out_consensus.encode(t, g.xi[0], g.dxi[0], g.ddxi[0]))
+        self.publish(self.pub_maxdist, self.out_maxdist.encode(t, g.zeta[0]))
+        self.publish(self.pub_desired, self.out_desired.encode(t, g.r_d[0]))
+        self.publish(self.pub_state, self.out_state.encode(t, g.veh[0]))  # last: the clock waits on it

@@ -182,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
             cpu_marks["done"] = cpu_now()
             emit("done", nodes=[n.get_name() for n in mission + clocks])
         for r in recorders:
-            r.dropped |= control.lost
+            r.drop(control.lost)
             for topic, step in list(control.state_requests.items()):
                 newest = r.newest_state(topic)
                 asked = state.setdefault("asked", {}).setdefault(topic, time.monotonic())

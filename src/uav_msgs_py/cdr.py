@@ -1,0 +1,258 @@
+"""Serialized (CDR) form of the project's per-step messages, written and read without rclpy.
+
+Why: a lockstep step moves about 80 messages between processes, and rclpy's conversion
+between Python message objects and CDR costs 5-37 us per message (nav_msgs/Odometry
+with its two 36-double covariances is the dearest); these fixed-layout messages are
+encoded into a pre-allocated buffer and decoded with struct and numpy in 1-3 us. The
+bytes are the ones rclpy writes (XCDR1 little endian, as Fast DDS sends them; the same
+length as on the wire, padding zeroed: byte for byte what rosbags' serializer writes), so
+any ROS 2 tool and the bag readers see ordinary messages.
+
+Decoders accept both byte orders and raise CdrError on anything malformed or truncated;
+the node adapters count that as a rejected message. Mapping of the values (Euler angles
+in the quaternion, labels of the vectors) is the one of uav_msgs_py.convert.
+"""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from uav_msgs_py.convert import NS, euler_to_quaternion, quaternion_to_euler
+
+ENCAPSULATION_LE = b"\x00\x01\x00\x00"  # CDR_LE, options 0
+_ORIGIN = 4  # alignment is relative to the end of the encapsulation header
+_U32 = {"<": struct.Struct("<I"), ">": struct.Struct(">I")}
+_STAMP = {"<": struct.Struct("<iI"), ">": struct.Struct(">iI")}
+
+
+class CdrError(ValueError):
+    """A serialized message that is truncated, malformed or of an unknown encoding."""
+
+
+def _align(offset: int, n: int) -> int:
+    return offset + (-(offset - _ORIGIN) % n)
+
+
+def _order(data: bytes | memoryview) -> str:
+    if len(data) < 12 or data[0] != 0:
+        raise CdrError("not a CDR message")
+    if data[1] == 1:
+        return "<"
+    if data[1] == 0:
+        return ">"
+    raise CdrError(f"unsupported CDR encapsulation {data[1]}")
+
+
+def stamp_ns(data: bytes | memoryview) -> int:
+    """header.stamp (or a Clock's time) of a message that starts with one, in ns."""
+    sec, nsec = _STAMP[_order(data)].unpack_from(data, _ORIGIN)
+    return sec * NS + nsec
+
+
+def _string_end(data: bytes | memoryview, o: int, u32: struct.Struct) -> int:
+    """Offset just past the CDR string that starts (its length word, aligned) at o."""
+    o = _align(o, 4)
+    if o + 4 > len(data):
+        raise CdrError("truncated")
+    (n,) = u32.unpack_from(data, o)
+    if n == 0 or o + 4 + n > len(data):
+        raise CdrError("bad string")
+    return o + 4 + n
+
+
+def frame_id(data: bytes | memoryview) -> bytes:
+    """header.frame_id (UTF-8 bytes) of a message that starts with a std_msgs/Header."""
+    end = _string_end(data, _ORIGIN + 8, _U32[_order(data)])
+    return bytes(data[_ORIGIN + 12:end - 1])
+
+
+def _doubles(data: bytes | memoryview, o: int, n: int, order: str) -> tuple[tuple[float, ...], int]:
+    if n == 0:
+        return (), o
+    o = _align(o, 8)
+    if n < 0 or o + 8 * n > len(data):
+        raise CdrError("truncated")
+    return _struct_f64(order, n).unpack_from(data, o), o + 8 * n
+
+
+_F64S: dict[tuple[str, int], struct.Struct] = {}
+
+
+def _struct_f64(order: str, n: int) -> struct.Struct:
+    key = (order, n)
+    if key not in _F64S:
+        _F64S[key] = struct.Struct(f"{order}{n}d")
+    return _F64S[key]
+
+
+def decode_vector(data: bytes | memoryview) -> tuple[bytes, np.ndarray, np.ndarray, np.ndarray]:
+    """sensor_msgs/JointState -> (frame_id, position, velocity, effort); names are skipped."""
+    order = _order(data)
+    u32 = _U32[order]
+    o = _string_end(data, _ORIGIN + 8, u32)
+    sender = bytes(data[_ORIGIN + 12:o - 1])
+    o = _align(o, 4)
+    if o + 4 > len(data):
+        raise CdrError("truncated")
+    (n_names,) = u32.unpack_from(data, o)
+    if n_names > len(data):
+        raise CdrError("bad name count")
+    o += 4
+    for _ in range(n_names):
+        o = _string_end(data, o, u32)
+    out = []
+    for _ in range(3):
+        o = _align(o, 4)
+        if o + 4 > len(data):
+            raise CdrError("truncated")
+        (n,) = u32.unpack_from(data, o)
+        values, o = _doubles(data, o + 4, n, order)
+        out.append(np.array(values, dtype=np.float64))
+    return sender, out[0], out[1], out[2]
+
+
+def decode_odometry(data: bytes | memoryview) -> tuple[bytes, np.ndarray]:
+    """nav_msgs/Odometry -> (frame_id, 12-state [p, v, (phi, theta, psi), rates])."""
+    order = _order(data)
+    u32 = _U32[order]
+    o = _string_end(data, _ORIGIN + 8, u32)
+    sender = bytes(data[_ORIGIN + 12:o - 1])
+    o = _string_end(data, o, u32)  # child_frame_id
+    pose, o = _doubles(data, o, 7, order)
+    twist, o = _doubles(data, o + 8 * 36, 6, order)  # past the pose covariance
+    if o + 8 * 36 > len(data):
+        raise CdrError("truncated")
+    phi, theta, psi = quaternion_to_euler(pose[3], pose[4], pose[5], pose[6])
+    return sender, np.array([pose[0], pose[1], pose[2], twist[0], twist[1], twist[2],
+                             phi, theta, psi, twist[3], twist[4], twist[5]])
+
+
+def decode_point(data: bytes | memoryview) -> tuple[bytes, np.ndarray]:
+    """geometry_msgs/PointStamped -> (frame_id, [x, y, z])."""
+    order = _order(data)
+    o = _string_end(data, _ORIGIN + 8, _U32[order])
+    values, _ = _doubles(data, o, 3, order)
+    return bytes(data[_ORIGIN + 12:o - 1]), np.array(values)
+
+
+DECODERS = {"sensor_msgs/msg/JointState": decode_vector, "nav_msgs/msg/Odometry": decode_odometry,
+            "geometry_msgs/msg/PointStamped": decode_point}
+
+
+def sender_of(data: bytes | memoryview, type_name: str) -> bytes:
+    """header.frame_id of a message that decodes whole as `type_name` (CdrError if it does not)."""
+    decode = DECODERS.get(type_name)
+    return decode(data)[0] if decode else frame_id(data)
+
+
+# --- writers: a buffer laid out once, then only the stamp and the values change -----------
+
+class _Layout:
+    """Builds a message's bytes field by field, recording where the doubles go."""
+
+    def __init__(self):
+        self.buf = bytearray(ENCAPSULATION_LE)
+
+    def pad(self, n: int) -> None:
+        self.buf += bytes(_align(len(self.buf), n) - len(self.buf))
+
+    def u32(self, v: int) -> None:
+        self.pad(4)
+        self.buf += struct.pack("<I", v)
+
+    def string(self, s: str) -> None:
+        raw = s.encode() + b"\0"
+        self.u32(len(raw))
+        self.buf += raw
+
+    def doubles(self, n: int) -> int:
+        """Room for n doubles (aligned when n > 0, as Fast CDR does): their offset."""
+        if n:
+            self.pad(8)
+        at = len(self.buf)
+        self.buf += bytes(8 * n)
+        return at
+
+
+class _Writer:
+    """One pre-laid-out message: set the stamp and the values, take bytes()."""
+
+    def __init__(self, buf: bytearray, fields: list[tuple[int, int]]):
+        self.buf = buf
+        self.view = np.frombuffer(buf, np.uint8)
+        self.fields = [self.view[at:at + 8 * n].view("<f8") for at, n in fields]
+
+    def _stamp(self, t_ns: int) -> None:
+        _STAMP["<"].pack_into(self.buf, _ORIGIN, *divmod(int(t_ns), NS))
+
+
+def _header(lay: _Layout, sender: str) -> None:
+    lay.buf += bytes(8)  # stamp
+    lay.string(sender)
+
+
+class VectorWriter(_Writer):
+    """sensor_msgs/JointState of fixed labels; position/velocity/effort of fixed lengths."""
+
+    def __init__(self, sender: str, names: tuple[str, ...], sizes: tuple[int, int, int]):
+        lay = _Layout()
+        _header(lay, sender)
+        lay.u32(len(names))
+        for name in names:
+            lay.string(name)
+        fields = []
+        for n in sizes:
+            lay.u32(n)
+            fields.append((lay.doubles(n), n))
+        super().__init__(lay.buf, fields)
+
+    def encode(self, t_ns: int, *values: np.ndarray | None) -> bytes:
+        """Stamp and values (position, velocity, effort; None leaves a field as it is)."""
+        self._stamp(t_ns)
+        for field, v in zip(self.fields, values, strict=False):
+            if v is not None and field.size:
+                field[:] = v
+        return bytes(self.buf)
+
+
+class OdometryWriter(_Writer):
+    """nav_msgs/Odometry of one UAV (frame_id = child_frame_id = sender), covariances zero."""
+
+    def __init__(self, sender: str):
+        lay = _Layout()
+        _header(lay, sender)
+        lay.string(sender)
+        pose = lay.doubles(7 + 36)
+        twist = lay.doubles(6 + 36)
+        super().__init__(lay.buf, [(pose, 7), (twist, 6)])
+
+    def encode(self, t_ns: int, state: np.ndarray) -> bytes:
+        self._stamp(t_ns)
+        pose, twist = self.fields
+        pose[:3] = state[0:3]
+        pose[3:7] = euler_to_quaternion(float(state[6]), float(state[7]), float(state[8]))
+        twist[:3] = state[3:6]
+        twist[3:6] = state[9:12]
+        return bytes(self.buf)
+
+
+class PointWriter(_Writer):
+    """geometry_msgs/PointStamped."""
+
+    def __init__(self, sender: str):
+        lay = _Layout()
+        _header(lay, sender)
+        super().__init__(lay.buf, [(lay.doubles(3), 3)])
+
+    def encode(self, t_ns: int, p: np.ndarray) -> bytes:
+        self._stamp(t_ns)
+        self.fields[0][:] = p[:3]
+        return bytes(self.buf)
+
+
+def encode_clock(t_ns: int) -> bytes:
+    """rosgraph_msgs/Clock."""
+    return ENCAPSULATION_LE + _STAMP["<"].pack(*divmod(int(t_ns), NS))
+

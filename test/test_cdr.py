@@ -1,0 +1,114 @@
+"""uav_msgs_py.cdr against two independent CDR implementations: rclpy's and rosbags'."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.typesys import Stores, get_typestore
+from sensor_msgs.msg import JointState
+
+from uav_msgs_py import cdr, convert
+from uav_msgs_py.topics import CORRECTION_NAMES, XI_NAMES, ZETA_NAMES
+
+TYPES = get_typestore(Stores.ROS2_JAZZY)
+RNG = np.random.default_rng(7)
+
+
+def _state() -> np.ndarray:
+    s = RNG.normal(size=12)
+    s[6:9] = RNG.uniform(-1.2, 1.2, 3)  # inside the range quaternion <-> Euler inverts
+    return s
+
+
+@pytest.mark.parametrize("names,sizes", [(XI_NAMES, (6, 6, 6)), (ZETA_NAMES, (6, 0, 0)),
+                                         (CORRECTION_NAMES, (7, 7, 0))])
+def test_vector_bytes_are_the_ones_rosbags_writes_and_rclpy_reads(names, sizes):
+    w = cdr.VectorWriter("virtual_leader", names, sizes)
+    for _ in range(3):  # the buffer is reused: later values must not keep earlier ones
+        t = int(RNG.integers(0, 10**11))
+        values = [RNG.normal(size=n) for n in sizes]
+        data = w.encode(t, *values)
+        msg = TYPES.deserialize_cdr(data, "sensor_msgs/msg/JointState")  # checks the exact length
+        assert TYPES.serialize_cdr(msg, "sensor_msgs/msg/JointState") == data
+        ros = deserialize_message(data, JointState)
+        assert ros.header.frame_id == "virtual_leader" and list(ros.name) == list(names)
+        assert convert.stamp_ns(ros.header.stamp) == t
+        for got, want in zip((ros.position, ros.velocity, ros.effort), values, strict=True):
+            np.testing.assert_array_equal(np.asarray(got), want)
+
+
+def test_vector_decoding_of_rclpy_bytes():
+    values = [RNG.normal(size=6) for _ in range(3)]
+    msg = convert.fill_vector(convert.new_consensus("uav_3"), 123_450_000_000, *values)
+    sender, *arrays = cdr.decode_vector(serialize_message(msg))
+    assert sender == b"uav_3"
+    for got, want in zip(arrays, values, strict=True):
+        np.testing.assert_array_equal(got, want)
+    assert cdr.stamp_ns(serialize_message(msg)) == 123_450_000_000
+    empty = convert.fill_vector(convert.new_maxdist("uav_3"), 5, values[0])
+    _, zeta, rate, acc = cdr.decode_vector(serialize_message(empty))
+    np.testing.assert_array_equal(zeta, values[0])
+    assert rate.size == 0 and acc.size == 0
+
+
+def test_odometry_both_ways():
+    w = cdr.OdometryWriter("uav_12")
+    for _ in range(3):
+        s, t = _state(), int(RNG.integers(0, 10**11))
+        data = w.encode(t, s)
+        msg = TYPES.deserialize_cdr(data, "nav_msgs/msg/Odometry")
+        assert TYPES.serialize_cdr(msg, "nav_msgs/msg/Odometry") == data
+        ros = deserialize_message(data, Odometry)
+        assert ros.header.frame_id == ros.child_frame_id == "uav_12"
+        np.testing.assert_allclose(convert.odometry_to_state(ros), s, atol=1e-12)
+        rclpy_bytes = serialize_message(convert.fill_odometry(convert.new_odometry("uav_12"), t, s))
+        sender, state = cdr.decode_odometry(rclpy_bytes)
+        assert sender == b"uav_12" and cdr.stamp_ns(rclpy_bytes) == t
+        np.testing.assert_allclose(state, s, atol=1e-12)
+        np.testing.assert_array_equal(cdr.decode_odometry(data)[1], convert.odometry_to_state(ros))
+
+
+def test_point_and_clock():
+    p = RNG.normal(size=3)
+    data = cdr.PointWriter("uav_2").encode(77, p)
+    assert TYPES.serialize_cdr(TYPES.deserialize_cdr(data, "geometry_msgs/msg/PointStamped"),
+                               "geometry_msgs/msg/PointStamped") == data
+    ros = deserialize_message(data, PointStamped)
+    np.testing.assert_array_equal(convert.point_array(ros), p)
+    assert cdr.decode_point(serialize_message(ros))[0] == b"uav_2"
+    clock = cdr.encode_clock(12 * 10**9 + 5)
+    assert clock == serialize_message(convert.clock_msg(12 * 10**9 + 5))
+    assert cdr.stamp_ns(clock) == 12 * 10**9 + 5
+
+
+def test_big_endian_is_read():
+    msg = TYPES.deserialize_cdr(cdr.VectorWriter("uav_1", ZETA_NAMES, (6, 0, 0)).encode(9, np.arange(6.0)),
+                                "sensor_msgs/msg/JointState")
+    big = TYPES.serialize_cdr(msg, "sensor_msgs/msg/JointState", little_endian=False)
+    sender, zeta, _, _ = cdr.decode_vector(big)
+    assert sender == b"uav_1" and cdr.stamp_ns(big) == 9
+    np.testing.assert_array_equal(zeta, np.arange(6.0))
+
+
+@pytest.mark.parametrize("decode", [cdr.decode_vector, cdr.decode_odometry, cdr.decode_point, cdr.frame_id])
+def test_truncated_or_garbage_bytes_raise_cdr_error(decode):
+    good = {cdr.decode_vector: cdr.VectorWriter("uav_1", XI_NAMES, (6, 6, 6)).encode(1, *[np.ones(6)] * 3),
+            cdr.decode_odometry: cdr.OdometryWriter("uav_1").encode(1, _state()),
+            cdr.decode_point: cdr.PointWriter("uav_1").encode(1, np.ones(3)),
+            cdr.frame_id: cdr.PointWriter("uav_1").encode(1, np.ones(3))}[decode]
+    decode(good)
+    cuts = [good[:n] for n in (0, 3, 11, 15, 17, len(good) // 2, len(good) - 1)]
+    if decode is cdr.frame_id:
+        cuts = cuts[:5]  # the frame id ends early in the message
+    for bad in cuts:
+        with pytest.raises(cdr.CdrError):
+            decode(bad)
+    huge_count = bytearray(good)
+    huge_count[12:16] = (2**31).to_bytes(4, "little")  # frame_id length beyond the message
+    with pytest.raises(cdr.CdrError):
+        decode(bytes(huge_count))
+    with pytest.raises(cdr.CdrError):
+        decode(b"\x00\x07\x00\x00" + good[4:])  # an encapsulation it does not read
