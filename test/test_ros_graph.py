@@ -91,6 +91,12 @@ def test_bad_graph_options_exit_2(capsys, tmp_path):
     assert main([*base, "--bag", str(existing)]) == 2 and "--overwrite" in capsys.readouterr().err
     assert main([*base, "--bag", str(existing), "--overwrite"]) == 2
     assert "not a run of uav-formation" in capsys.readouterr().err and existing.exists()
+    for bad in ("0", "two", "-1"):
+        assert main([*base, "--bag", str(tmp_path / "c"), "--nodes-per-process", bad]) == 2
+        assert "whole number >= 1 or all" in capsys.readouterr().err
+    assert main([*base, "--bag", str(tmp_path / "c"), "--nodes-per-process", "all",
+                 "--fault", "kill:uav_2@1.0"]) == 2
+    assert "--nodes-per-process 1" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("variant", ["no_ref", "ref_pd"])
@@ -114,6 +120,19 @@ def test_nodes_packed_per_process_give_the_same_run(capsys, no_strays):
     assert record["J_total"] == pytest.approx(inproc["J_total"], abs=1e-12)
     info = json.loads(no_strays.with_name("bag.run").joinpath("run.json").read_text())
     assert ["uav_1", "uav_2", "uav_3"] in info["nodes"].values()
+
+
+def test_every_node_in_one_process_gives_the_same_run(capsys, no_strays):
+    """--nodes-per-process all: in-process DDS delivery, the same lockstep run, a whole bag."""
+    record = run_graph(capsys, "lockstep", LINE3, "ref_pd", no_strays, "--nodes-per-process", "all")
+    inproc = run_inproc(str(LINE3), "ref_pd", [], None)
+    for key in METRIC_KEYS:
+        assert record[key] == pytest.approx(inproc[key], abs=1e-12), key
+    assert record["recorded_pct"] == 100.0
+    info = json.loads(no_strays.with_name("bag.run").joinpath("run.json").read_text())
+    assert len(info["nodes"]) == 1
+    assert set(next(iter(info["nodes"].values()))) == {"uav_1", "uav_2", "uav_3", "virtual_leader", "clock",
+                                                       "recorder", "formation_view"}
 
 
 def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays):

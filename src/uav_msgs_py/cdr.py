@@ -89,6 +89,12 @@ def _struct_f64(order: str, n: int) -> struct.Struct:
 
 def decode_vector(data: bytes | memoryview) -> tuple[bytes, np.ndarray, np.ndarray, np.ndarray]:
     """sensor_msgs/JointState -> (frame_id, position, velocity, effort); names are skipped."""
+    sender, *values = decode_vector_values(data)
+    return sender, np.array(values[0]), np.array(values[1]), np.array(values[2])
+
+
+def decode_vector_values(data: bytes | memoryview) -> tuple[bytes, tuple, tuple, tuple]:
+    """decode_vector with plain tuples of floats (what the validation checks before arrays)."""
     order = _order(data)
     u32 = _U32[order]
     o = _string_end(data, _ORIGIN + 8, u32)
@@ -109,7 +115,7 @@ def decode_vector(data: bytes | memoryview) -> tuple[bytes, np.ndarray, np.ndarr
             raise CdrError("truncated")
         (n,) = u32.unpack_from(data, o)
         values, o = _doubles(data, o + 4, n, order)
-        out.append(np.array(values, dtype=np.float64))
+        out.append(values)
     return sender, out[0], out[1], out[2]
 
 

@@ -10,7 +10,11 @@ DDS-Security (SROS2, in the docker image) stops that. See the README's security 
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cache
+from operator import le
 
 import numpy as np
 
@@ -37,36 +41,46 @@ def _within(values: np.ndarray, limit: float) -> bool:
     return bool(np.all(np.abs(values) <= limit))
 
 
-def check_vector(xi: np.ndarray, dxi: np.ndarray, ddxi: np.ndarray, b: Bounds = BOUNDS) -> str | None:
+@cache
+def _limits(b: Bounds) -> dict[str, tuple[float, ...]]:
+    """Per-entry magnitude limits of each checked kind (one pass checks a message)."""
+    def three(x: float) -> tuple[float, ...]:
+        return (x, x, x)
+
+    return {"vector": three(b.position_m) + three(b.angle_rad) + three(b.velocity_m_s)
+            + three(b.angle_rate_rad_s) + three(b.acceleration_m_s2) + three(b.angle_acc_rad_s2),
+            "extent": three(b.extent_m) * 2,
+            "state": three(b.position_m) + three(b.velocity_m_s) + three(np.pi + 1e-9) + three(b.angle_rate_rad_s)}
+
+
+def _reason(values: Sequence[float], limits: tuple[float, ...]) -> str | None:
+    """None when every |value| is within its limit (NaN and inf never are), else why not.
+    Plain Python over the few floats of a message: cheaper than numpy calls on tiny arrays."""
+    if all(map(le, map(abs, values), limits)):
+        return None
+    return "non_finite" if not all(map(math.isfinite, values)) else "out_of_bounds"
+
+
+def check_vector(xi: Sequence[float], dxi: Sequence[float], ddxi: Sequence[float],
+                 b: Bounds = BOUNDS) -> str | None:
     """A frame estimate / reference (xi, xi', xi''): None when valid, else the reason."""
-    if xi.size != 6 or dxi.size != 6 or ddxi.size != 6:
+    if len(xi) != 6 or len(dxi) != 6 or len(ddxi) != 6:
         return "wrong_size"
-    if not (np.isfinite(xi).all() and np.isfinite(dxi).all() and np.isfinite(ddxi).all()):
-        return "non_finite"
-    ok = (_within(xi[:3], b.position_m) and _within(xi[3:], b.angle_rad)
-          and _within(dxi[:3], b.velocity_m_s) and _within(dxi[3:], b.angle_rate_rad_s)
-          and _within(ddxi[:3], b.acceleration_m_s2) and _within(ddxi[3:], b.angle_acc_rad_s2))
-    return None if ok else "out_of_bounds"
+    return _reason((*xi, *dxi, *ddxi), _limits(b)["vector"])
 
 
-def check_extent(zeta: np.ndarray, b: Bounds = BOUNDS) -> str | None:
+def check_extent(zeta: Sequence[float], b: Bounds = BOUNDS) -> str | None:
     """A max-distance state zeta = [d_max; d_min]."""
-    if zeta.size != 6:
+    if len(zeta) != 6:
         return "wrong_size"
-    if not np.isfinite(zeta).all():
-        return "non_finite"
-    return None if _within(zeta, b.extent_m) else "out_of_bounds"
+    return _reason(zeta, _limits(b)["extent"])
 
 
-def check_state(state: np.ndarray, b: Bounds = BOUNDS) -> str | None:
+def check_state(state: Sequence[float], b: Bounds = BOUNDS) -> str | None:
     """A true UAV state [p, v, (phi, theta, psi), rates]."""
-    if state.size != 12:
+    if len(state) != 12:
         return "wrong_size"
-    if not np.isfinite(state).all():
-        return "non_finite"
-    ok = (_within(state[0:3], b.position_m) and _within(state[3:6], b.velocity_m_s)
-          and _within(state[6:9], np.pi + 1e-9) and _within(state[9:12], b.angle_rate_rad_s))
-    return None if ok else "out_of_bounds"
+    return _reason(state, _limits(b)["state"])
 
 
 def check_sender(frame_id: str, expected: str) -> str | None:

@@ -55,8 +55,10 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
 
     if args.domain is not None and not 0 <= args.domain <= 232:
         raise ConfigError("--domain", "", f"ROS_DOMAIN_ID must be in 0..232, got {args.domain}")
-    if args.nodes_per_process < 1:
-        raise ConfigError("--nodes-per-process", "", f"must be >= 1, got {args.nodes_per_process}")
+    per = args.nodes_per_process
+    if per != "all" and not (per.isdigit() and int(per) >= 1):
+        raise ConfigError("--nodes-per-process", "", f"must be a whole number >= 1 or all, got {per}")
+    args.nodes_per_process = per if per == "all" else int(per)
     if not (args.bag_split > 0 and math.isfinite(args.bag_split)):
         raise ConfigError("--bag-split", "", f"must be a positive number of seconds, got {args.bag_split}")
     scenario, tuned_used = load_variant(args.config, variant, args.set, args.tuned)
@@ -201,6 +203,8 @@ def loss_options(args: argparse.Namespace, part: set[str] | None) -> int | None:
         raise ConfigError("--loss", "", f"a percentage 0..100, got {loss}")
     if part is not None or getattr(args, "discovery_server", None):
         raise ConfigError("--loss", "", "lossy links are built on this host: no --only/--role/--discovery-server")
+    if args.nodes_per_process == "all":
+        raise ConfigError("--loss", "", "loss acts on the links between processes: not with --nodes-per-process all")
     from uav_sim.ros.netns import check_support
 
     check_support()
@@ -306,8 +310,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def graph_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--nodes-per-process", type=int, default=1, metavar="K",
-                   help="pack K UAV nodes into one process and executor (default 1)")
+    p.add_argument("--nodes-per-process", default="1", metavar="K|all",
+                   help="pack K UAV nodes into one process and executor (default 1); all: every node of the "
+                        "mission in one process, the fastest lockstep layout (no faults, no --loss)")
     p.add_argument("--domain", type=int, help="ROS_DOMAIN_ID (default: a free one)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing bag of a previous run")
     p.add_argument("--discovery", choices=("localhost", "subnet"), default="localhost",

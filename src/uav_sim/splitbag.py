@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import shutil
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +37,11 @@ class Topic:
     msgdef: str  # ros2msg definition text (with its dependencies)
     rihs01: str  # type description hash
     qos: list[dict[str, Any]]
+
+    @cached_property
+    def qos_text(self) -> str:
+        """qos as rosbag2 writes it (made once: every split file repeats it)."""
+        return qos_yaml(self.qos)
 
 
 @dataclass
@@ -90,7 +96,7 @@ class SplitBagWriter:
         for t in self.topics.values():
             sid = w.register_schema(name=t.type_name, encoding="ros2msg", data=t.msgdef.encode())
             self._channels[t.name] = w.register_channel(topic=t.name, message_encoding="cdr", schema_id=sid,
-                                                        metadata={"offered_qos_profiles": qos_yaml(t.qos)})
+                                                        metadata={"offered_qos_profiles": t.qos_text})
         self._writer = w
         self.files.append(FileSummary(path))
         self._window_end = (t_ns // self.split_ns + 1) * self.split_ns

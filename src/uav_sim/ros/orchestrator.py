@@ -88,15 +88,24 @@ def run_directory(bag: Path) -> Path:
     return bag.with_name(bag.name + ".run")
 
 
-def node_groups(s: Scenario, mode: str, nodes_per_process: int, part: set[str] | None = None) -> list[list[str]]:
+ALL_IN_ONE = "all"  # --nodes-per-process all: every node of the mission in one process
+
+
+def node_groups(s: Scenario, mode: str, nodes_per_process: int | str,
+                part: set[str] | None = None) -> list[list[str]]:
     """UAV nodes packed K per process; the leader and the clock each in their own; the
-    recorder with the formation view (the two observers). part: only these nodes."""
+    recorder with the formation view (the two observers). "all": every node in one process
+    (Fast DDS then delivers in-process, without a transport or a thread hand-over: the
+    fastest lockstep layout). part: only these nodes."""
     uavs = [u for u in (uav_name(i) for i in range(s.n)) if part is None or u in part]
-    groups = [uavs[i:i + nodes_per_process] for i in range(0, len(uavs), nodes_per_process)]
+    per = len(uavs) or 1 if nodes_per_process == ALL_IN_ONE else int(nodes_per_process)
+    groups = [uavs[i:i + per] for i in range(0, len(uavs), per)]
     groups.append([LEADER_NODE])
     if mode == "lockstep":
         groups.append([CLOCK_NODE])
     groups.append([RECORDER_NODE, VIEW_NODE])
+    if nodes_per_process == ALL_IN_ONE:
+        groups = [[n for g in groups for n in g]]
     return [g for g in ([n for n in grp if part is None or n in part] for grp in groups) if g]
 
 
@@ -191,7 +200,7 @@ def _pump(worker: Worker, sink: queue.Queue) -> None:
 class Mission:
     """One distributed run: processes, their events, and a guaranteed clean-up."""
 
-    def __init__(self, s: Scenario, mode: str, bag: Path, *, nodes_per_process: int = 1,
+    def __init__(self, s: Scenario, mode: str, bag: Path, *, nodes_per_process: int | str = 1,
                  domain: int = 0, discovery: str = "localhost", executor: str = "single",
                  extra_info: dict | None = None, part: set[str] | None = None,
                  discovery_server: str | None = None, start_discovery_server: bool = False,
@@ -200,7 +209,7 @@ class Mission:
                  loss_pct: int | None = None):
         self.s, self.mode, self.bag = s, mode, bag
         self.run_dir = run_directory(bag)
-        self.nodes_per_process = max(1, nodes_per_process)
+        self.nodes_per_process = nodes_per_process if nodes_per_process == ALL_IN_ONE else max(1, nodes_per_process)
         self.domain, self.discovery, self.executor = domain, discovery, executor
         self.part = part  # None: the whole mission here; else the node names of this host's part
         self.discovery_server, self.start_server, self.transport = discovery_server, start_discovery_server, transport

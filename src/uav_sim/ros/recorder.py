@@ -78,6 +78,7 @@ class RecorderNode(Node):
 
         self._owner = {t: expected_sender(t) for t in self.topics if t not in (CLOCK, DIAGNOSTICS, MARKERS)}
         self._owner_id = {t: o.encode() for t, o in self._owner.items()}  # as header.frame_id bytes
+        self._good_length: dict[str, int] = {}
         self.foreign: dict[str, int] = {}
         # the newest true state of each UAV: what a respawned UAV node resumes its vehicle from
         self._state_topics = {t for t in self.topics if t.endswith("/state")}
@@ -131,11 +132,19 @@ class RecorderNode(Node):
                     self.publish_progress()
 
     def _from_owner(self, topic: str, data: bytes, owner: bytes) -> bool:
-        """A whole, well-formed message whose frame_id is the topic's owner (only those count)."""
+        """A whole, well-formed message whose frame_id is the topic's owner (only those count).
+
+        An owner's messages on a topic all have one length, so once one has decoded whole,
+        a message of that length needs only its frame_id read."""
         try:
-            return cdr.sender_of(data, self.topics[topic]) == owner
+            if len(data) == self._good_length.get(topic):
+                return cdr.frame_id(data) == owner
+            if cdr.sender_of(data, self.topics[topic]) != owner:
+                return False
         except cdr.CdrError:
             return False
+        self._good_length[topic] = len(data)
+        return True
 
     def _count_levels(self) -> None:
         """Step each topic that still counts (its owner was not dropped) is recorded through."""

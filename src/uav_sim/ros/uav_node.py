@@ -23,13 +23,13 @@ from uav_sim.wiring import uav_group, uav_wiring
 
 
 def _parse_consensus(data: bytes) -> tuple[bytes, tuple | str]:
-    sender, xi, dxi, ddxi = cdr.decode_vector(data)
-    return sender, check_vector(xi, dxi, ddxi) or (xi, dxi, ddxi)
+    sender, xi, dxi, ddxi = cdr.decode_vector_values(data)
+    return sender, check_vector(xi, dxi, ddxi) or (np.array(xi), np.array(dxi), np.array(ddxi))
 
 
 def _parse_maxdist(data: bytes) -> tuple[bytes, tuple | str]:
-    sender, zeta, _, _ = cdr.decode_vector(data)
-    return sender, check_extent(zeta) or (zeta,)
+    sender, zeta, _, _ = cdr.decode_vector_values(data)
+    return sender, check_extent(zeta) or (np.array(zeta),)
 
 
 def _parse_state(data: bytes) -> tuple[bytes, tuple | str]:

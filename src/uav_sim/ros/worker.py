@@ -207,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
     code = 0
     try:
         while not finished.done():  # finite timeouts: the EventsExecutor hangs on infinite ones
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_until_future_complete(finished, timeout_sec=0.5)  # its loop runs in C++
     except Exception as exc:
         emit("error", message=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc(limit=5))
         code = 1
