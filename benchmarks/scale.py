@@ -53,36 +53,115 @@ def engine_rows(ns: list[int], repeat: int, folder: Path) -> list[str]:
     return rows
 
 
-def graph_rows(ns: list[int], packs: list[int], folder: Path, floor_s: float) -> list[str]:
+def process_cpu_s(reports: list[dict]) -> float:
+    """CPU seconds of every worker process during the mission (each node reports its process's)."""
+    return sum((r.get("mission_cpu_s") or 0.0) / max(1, r.get("process_nodes", 1)) for r in reports)
+
+
+def _run(s, mode: str, per, executor: str = "events") -> dict:
     from uav_sim.ros.orchestrator import run_mission
+
+    with tempfile.TemporaryDirectory() as tmp:
+        return run_mission(s, mode, Path(tmp) / "bag", nodes_per_process=per, executor=executor)
+
+
+def graph_rows(ns: list[int], packs: list, folder: Path, floor_s: float) -> list[str]:
+    from uav_sim.ros.orchestrator import node_groups
     from uav_sim.variants import load_variant
 
     rows = ["| N | UAV nodes per process | processes | stepping (s) | real-time factor | ms per step "
-            "| per step / ping-pong floor |", "|---|---|---|---|---|---|---|"]
+            "| per step / ping-pong floor | CPU ms per step (all processes) |", "|---|---|---|---|---|---|---|---|"]
     for n in ns:
         s, _ = load_variant(scenario_file(n, folder), "ref_pd")
         for per in packs:
-            if per > n:
+            if per != "all" and per > n:
                 continue
-            with tempfile.TemporaryDirectory() as tmp:
-                try:
-                    out = run_mission(s, "lockstep", Path(tmp) / "bag", nodes_per_process=per, executor="events")
-                except Exception as exc:  # a row that cannot run says why, the others go on
-                    rows.append(f"| {n} | {per} | - | failed: {str(exc)[:80]} | | | |")
-                    continue
+            n_proc = len(node_groups(s, "lockstep", per))
+            try:
+                out = _run(s, "lockstep", per)
+            except Exception as exc:  # a row that cannot run says why, the others go on
+                rows.append(f"| {n} | {per} | {n_proc} | failed: {str(exc)[:80]} | | | | |")
+                continue
             step_s = out["timing"]["stepping_wall_s"]
             per_step = step_s / s.steps
-            n_proc = -(-n // per) + 3  # UAV processes, the leader, the clock, recorder + view
+            cpu = process_cpu_s(out["reports"]) / s.steps
             rows.append(f"| {n} | {per} | {n_proc} | {step_s:.1f} | {s.duration / step_s:.2f}x | "
-                        f"{per_step * 1e3:.2f} | {per_step / floor_s:.0f}x |")
+                        f"{per_step * 1e3:.2f} | {per_step / floor_s:.1f}x | {cpu * 1e3:.2f} |")
     return rows
+
+
+def realtime_rows(ns: list[int], packs: list, folder: Path) -> list[str]:
+    """100 Hz on the wall clock: timer periods, missed periods, latency, CPU and memory per node."""
+    from uav_sim.variants import load_variant
+
+    rows = ["| N | executor | UAV nodes per process | missed periods | period p99 (ms, median / worst node) "
+            "| latency p50 / p99 (ms, median node) | CPU per UAV node (cores) | RSS per process (MB) "
+            "| recorded |", "|---|---|---|---|---|---|---|---|---|"]
+    for n in ns:
+        s, _ = load_variant(scenario_file(n, folder), "ref_pd")
+        for executor in ("events", "single"):
+            for per in packs:
+                try:
+                    out = _run(s, "realtime", per, executor)
+                except Exception as exc:
+                    rows.append(f"| {n} | {executor} | {per} | failed: {str(exc)[:90]} | | | | | |")
+                    continue
+                reps = [r for r in out["reports"] if r.get("role") in ("uav", "leader")]
+                missed = sum(r.get("missed_periods", 0) for r in reps)
+                p99 = [r["period_ms"]["p99"] for r in reps if r.get("period_ms")]
+                lat = [r["latency_ms"] for r in reps if r.get("latency_ms")]
+                med = {q: statistics.median(x[q] for x in lat) for q in ("p50", "p99")} if lat else None
+                lat_s = f"{med['p50']:.2f} / {med['p99']:.2f}" if med else "n/a (no message info)"
+                wall = out["timing"]["mission_wall_s"]
+                cpu = statistics.median((r.get("mission_cpu_s") or 0) / max(1, r.get("process_nodes", 1)) / wall
+                                        for r in reps if r.get("role") == "uav")
+                rss = statistics.median(r.get("process_max_rss_mb", float("nan")) for r in out["reports"])
+                rows.append(f"| {n} | {executor} | {per} | {missed} of {len(reps) * s.steps} "
+                            f"({100 * missed / (len(reps) * s.steps):.1f} %) | {statistics.median(p99):.1f} / "
+                            f"{max(p99):.1f} | {lat_s} | {cpu:.2f} | {rss:.0f} | {recorded(out, s):.1f} % |")
+    return rows
+
+
+def recorded(out: dict, s) -> float:
+    """Percentage of the planned messages the recorder holds (the run's own delivery count)."""
+    from uav_sim.cli import recorded_vs_sent
+
+    return recorded_vs_sent(out["reports"], s, out.get("mode", "realtime"))["total_pct"]
+
+
+def recorder_rows(n: int, packs: list, folder: Path) -> list[str]:
+    """Messages per second the recorder takes in a 100 Hz realtime mission of n UAVs."""
+    from uav_sim.variants import load_variant
+
+    s, _ = load_variant(scenario_file(n, folder), "ref_pd")
+    rows = ["| N | UAV nodes per process | messages recorded | mission wall (s) | messages per second | recorded |",
+            "|---|---|---|---|---|---|"]
+    for per in packs:
+        try:
+            out = _run(s, "realtime", per)
+        except Exception as exc:
+            rows.append(f"| {n} | {per} | failed: {str(exc)[:100]} | | | |")
+            continue
+        rec = next(r for r in out["reports"] if r.get("role") == "recorder")
+        total = sum(rec["recorded"].values())
+        wall = out["timing"]["mission_wall_s"]
+        rows.append(f"| {n} | {per} | {total:,} | {wall:.1f} | {total / wall:,.0f} | {recorded(out, s):.1f} % |")
+    return rows
+
+
+def _pack(value: str):
+    return value if value == "all" else int(value)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--engine-n", type=int, nargs="+", default=[6, 24, 96])
     ap.add_argument("--graph-n", type=int, nargs="+", default=[6, 12, 24, 48])
-    ap.add_argument("--packs", type=int, nargs="+", default=[1, 8], help="UAV nodes per process to compare")
+    ap.add_argument("--packs", type=_pack, nargs="+", default=[1, 8, "all"],
+                    help="UAV nodes per process to compare (all: every node in one process)")
+    ap.add_argument("--realtime-n", type=int, nargs="+", default=[6, 24])
+    ap.add_argument("--realtime-packs", type=_pack, nargs="+", default=[1, "all"])
+    ap.add_argument("--recorder-n", type=int, default=48)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
@@ -94,12 +173,16 @@ def main() -> int:
         floor = statistics.median(round_trips(2000, "events"))
         engine = engine_rows(args.engine_n, args.repeat, folder)
         graph = graph_rows(args.graph_n, args.packs, folder, floor)
+        realtime = realtime_rows(args.realtime_n, args.realtime_packs, folder)
+        recorder = recorder_rows(args.recorder_n, args.realtime_packs, folder)
     lines = [f"# Scale ({date.today().isoformat()})", "",
              f"Command: `python benchmarks/scale.py`; {platform.machine()}, Python {platform.python_version()}, "
              f"{time.perf_counter() - t0:.0f} s. N > 6: `scenario new --n N --shape grid --graph random --seed 0`.",
              "", "## In-process engine (ref_pd)", "", *engine, "",
              f"## Lockstep ROS 2 graph (EventsExecutor); ping-pong floor {floor * 1e6:.0f} us per round trip "
-             f"(median of 2,000, same run)", "", *graph]
+             f"(median of 2,000, same run)", "", *graph, "",
+             "## Realtime 100 Hz (latency needs rclpy's message info: SingleThreadedExecutor only)", "",
+             *realtime, "", "## Recorder, realtime 100 Hz", "", *recorder]
     publish("\n".join(lines), args.out)
     return 0
 

@@ -119,9 +119,9 @@ def test_info_counts_endpoints_and_shows_qos(mission):
     assert r.returncode == 0, r.stderr
     s = load_scenario(PAPER)
     linked = int(s.graph.leader_links.astype(bool).sum())
-    # subscribers: the linked UAVs, the formation view and the recorder
+    # subscribers: the linked UAVs and the recorder (the formation view reads the recorder's stream)
     assert "Type: sensor_msgs/msg/JointState" in r.stdout
-    assert "Publisher count: 1" in r.stdout and f"Subscription count: {linked + 2}" in r.stdout
+    assert "Publisher count: 1" in r.stdout and f"Subscription count: {linked + 1}" in r.stdout
     assert "Node name: virtual_leader" in r.stdout and "Reliability: RELIABLE" in r.stdout
 
 

@@ -71,9 +71,8 @@ def mission_plan(s: Scenario, mode: str) -> list[NodePlan]:
     if lockstep:
         plan.append(NodePlan(CLOCK_NODE, "clock", None, (CLOCK,),
                              tuple(uav_topic(i, "state") for i in range(s.n)) + (LEADER_REFERENCE,)))
-    plan.append(NodePlan(VIEW_NODE, "view", None, (MARKERS,),
-                         tuple(uav_topic(i, k) for i in range(s.n) for k in ("state", "desired"))
-                         + (LEADER_REFERENCE,)))
+    # the view reads the recorder's stream in its process: no subscriptions of its own
+    plan.append(NodePlan(VIEW_NODE, "view", None, (MARKERS,), ()))
     plan.append(NodePlan(RECORDER_NODE, "recorder", None, (), tuple(all_topics(s.n, lockstep))))
     return plan
 
@@ -115,4 +114,6 @@ def select_part(s: Scenario, mode: str, only: list[str], roles: list[str]) -> se
         chosen |= {p.name for p in plan if p.role == role or (role == "recorder" and p.role == "view")}
     if RECORDER_NODE in chosen:
         chosen.add(VIEW_NODE)
+    elif VIEW_NODE in chosen:
+        raise ConfigError("--only", "", f"{VIEW_NODE} reads the recorder's messages: run it with {RECORDER_NODE}")
     return chosen

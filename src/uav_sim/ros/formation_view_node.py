@@ -1,21 +1,21 @@
 """Formation view: a visualization_msgs/MarkerArray of the formation every MARKER_EVERY steps.
 
-An observer (the clock does not wait for it): it listens to every UAV's state and
-desired position and to the leader's reference, and publishes /formation/markers in the
-`world` frame once it holds all of them for a step, so a recorded bag shows the formation
-in Foxglove's 3-D panel. It runs in the recorder's process.
+An observer (the clock does not wait for it): it reads every UAV's state and desired
+position and the leader's reference, and publishes /formation/markers in the `world`
+frame once it holds all of them for a step, so a recorded bag shows the formation in
+Foxglove's 3-D panel. It runs in the recorder's process and reads the recorder's stream
+(RecorderNode.taps) instead of subscribing itself: 2N + 1 fewer deliveries a step, of
+messages it needs only every MARKER_EVERY-th of.
 """
 
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import PointStamped
-from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from uav_msgs_py import cdr, convert
@@ -39,11 +39,12 @@ class FormationViewNode(Node):
         self.pub = self.create_publisher(MarkerArray, MARKERS, profile_for(MARKERS))
         self._expected = expected_subscribers(mission_plan(s, self.mode)).get(MARKERS, 0)
         self._pending: dict[int, dict] = defaultdict(dict)
-        self._subs = []
+        #: topic -> handler of its serialized messages (the recorder calls them: attach_to)
+        self.handlers: dict[str, Callable[[bytes], None]] = {}
         for i in range(s.n):
-            self._listen(Odometry, uav_topic(i, "state"), ("pos", i), lambda d: cdr.decode_odometry(d)[1][:3])
-            self._listen(PointStamped, uav_topic(i, "desired"), ("des", i), lambda d: cdr.decode_point(d)[1])
-        self._listen(JointState, LEADER_REFERENCE, ("ref", 0), lambda d: cdr.decode_vector(d)[1])
+            self._listen(uav_topic(i, "state"), ("pos", i), lambda d: cdr.decode_odometry(d)[1][:3])
+            self._listen(uav_topic(i, "desired"), ("des", i), lambda d: cdr.decode_point(d)[1])
+        self._listen(LEADER_REFERENCE, ("ref", 0), lambda d: cdr.decode_vector(d)[1])
         self._needed = 2 * s.n + 1
         self._last: dict[tuple, Any] = {}
         self._newest: dict[tuple, int] = {}  # step of the newest message of each key
@@ -79,7 +80,12 @@ class FormationViewNode(Node):
         if len(set(got) | gone) >= self._needed and all(key in got or key in self._last for key in gone):
             self._publish(k, {**{key: self._last[key] for key in gone if key not in got}, **self._pending.pop(k)})
 
-    def _listen(self, msg_type: type, topic: str, key: tuple, parse) -> None:
+    def attach_to(self, recorder: Any) -> None:
+        """Read the messages `recorder` records (both nodes live in one process)."""
+        for topic, handler in self.handlers.items():
+            recorder.taps[topic] = handler
+
+    def _listen(self, topic: str, key: tuple, parse) -> None:
         def callback(data, key=key, parse=parse):  # serialized: most steps need only the stamp
             try:
                 k = cdr.stamp_ns(data) // self.dt_ns
@@ -93,7 +99,7 @@ class FormationViewNode(Node):
             self._newest[key] = max(k, self._newest.get(key, k))
             for step in sorted(s for s in self._pending if s <= k):
                 self._try(step)
-        self._subs.append(self.create_subscription(msg_type, topic, callback, profile_for(topic), raw=True))
+        self.handlers[topic] = callback
 
     def _publish(self, k: int, got: dict) -> None:
         n = self.scenario.n
@@ -104,8 +110,7 @@ class FormationViewNode(Node):
         self.sent += 1
 
     def matched(self) -> bool:
-        return self.pub.get_subscription_count() >= self._expected and all(
-            s.get_publisher_count() >= 1 for s in self._subs)
+        return self.pub.get_subscription_count() >= self._expected
 
     def report(self) -> dict[str, Any]:
         return {"node": self.get_name(), "role": self.role, "sent": {MARKERS: self.sent}}

@@ -396,7 +396,8 @@ class Mission:
                                    + (f": {tail}" if tail else f" (log: {w.log})"))
 
     def _mission_workers(self) -> list[Worker]:
-        return [w for w in self.workers if RECORDER_NODE not in w.nodes and not w.faulted]
+        """Workers that step the mission (a worker of every node, --nodes-per-process all, too)."""
+        return [w for w in self.workers if set(w.nodes) - {RECORDER_NODE, VIEW_NODE} and not w.faulted]
 
     def _recorder(self) -> Worker | None:
         return next((w for w in self.workers if RECORDER_NODE in w.nodes), None)

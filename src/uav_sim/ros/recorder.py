@@ -78,6 +78,7 @@ class RecorderNode(Node):
 
         self._owner = {t: expected_sender(t) for t in self.topics if t not in (CLOCK, DIAGNOSTICS, MARKERS)}
         self._owner_id = {t: o.encode() for t, o in self._owner.items()}  # as header.frame_id bytes
+        self.taps: dict[str, Any] = {}  # topic -> a same-process reader of it (the formation view)
         self._good_length: dict[str, int] = {}
         self.foreign: dict[str, int] = {}
         # the newest true state of each UAV: what a respawned UAV node resumes its vehicle from
@@ -112,6 +113,9 @@ class RecorderNode(Node):
         if self.closed:
             return
         self.writer.write(topic, header_stamp_ns(data, topic), data)
+        tap = self.taps.get(topic)
+        if tap is not None:
+            tap(data)
         owner = self._owner_id.get(topic)
         if owner is not None and not self._from_owner(topic, data, owner):
             self.foreign[topic] = self.foreign.get(topic, 0) + 1

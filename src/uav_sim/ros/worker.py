@@ -150,8 +150,15 @@ def main(argv: list[str] | None = None) -> int:
     mission = [n for n in nodes if n.role in ("uav", "leader")]
     clocks = [n for n in nodes if n.role == "clock"]
     recorders = [n for n in nodes if n.role == "recorder"]
+    for view in (n for n in nodes if n.role == "view"):
+        view.attach_to(recorders[0])  # node_groups / select_part keep the two together
     state: dict[str, Any] = {"ready": False, "started": False, "done": False, "recorded": False}
     cpu_marks: dict[str, float] = {}
+
+    def max_rss_mb() -> float:
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
 
     def cpu_now() -> float:
         t = os.times()
@@ -217,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
         mission_cpu = cpu_marks["done"] - cpu_marks["start"] if {"start", "done"} <= cpu_marks.keys() else None
         for n in nodes:
             emit("report", **n.report(), process_cpu_s=cpu_now(), mission_cpu_s=mission_cpu,
-                 process_nodes=len(nodes))
+                 process_nodes=len(nodes), process_max_rss_mb=max_rss_mb())
         executor.shutdown(timeout_sec=1.0)
         for n in nodes:
             n.destroy_node()
