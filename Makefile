@@ -44,6 +44,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/qp_solvers.py --out benchmarks/results/qp_solvers.md
 	$(PY) benchmarks/graph_speed.py --out benchmarks/results/graph_speed.md
 	$(PY) benchmarks/scale.py --out benchmarks/results/scale.md
+	$(PY) benchmarks/summary.py --out benchmarks/results/BENCHMARKS.md
 
 # The optimiser benchmark of issue 5 (about 5 hours on 2 cores at the full protocol).
 bench-optimizers: $(STAMP)

@@ -110,7 +110,8 @@ def main() -> int:
              f"Command: `python benchmarks/qp_solvers.py`; {Path(args.config).name}: {len(qps)} QPs recorded "
              f"from one flight (6 variables, {', '.join(map(str, sizes))} constraint rows), {args.repeat} passes; "
              f"{platform.machine()}, Python {platform.python_version()}.", "", *rows]
-    publish("\n".join(lines), args.out)
+    publish("\n".join(lines), args.out, {"osqp_median_us": float(np.median(ref_times) * 1e6),
+                                         "osqp_p99_us": float(np.percentile(ref_times, 99) * 1e6)})
     return 0
 
 

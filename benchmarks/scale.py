@@ -1,6 +1,7 @@
-"""How the stack scales with the number of UAVs (issue 8): engine and lockstep graph.
+"""How the stack scales with the number of UAVs (issue 8): engine, lockstep and realtime graph, recorder.
 
-    python benchmarks/scale.py [--engine-n 6 24 96] [--graph-n 6 12 24 48] [--out FILE]
+    python benchmarks/scale.py [--engine-n 6 24 96] [--graph-n 6 12 24 48] [--packs 1 8 all]
+        [--realtime-n 6 24] [--realtime-packs 1 all] [--recorder-n 48] [--out FILE]
 
 Formations of N > 6 come from `uav-formation scenario new --shape grid --graph random`
 (the random graph keeps the discrete consensus stable; trees and rings of 12 and more
@@ -8,7 +9,10 @@ UAVs are not, see FormationGraph.ren_spectral_radius); N = 6 is the paper scenar
 engine rows give the median stepping time of `--repeat` runs; the lockstep rows the
 clock's first-to-last /clock, next to the DDS floor measured in the same run (a bare
 rclpy ping-pong between two processes, benchmarks/pingpong.py): a lockstep step is at
-least one round trip.
+least one round trip. "all" packs every node of the mission into one process (Fast DDS
+then delivers in-process). Realtime rows run 100 Hz on the wall clock with both executors;
+the recorder rows count what it holds of a realtime mission. Figures for summary.py go to
+the JSON file next to --out.
 """
 
 from __future__ import annotations
@@ -39,6 +43,9 @@ def scenario_file(n: int, folder: Path) -> Path:
     return path
 
 
+FIGURES: dict = {"engine_rtf": {}, "lockstep": {}, "realtime": {}, "recorder": {}}  # for summary.py
+
+
 def engine_rows(ns: list[int], repeat: int, folder: Path) -> list[str]:
     from uav_sim.engine import run
     from uav_sim.variants import load_variant
@@ -50,6 +57,7 @@ def engine_rows(ns: list[int], repeat: int, folder: Path) -> list[str]:
         walls = [run(s, "ref_pd").wall_s for _ in range(repeat)]
         med = statistics.median(walls)
         rows.append(f"| {n} | {s.steps} | {med * 1e3:.0f} | {s.duration / med:.0f}x |")
+        FIGURES["engine_rtf"][str(n)] = s.duration / med
     return rows
 
 
@@ -87,6 +95,8 @@ def graph_rows(ns: list[int], packs: list, folder: Path, floor_s: float) -> list
             cpu = process_cpu_s(out["reports"]) / s.steps
             rows.append(f"| {n} | {per} | {n_proc} | {step_s:.1f} | {s.duration / step_s:.2f}x | "
                         f"{per_step * 1e3:.2f} | {per_step / floor_s:.1f}x | {cpu * 1e3:.2f} |")
+            FIGURES["lockstep"][f"{n}/{per}"] = {"rtf": s.duration / step_s, "ms_per_step": per_step * 1e3,
+                                                 "floor_ratio": per_step / floor_s, "cpu_ms_per_step": cpu * 1e3}
     return rows
 
 
@@ -116,6 +126,9 @@ def realtime_rows(ns: list[int], packs: list, folder: Path) -> list[str]:
                 cpu = statistics.median((r.get("mission_cpu_s") or 0) / max(1, r.get("process_nodes", 1)) / wall
                                         for r in reps if r.get("role") == "uav")
                 rss = statistics.median(r.get("process_max_rss_mb", float("nan")) for r in out["reports"])
+                FIGURES["realtime"][f"{n}/{executor}/{per}"] = {
+                    "missed_pct": 100 * missed / (len(reps) * s.steps), "period_p99_ms": max(p99),
+                    "latency_p99_ms": med["p99"] if med else None, "recorded_pct": recorded(out, s)}
                 rows.append(f"| {n} | {executor} | {per} | {missed} of {len(reps) * s.steps} "
                             f"({100 * missed / (len(reps) * s.steps):.1f} %) | {statistics.median(p99):.1f} / "
                             f"{max(p99):.1f} | {lat_s} | {cpu:.2f} | {rss:.0f} | {recorded(out, s):.1f} % |")
@@ -146,6 +159,7 @@ def recorder_rows(n: int, packs: list, folder: Path) -> list[str]:
         total = sum(rec["recorded"].values())
         wall = out["timing"]["mission_wall_s"]
         rows.append(f"| {n} | {per} | {total:,} | {wall:.1f} | {total / wall:,.0f} | {recorded(out, s):.1f} % |")
+        FIGURES["recorder"][f"{n}/{per}"] = {"msgs_per_s": total / wall, "recorded_pct": recorded(out, s)}
     return rows
 
 
@@ -162,6 +176,7 @@ def main() -> int:
     ap.add_argument("--realtime-n", type=int, nargs="+", default=[6, 24])
     ap.add_argument("--realtime-packs", type=_pack, nargs="+", default=[1, "all"])
     ap.add_argument("--recorder-n", type=int, default=48)
+    ap.add_argument("--recorder-packs", type=_pack, nargs="+", default=[8, "all"])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
@@ -171,10 +186,11 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         floor = statistics.median(round_trips(2000, "events"))
+        FIGURES["pingpong_floor_us"] = floor * 1e6
         engine = engine_rows(args.engine_n, args.repeat, folder)
         graph = graph_rows(args.graph_n, args.packs, folder, floor)
         realtime = realtime_rows(args.realtime_n, args.realtime_packs, folder)
-        recorder = recorder_rows(args.recorder_n, args.realtime_packs, folder)
+        recorder = recorder_rows(args.recorder_n, args.recorder_packs, folder)
     lines = [f"# Scale ({date.today().isoformat()})", "",
              f"Command: `python benchmarks/scale.py`; {platform.machine()}, Python {platform.python_version()}, "
              f"{time.perf_counter() - t0:.0f} s. N > 6: `scenario new --n N --shape grid --graph random --seed 0`.",
@@ -183,7 +199,7 @@ def main() -> int:
              f"(median of 2,000, same run)", "", *graph, "",
              "## Realtime 100 Hz (latency needs rclpy's message info: SingleThreadedExecutor only)", "",
              *realtime, "", "## Recorder, realtime 100 Hz", "", *recorder]
-    publish("\n".join(lines), args.out)
+    publish("\n".join(lines), args.out, FIGURES)
     return 0
 
 

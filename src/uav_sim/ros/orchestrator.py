@@ -29,7 +29,13 @@ from uav_sim.plan import mission_plan
 from uav_sim.scenario import ConfigError, Scenario, dump_scenario
 
 WORKER_MEMORY_MB = 100.0  # proportional set size of one worker process (measured: 92-104 MB)
-READY_TIMEOUT_S = 120.0  # discovery of every endpoint (slow on a loaded 2-core machine)
+READY_TIMEOUT_S = 120.0  # discovery of every endpoint (slow on a loaded 2-core machine) ...
+READY_S_PER_PROCESS = 4.0  # ... and longer with more processes: every participant meets every other
+
+
+def ready_timeout(n_processes: int) -> float:
+    """Seconds to wait for every endpoint to match, for a mission of n_processes workers."""
+    return max(READY_TIMEOUT_S, READY_S_PER_PROCESS * n_processes)
 STALL_TIMEOUT_S = 60.0  # no event from any worker for this long = the mission is stuck
 STOP_TIMEOUT_S = 15.0
 
@@ -201,7 +207,7 @@ class Mission:
     """One distributed run: processes, their events, and a guaranteed clean-up."""
 
     def __init__(self, s: Scenario, mode: str, bag: Path, *, nodes_per_process: int | str = 1,
-                 domain: int = 0, discovery: str = "localhost", executor: str = "single",
+                 domain: int = 0, discovery: str = "localhost", executor: str = "events",
                  extra_info: dict | None = None, part: set[str] | None = None,
                  discovery_server: str | None = None, start_discovery_server: bool = False,
                  transport: str = "default", split_s: float = 2.0, faults: list | None = None,
@@ -408,7 +414,8 @@ class Mission:
         check_capacity(len(node_groups(self.s, self.mode, self.nodes_per_process, self.part)))
         params = self.prepare()
         self.spawn(params)
-        self._wait(lambda: all(w.ready for w in self.workers), READY_TIMEOUT_S, "every endpoint to match")
+        self._wait(lambda: all(w.ready for w in self.workers), ready_timeout(len(self.workers)),
+                   "every endpoint to match")
         start_at = time.time() + (0.3 if self.mode == "realtime" else 0.0)
         coord = self.coordinator
         if coord is not None:  # a partial run: wait for the other parts, start together
