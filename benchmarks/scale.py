@@ -89,6 +89,7 @@ def graph_rows(ns: list[int], packs: list, folder: Path, floor_s: float) -> list
                 out = _run(s, "lockstep", per)
             except Exception as exc:  # a row that cannot run says why, the others go on
                 rows.append(f"| {n} | {per} | {n_proc} | failed: {str(exc)[:80]} | | | | |")
+                FIGURES["lockstep"][f"{n}/{per}"] = {"failed": str(exc)[:80]}
                 continue
             step_s = out["timing"]["stepping_wall_s"]
             per_step = step_s / s.steps
@@ -105,8 +106,10 @@ def realtime_rows(ns: list[int], packs: list, folder: Path) -> list[str]:
     from uav_sim.variants import load_variant
 
     rows = ["| N | executor | UAV nodes per process | missed periods | period p99 (ms, median / worst node) "
-            "| latency p50 / p99 (ms, median node) | CPU per UAV node (cores) | RSS per process (MB) "
-            "| recorded |", "|---|---|---|---|---|---|---|---|---|"]
+            "| latency p50 / p99 (ms, median node) | message age p50 / p99 (ms, median node; includes the sender's "
+            "timer phase, up to one period) "
+            "| CPU per UAV node (cores) | RSS per process (MB) | recorded |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for n in ns:
         s, _ = load_variant(scenario_file(n, folder), "ref_pd")
         for executor in ("events", "single"):
@@ -114,7 +117,8 @@ def realtime_rows(ns: list[int], packs: list, folder: Path) -> list[str]:
                 try:
                     out = _run(s, "realtime", per, executor)
                 except Exception as exc:
-                    rows.append(f"| {n} | {executor} | {per} | failed: {str(exc)[:90]} | | | | | |")
+                    rows.append(f"| {n} | {executor} | {per} | failed: {str(exc)[:90]} | | | | | | |")
+                    FIGURES["realtime"][f"{n}/{executor}/{per}"] = {"failed": str(exc)[:90]}
                     continue
                 reps = [r for r in out["reports"] if r.get("role") in ("uav", "leader")]
                 missed = sum(r.get("missed_periods", 0) for r in reps)
@@ -122,16 +126,20 @@ def realtime_rows(ns: list[int], packs: list, folder: Path) -> list[str]:
                 lat = [r["latency_ms"] for r in reps if r.get("latency_ms")]
                 med = {q: statistics.median(x[q] for x in lat) for q in ("p50", "p99")} if lat else None
                 lat_s = f"{med['p50']:.2f} / {med['p99']:.2f}" if med else "n/a (no message info)"
+                ages = [r["message_age_ms"] for r in reps if r.get("message_age_ms")]
+                age = {q: statistics.median(x[q] for x in ages) for q in ("p50", "p99")} if ages else None
+                age_s = f"{age['p50']:.2f} / {age['p99']:.2f}" if age else "-"
                 wall = out["timing"]["mission_wall_s"]
                 cpu = statistics.median((r.get("mission_cpu_s") or 0) / max(1, r.get("process_nodes", 1)) / wall
                                         for r in reps if r.get("role") == "uav")
                 rss = statistics.median(r.get("process_max_rss_mb", float("nan")) for r in out["reports"])
                 FIGURES["realtime"][f"{n}/{executor}/{per}"] = {
                     "missed_pct": 100 * missed / (len(reps) * s.steps), "period_p99_ms": max(p99),
-                    "latency_p99_ms": med["p99"] if med else None, "recorded_pct": recorded(out, s)}
+                    "latency_p99_ms": med["p99"] if med else None, "age_p99_ms": age["p99"] if age else None,
+                    "recorded_pct": recorded(out, s)}
                 rows.append(f"| {n} | {executor} | {per} | {missed} of {len(reps) * s.steps} "
                             f"({100 * missed / (len(reps) * s.steps):.1f} %) | {statistics.median(p99):.1f} / "
-                            f"{max(p99):.1f} | {lat_s} | {cpu:.2f} | {rss:.0f} | {recorded(out, s):.1f} % |")
+                            f"{max(p99):.1f} | {lat_s} | {age_s} | {cpu:.2f} | {rss:.0f} | {recorded(out, s):.1f} % |")
     return rows
 
 
@@ -154,6 +162,7 @@ def recorder_rows(n: int, packs: list, folder: Path) -> list[str]:
             out = _run(s, "realtime", per)
         except Exception as exc:
             rows.append(f"| {n} | {per} | failed: {str(exc)[:100]} | | | |")
+            FIGURES["recorder"][f"{n}/{per}"] = {"failed": str(exc)[:100]}
             continue
         rec = next(r for r in out["reports"] if r.get("role") == "recorder")
         total = sum(rec["recorded"].values())

@@ -53,33 +53,42 @@ def target_rows(scale: dict, qp: dict) -> list[str]:
     """(what, target, measured, met) for every target of the issue."""
     rows = []
 
-    def row(what: str, target: str, value: float | None, fmt: str, ok) -> None:
+    def row(what: str, target: str, value: float | str | None, fmt: str, ok) -> None:
+        if isinstance(value, str):  # the run failed: why
+            rows.append(f"| {what} | {target} | failed: {value} | **no** |")
+            return
         shown = "not measured" if value is None else fmt.format(value)
         met = "-" if value is None else ("yes" if ok(value) else "**no**")
         rows.append(f"| {what} | {target} | {shown} | {met} |")
 
+    def fig(*keys: str):
+        """A figure, or the failure message of the run it comes from."""
+        failed = _get(scale, *keys[:-1], "failed")
+        return failed if failed else _get(scale, *keys)
+
     for per, label in (("1", "one process per UAV"), ("all", "every node in one process")):
-        row(f"lockstep N = 6, {label}", ">= 10x real time", _get(scale, "lockstep", f"6/{per}", "rtf"),
+        row(f"lockstep N = 6, {label}", ">= 10x real time", fig("lockstep", f"6/{per}", "rtf"),
             "{:.2f}x", lambda v: v >= 10)
         row(f"lockstep N = 6 per step / ping-pong floor, {label}", "<= 3x",
-            _get(scale, "lockstep", f"6/{per}", "floor_ratio"), "{:.1f}x", lambda v: v <= 3)
-    packed = [(k, v["rtf"]) for k, v in (scale.get("lockstep") or {}).items() if k.startswith("48/") and k != "48/1"]
+            fig("lockstep", f"6/{per}", "floor_ratio"), "{:.1f}x", lambda v: v <= 3)
+    packed = [(k, v["rtf"]) for k, v in (scale.get("lockstep") or {}).items()
+              if k.startswith("48/") and k != "48/1" and "rtf" in v]
     best = max(packed, key=lambda kv: kv[1]) if packed else None
     row(f"lockstep N = 48, nodes packed ({best[0].split('/')[1] if best else '-'} per process, the best)",
         ">= 1x real time", best[1] if best else None, "{:.2f}x", lambda v: v >= 1)
     for per in ("1", "all"):
         row(f"realtime 100 Hz N = 24, missed periods (events, {per} per process)", "< 1 %",
-            _get(scale, "realtime", f"24/events/{per}", "missed_pct"), "{:.1f} %", lambda v: v < 1)
+            fig("realtime", f"24/events/{per}", "missed_pct"), "{:.1f} %", lambda v: v < 1)
     row("realtime 100 Hz N = 24, neighbour latency p99 (single executor, 1 per process)", "< 5 ms",
-        _get(scale, "realtime", "24/single/1", "latency_p99_ms"), "{:.2f} ms", lambda v: v < 5)
+        fig("realtime", "24/single/1", "latency_p99_ms"), "{:.2f} ms", lambda v: v < 5)
     row("QP p99 per solve, default solver (OSQP)", "< 200 us", qp.get("osqp_p99_us"), "{:.0f} us",
         lambda v: v < 200)
     row("in-process engine N = 96", ">= 10x real time", _get(scale, "engine_rtf", "96"), "{:.0f}x",
         lambda v: v >= 10)
     for key, value in sorted((scale.get("recorder") or {}).items()):
         n, per = key.split("/")
-        row(f"recorder at N = {n}, 100 Hz ({per} per process): recorded", "100 %", value["recorded_pct"],
-            "{:.1f} %", lambda v: v >= 100.0)
+        row(f"recorder at N = {n}, 100 Hz ({per} per process): recorded", "100 %",
+            value.get("failed") or value.get("recorded_pct"), "{:.1f} %", lambda v: v >= 100.0)
     return rows
 
 

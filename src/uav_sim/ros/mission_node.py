@@ -84,6 +84,9 @@ class MissionNode(Node):
         self.t0_wall = None
         self.step_wall: list[float] = []  # realtime: wall time of each step (jitter statistics)
         self.latencies_ns: list[int] = []  # source -> receive time of input messages
+        # realtime: receive time - the wall time the message's step was due (t0 + k dt):
+        # transport latency plus the sender's timer lag and compute, for any executor
+        self.ages_ns: list[int] = []
         self.dropped_sources: dict[str, int] = {}  # neighbour node -> the step it was dropped at
         self.source_events: list[tuple[int, str, str]] = []  # (step, node, "dropped" | "restored")
         self.kill_at_step: int | None = None  # fault injection (the worker sets these)
@@ -179,6 +182,8 @@ class MissionNode(Node):
         src = info.get("source_timestamp") if info else None
         if src:
             self.latencies_ns.append(int(info["received_timestamp"]) - int(src))
+        elif self.t0_wall is not None:  # realtime: how old the value is when it arrives
+            self.ages_ns.append(time.time_ns() - self._t0_wall_ns - step * self.dt_ns)
         if self.mode == "lockstep":
             box = self._inbox.get(topic)
             (box if box is not None else self._parked[topic])[step] = payload
@@ -327,6 +332,7 @@ class MissionNode(Node):
     def start_realtime(self, t0_wall: float) -> None:
         """Publish step 0 now; a timer at 1/dt then keeps step k at wall time t0 + k dt."""
         self.t0_wall = t0_wall
+        self._t0_wall_ns = int(t0_wall * 1e9)
         self._t0_mono = time.monotonic() - (time.time() - t0_wall)
         self.catch_up_steps = 0
         if self.rejoin_state is not None:  # restarted: no step 0, the timer rejoins when it can
@@ -418,6 +424,10 @@ class MissionNode(Node):
             lat = np.array(self.latencies_ns) / 1e6
             out["latency_ms"] = {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
                                  "n": int(lat.size)}
+        if self.ages_ns:
+            age = np.array(self.ages_ns) / 1e6
+            out["message_age_ms"] = {"p50": float(np.percentile(age, 50)), "p99": float(np.percentile(age, 99)),
+                                     "n": int(age.size)}
         if len(self.step_wall) > 2:
             periods = np.diff(self.step_wall) * 1e3
             out["period_ms"] = {"mean": float(periods.mean()), "std": float(periods.std()),
