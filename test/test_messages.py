@@ -84,5 +84,8 @@ def test_topic_names_and_qos():
     p = profile_for("/uav_1/state")
     assert (p.depth, p.reliability.name, p.durability.name, p.history.name) == (
         1000, "RELIABLE", "VOLATILE", "KEEP_LAST")
+    # a mission keeps all its steps for repair, within 1000..10000
+    assert [qos_for("/uav_1/state", steps).depth for steps in (50, 1200, 10**6)] == [1000, 1201, 10_000]
+    assert profile_for(CLOCK, 1200).depth == 1201 and qos_for(CLOCK, 1200).reliability == "reliable"
     with pytest.raises(KeyError):
         uav_topic(0, "battery")

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from conftest import CONFIG, alive
+from uav_msgs_py.qos import history_depth
 from uav_msgs_py.topics import all_topics, expected_messages
 from uav_sim.bagio import read_bag, score_bag
 from uav_sim.cli import main, run_inproc
@@ -70,7 +71,8 @@ def test_bag_has_every_topic_and_message(capsys, no_strays, mode):
             decoded += 1
     assert decoded == sum(counts.values())
     meta = (no_strays / "metadata.yaml").read_text()
-    assert "storage_identifier: mcap" in meta and "reliability: reliable" in meta and "depth: 1000" in meta
+    assert "storage_identifier: mcap" in meta and "reliability: reliable" in meta
+    assert f"depth: {history_depth(s.steps)}" in meta  # the whole mission, for repairs
     from mcap.reader import make_reader
 
     with open(next(no_strays.glob("*.mcap")), "rb") as f:

@@ -1,10 +1,14 @@
 """QoS of every topic, as plain data: reliable, volatile, deep history, so no step is lost.
 
 Lockstep mode needs every message of every step (a lost one would stall the step), and
-the recorder may fall a few hundred steps behind under load; a history of 1000 keeps
-reliable delivery lossless through that. Realtime mode uses the same profiles. The ROS
-adapters turn a spec into an rclpy QoSProfile (uav_sim.ros.qos_profiles); the recorder
-writes it into the bag's metadata.
+the recorder may fall behind under load. A reliable writer can resend a sample only
+while it is in its history, so a mission's topics keep the whole mission (one message a
+step), at least DATA_DEPTH and at most MAX_DEPTH: in realtime, where nothing slows the
+nodes down for the recorder, an overloaded machine (24 UAVs on 2 cores) lost samples of
+the first two seconds that were not repaired before a history of 1000 rolled over; with
+the whole mission kept, the repairs arrive and the bag is whole. Realtime mode uses the
+same profiles. The ROS adapters turn a spec into an rclpy QoSProfile
+(uav_sim.ros.qos_profiles); the recorder writes it into the bag's metadata.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from dataclasses import asdict, dataclass
 from uav_msgs_py.topics import CLOCK
 
 DATA_DEPTH = 1000
+MAX_DEPTH = 10_000  # 100 s at 100 Hz; a recorder further behind than this can still lose samples
 
 
 @dataclass(frozen=True)
@@ -31,6 +36,14 @@ DATA_QOS = QosSpec("keep_last", DATA_DEPTH, "reliable", "volatile")
 CLOCK_QOS = QosSpec("keep_last", DATA_DEPTH, "reliable", "volatile")
 
 
-def qos_for(topic: str) -> QosSpec:
-    """The QoS of a project topic."""
-    return CLOCK_QOS if topic == CLOCK else DATA_QOS
+def history_depth(steps: int) -> int:
+    """History of a mission of `steps` steps: all of it, within DATA_DEPTH..MAX_DEPTH."""
+    return min(max(DATA_DEPTH, steps + 1), MAX_DEPTH)
+
+
+def qos_for(topic: str, steps: int | None = None) -> QosSpec:
+    """The QoS of a project topic (of a mission of `steps` steps; None: the default depth)."""
+    spec = CLOCK_QOS if topic == CLOCK else DATA_QOS
+    if steps is None:
+        return spec
+    return QosSpec(spec.history, history_depth(steps), spec.reliability, spec.durability)

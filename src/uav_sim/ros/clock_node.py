@@ -47,7 +47,7 @@ class ClockNode(Node):
         self.steps = self.scenario.steps
         self.dt_ns = convert.dt_ns(self.scenario.dt)
         self._expected = expected_subscribers(mission_plan(self.scenario, "lockstep"))[CLOCK]
-        self.pub = self.create_publisher(Clock, CLOCK, profile_for(CLOCK))
+        self.pub = self.create_publisher(Clock, CLOCK, profile_for(CLOCK, self.steps))
         watched = [uav_topic(i, "state") for i in range(self.scenario.n)] + [LEADER_REFERENCE]
         self.n_watched = len(watched)
         self.active = set(watched)  # the topics a step still waits for
@@ -73,10 +73,11 @@ class ClockNode(Node):
         for topic in watched:
             msg_type = Odometry if topic.endswith("/state") else JointState
             self._watch_subs.append(self.create_subscription(  # raw: only the stamp is read
-                msg_type, topic, lambda data, t=topic: self._on_step(t, data), profile_for(topic), raw=True))
+                msg_type, topic, lambda data, t=topic: self._on_step(t, data), profile_for(topic, self.steps),
+                raw=True))
         self.recorded_k = -1
         self._progress_sub = self.create_subscription(Clock, RECORDER_PROGRESS, self._on_progress,
-                                                      profile_for(RECORDER_PROGRESS))
+                                                      profile_for(RECORDER_PROGRESS, self.steps))
         self.k = -1
         self.done = False
         self.started = False

@@ -36,7 +36,7 @@ class FormationViewNode(Node):
         self.dt_ns = convert.dt_ns(s.dt)
         self.pairs = adjacent_pairs(s.formation)
         self.axis_length = float(max(0.5, np.abs(s.formation).max()))
-        self.pub = self.create_publisher(MarkerArray, MARKERS, profile_for(MARKERS))
+        self.pub = self.create_publisher(MarkerArray, MARKERS, profile_for(MARKERS, s.steps))
         self._expected = expected_subscribers(mission_plan(s, self.mode)).get(MARKERS, 0)
         self._pending: dict[int, dict] = defaultdict(dict)
         #: topic -> handler of its serialized messages (the recorder calls them: attach_to)

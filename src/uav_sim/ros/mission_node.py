@@ -103,7 +103,8 @@ class MissionNode(Node):
         if self.receive_delay_s > 0:
             self.create_timer(0.002, self._release_delayed)
         if self.mode == "lockstep":
-            self._mission_subs.append(self.create_subscription(Clock, CLOCK, self._on_clock, profile_for(CLOCK)))
+            self._mission_subs.append(self.create_subscription(Clock, CLOCK, self._on_clock,
+                                                               profile_for(CLOCK, self.steps)))
             self.create_subscription(String, DROPPED, self._on_dropped, dropped_qos())
         from diagnostic_msgs.msg import DiagnosticArray
 
@@ -111,7 +112,7 @@ class MissionNode(Node):
 
     # --- endpoints --------------------------------------------------------------------------
     def output(self, msg_type: type, topic: str):
-        pub = self.create_publisher(msg_type, topic, profile_for(topic))
+        pub = self.create_publisher(msg_type, topic, profile_for(topic, self.steps))
         self._mission_pubs.append(pub)
         return pub
 
@@ -131,7 +132,7 @@ class MissionNode(Node):
         else:
             def callback(msg, t=topic):
                 self._on_input(t, msg, None)
-        sub = self.create_subscription(msg_type, topic, callback, profile_for(topic), raw=True)
+        sub = self.create_subscription(msg_type, topic, callback, profile_for(topic, self.steps), raw=True)
         self._mission_subs.append(sub)
         self._input_subs[topic] = sub
 

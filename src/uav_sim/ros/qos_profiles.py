@@ -16,6 +16,6 @@ def to_profile(spec: QosSpec) -> QoSProfile:
                       durability=DurabilityPolicy[spec.durability.upper()])
 
 
-def profile_for(topic: str) -> QoSProfile:
-    """The rclpy QoS profile of a project topic."""
-    return to_profile(qos_for(topic))
+def profile_for(topic: str, steps: int | None = None) -> QoSProfile:
+    """The rclpy QoS profile of a project topic (in a mission of `steps` steps)."""
+    return to_profile(qos_for(topic, steps))

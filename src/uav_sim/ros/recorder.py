@@ -33,9 +33,9 @@ _STAMP = struct.Struct("<iI")
 _ZERO = {"sec": 0, "nsec": 0}
 
 
-def bag_qos(topic: str) -> list[dict[str, Any]]:
+def bag_qos(topic: str, steps: int | None = None) -> list[dict[str, Any]]:
     """rosbag2's form of the QoS the project offers on a topic (offered_qos_profiles)."""
-    q = qos_for(topic)
+    q = qos_for(topic, steps)
     return [{"avoid_ros_namespace_conventions": False, "deadline": dict(_ZERO), "depth": q.depth,
              "durability": q.durability, "history": q.history, "lifespan": dict(_ZERO),
              "liveliness": "automatic", "liveliness_lease_duration": dict(_ZERO), "reliability": q.reliability}]
@@ -69,7 +69,8 @@ class RecorderNode(Node):
         self.writer = SplitBagWriter(self.bag, float(self.get_parameter("split_s").value))
         for topic, type_name in self.topics.items():
             msgdef, _ = typestore.generate_msgdef(type_name, ros_version=2)
-            self.writer.add_topic(Topic(topic, type_name, msgdef, typestore.hash_rihs01(type_name), bag_qos(topic)))
+            self.writer.add_topic(Topic(topic, type_name, msgdef, typestore.hash_rihs01(type_name),
+                                        bag_qos(topic, self.scenario.steps)))
         shutil.copyfile(scenario_file, self.bag / SCENARIO_FILE)
         self.counts = {t: 0 for t in self.topics}
         # topics with one owner: messages from anyone else are recorded (evidence) but do not
@@ -96,7 +97,7 @@ class RecorderNode(Node):
         for topic, type_name in self.topics.items():
             self._record_subs.append(self.create_subscription(
                 message_class(type_name), topic, lambda data, t=topic: self._on_message(t, data),
-                profile_for(topic), raw=True))
+                profile_for(topic, self.scenario.steps), raw=True))
         self.closed = False
         # lockstep: tell the clock how far the bag is, so reliable history never overflows
         self.progress_pub = None
@@ -105,7 +106,8 @@ class RecorderNode(Node):
         if self.mode == "lockstep":
             from rosgraph_msgs.msg import Clock
 
-            self.progress_pub = self.create_publisher(Clock, RECORDER_PROGRESS, profile_for(RECORDER_PROGRESS))
+            self.progress_pub = self.create_publisher(Clock, RECORDER_PROGRESS,
+                                                      profile_for(RECORDER_PROGRESS, self.scenario.steps))
             self.dt_ns = convert.dt_ns(self.scenario.dt)
         self._count_levels()
 
