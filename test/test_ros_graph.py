@@ -137,6 +137,26 @@ def test_every_node_in_one_process_gives_the_same_run(capsys, no_strays):
                                                        "recorder", "formation_view"}
 
 
+def test_compare_over_the_graph_runs_every_variant(capsys, tmp_path):
+    """compare parses the graph options once per variant: every variant's lockstep run equals
+    the engine's."""
+    runs = tmp_path / "runs"
+    code = main(["compare", "--mode", "lockstep", "--config", str(LINE3), "--runs", str(runs),
+                 "--nodes-per-process", "3", "--json"])
+    out, err = capsys.readouterr()
+    try:
+        assert code == 0, err
+        records = json.loads(out.strip().splitlines()[-1])  # a JSON list, one record per variant
+        assert [r["variant"] for r in records] == ["traditional", "no_ref", "ref_pd", "proposed", "leader_follower"]
+        for r in records:
+            assert r["J_total"] == pytest.approx(run_inproc(str(LINE3), r["variant"], [], None)["J_total"], abs=1e-9)
+    finally:
+        from conftest import kill_strays
+
+        for info in runs.glob("*.run/run.json"):
+            assert not kill_strays(info)
+
+
 def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays):
     record = run_graph(capsys, "realtime", PAPER, "ref_pd", no_strays)
     inproc = run_inproc(str(PAPER), "ref_pd", [], None)

@@ -55,7 +55,7 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
 
     if args.domain is not None and not 0 <= args.domain <= 232:
         raise ConfigError("--domain", "", f"ROS_DOMAIN_ID must be in 0..232, got {args.domain}")
-    per = args.nodes_per_process
+    per = str(args.nodes_per_process)  # compare calls this once per variant: parsed after the first
     if per != "all" and not (per.isdigit() and int(per) >= 1):
         raise ConfigError("--nodes-per-process", "", f"must be a whole number >= 1 or all, got {per}")
     args.nodes_per_process = per if per == "all" else int(per)
