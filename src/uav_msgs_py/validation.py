@@ -16,8 +16,6 @@ from dataclasses import dataclass
 from functools import cache
 from operator import le
 
-import numpy as np
-
 REASONS = ("wrong_size", "non_finite", "out_of_bounds", "unexpected_sender", "future_step")
 
 
@@ -37,10 +35,6 @@ class Bounds:
 BOUNDS = Bounds()
 
 
-def _within(values: np.ndarray, limit: float) -> bool:
-    return bool(np.all(np.abs(values) <= limit))
-
-
 @cache
 def _limits(b: Bounds) -> dict[str, tuple[float, ...]]:
     """Per-entry magnitude limits of each checked kind (one pass checks a message)."""
@@ -50,7 +44,7 @@ def _limits(b: Bounds) -> dict[str, tuple[float, ...]]:
     return {"vector": three(b.position_m) + three(b.angle_rad) + three(b.velocity_m_s)
             + three(b.angle_rate_rad_s) + three(b.acceleration_m_s2) + three(b.angle_acc_rad_s2),
             "extent": three(b.extent_m) * 2,
-            "state": three(b.position_m) + three(b.velocity_m_s) + three(np.pi + 1e-9) + three(b.angle_rate_rad_s)}
+            "state": three(b.position_m) + three(b.velocity_m_s) + three(math.pi + 1e-9) + three(b.angle_rate_rad_s)}
 
 
 def _reason(values: Sequence[float], limits: tuple[float, ...]) -> str | None:

@@ -31,13 +31,13 @@ from uav_sim.scenario import ConfigError, Scenario, dump_scenario
 WORKER_MEMORY_MB = 100.0  # proportional set size of one worker process (measured: 92-104 MB)
 READY_TIMEOUT_S = 120.0  # discovery of every endpoint (slow on a loaded 2-core machine) ...
 READY_S_PER_PROCESS = 4.0  # ... and longer with more processes: every participant meets every other
+STALL_TIMEOUT_S = 60.0  # no event from any worker for this long = the mission is stuck
+STOP_TIMEOUT_S = 15.0
 
 
 def ready_timeout(n_processes: int) -> float:
     """Seconds to wait for every endpoint to match, for a mission of n_processes workers."""
     return max(READY_TIMEOUT_S, READY_S_PER_PROCESS * n_processes)
-STALL_TIMEOUT_S = 60.0  # no event from any worker for this long = the mission is stuck
-STOP_TIMEOUT_S = 15.0
 
 
 class MissionError(RuntimeError):
@@ -104,7 +104,7 @@ def node_groups(s: Scenario, mode: str, nodes_per_process: int | str,
     (Fast DDS then delivers in-process, without a transport or a thread hand-over: the
     fastest lockstep layout). part: only these nodes."""
     uavs = [u for u in (uav_name(i) for i in range(s.n)) if part is None or u in part]
-    per = len(uavs) or 1 if nodes_per_process == ALL_IN_ONE else int(nodes_per_process)
+    per = (len(uavs) or 1) if nodes_per_process == ALL_IN_ONE else int(nodes_per_process)
     groups = [uavs[i:i + per] for i in range(0, len(uavs), per)]
     groups.append([LEADER_NODE])
     if mode == "lockstep":

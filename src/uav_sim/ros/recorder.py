@@ -161,7 +161,7 @@ class RecorderNode(Node):
         self._at_level = Counter(self._levels_of.values())  # level -> topics at it (no zeros)
 
     def publish_progress(self) -> None:
-        k = min((lvl for lvl, n in self._at_level.items() if n), default=self.scenario.steps)
+        k = min(self._at_level, default=self.scenario.steps)  # levels with topics at them
         if k > self._progress_k:
             self._progress_k = k
             self.progress_pub.publish(cdr.encode_clock(k * self.dt_ns))
