@@ -44,6 +44,7 @@ def scenario_file(n: int, folder: Path) -> Path:
 
 
 FIGURES: dict = {"engine_rtf": {}, "lockstep": {}, "realtime": {}, "recorder": {}}  # for summary.py
+EXECUTORS = ("events", "single")  # rclpy executors of the realtime rows
 
 
 def engine_rows(ns: list[int], repeat: int, folder: Path) -> list[str]:
@@ -106,13 +107,13 @@ def realtime_rows(ns: list[int], packs: list, folder: Path) -> list[str]:
     from uav_sim.variants import load_variant
 
     rows = ["| N | executor | UAV nodes per process | missed periods | period p99 (ms, median / worst node) "
-            "| latency p50 / p99 (ms, median node) | message age p50 / p99 (ms, median node; includes the sender's "
-            "timer phase, up to one period) "
+            "| latency p50 / p99 (ms, median node) | message age min / p50 / p99 (ms: arrival - the step's due "
+            "time t0 + k dt; min over nodes, p50 / p99 of the median node) "
             "| CPU per UAV node (cores) | RSS per process (MB) | recorded |",
             "|---|---|---|---|---|---|---|---|---|---|"]
     for n in ns:
         s, _ = load_variant(scenario_file(n, folder), "ref_pd")
-        for executor in ("events", "single"):
+        for executor in EXECUTORS:
             for per in packs:
                 try:
                     out = _run(s, "realtime", per, executor)
@@ -128,7 +129,8 @@ def realtime_rows(ns: list[int], packs: list, folder: Path) -> list[str]:
                 lat_s = f"{med['p50']:.2f} / {med['p99']:.2f}" if med else "n/a (no message info)"
                 ages = [r["message_age_ms"] for r in reps if r.get("message_age_ms")]
                 age = {q: statistics.median(x[q] for x in ages) for q in ("p50", "p99")} if ages else None
-                age_s = f"{age['p50']:.2f} / {age['p99']:.2f}" if age else "-"
+                age_s = (f"{min(x['min'] for x in ages):.2f} / {age['p50']:.2f} / {age['p99']:.2f}"
+                         if age else "-")
                 wall = out["timing"]["mission_wall_s"]
                 cpu = statistics.median((r.get("mission_cpu_s") or 0) / max(1, r.get("process_nodes", 1)) / wall
                                         for r in reps if r.get("role") == "uav")

@@ -164,12 +164,12 @@ def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays):
     assert score_bag(no_strays)["J_total"] == record["J_total"]
     assert record["accel_violation_s"] <= 0.05
     reports = json.loads(no_strays.with_name("bag.run").joinpath("result.json").read_text())["reports"]
-    period_ms = load_variant(PAPER, "ref_pd")[0].dt * 1e3
     for rep in (r for r in reports if r["role"] == "uav"):  # every accepted input is aged on arrival
         age = rep["message_age_ms"]
-        # a node steps once on every tick, so a tick that fires early publishes up to a period ahead
+        # step k is never published before it is due at t0 + k dt (the sender and the receiver
+        # read the same host clock; 0.1 ms allows for converting it between time bases)
         assert age["n"] == sum(rep["received"].values()), rep
-        assert -1.5 * period_ms <= age["p50"] <= age["p99"] < 1000.0, age
+        assert -0.1 <= age["min"] <= age["p50"] <= age["p99"] < 1000.0, age
 
 
 def test_sigint_mid_run_leaves_a_readable_bag(tmp_path):

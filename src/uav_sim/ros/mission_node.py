@@ -336,18 +336,21 @@ class MissionNode(Node):
         self._t0_wall_ns = int(t0_wall * 1e9)
         self._t0_mono = time.monotonic() - (time.time() - t0_wall)
         self.catch_up_steps = 0
+        self.spare_ticks = 0
+        # the timer first: its phase is its creation time, which must not wait for step 0's publishing
+        self._timer = self.create_timer(self.scenario.dt, self._tick)
         if self.rejoin_state is not None:  # restarted: no step 0, the timer rejoins when it can
-            self._timer = self.create_timer(self.scenario.dt, self._tick)
             return
         self.publish_step(0)
         self._diagnostics(0)
         self.k = 0
         self.step_wall.append(time.monotonic())
-        self._timer = self.create_timer(self.scenario.dt, self._tick)
 
     def _tick(self) -> None:
         """Step to the wall clock: a late tick runs the missed steps at once (counted), so
-        every node keeps mission time = wall time and no node drifts behind its neighbours."""
+        every node keeps mission time = wall time and no node drifts behind its neighbours.
+        A tick with no step due yet (an executor firing a late timer's missed calls in a
+        burst) does nothing: step k is never published before t0 + k dt."""
         if self.done:
             return
         if self._delayed:
@@ -360,7 +363,9 @@ class MissionNode(Node):
             self._rejoin_now(target, dict(self._latest))
             self.step_wall.append(time.monotonic())
             return
-        target = max(target, self.k + 1)
+        if target <= self.k:
+            self.spare_ticks += 1
+            return
         self.catch_up_steps += target - self.k - 1
         while self.k < target:
             k = self.k + 1
@@ -427,12 +432,13 @@ class MissionNode(Node):
                                  "n": int(lat.size)}
         if self.ages_ns:
             age = np.array(self.ages_ns) / 1e6
-            out["message_age_ms"] = {"p50": float(np.percentile(age, 50)), "p99": float(np.percentile(age, 99)),
-                                     "n": int(age.size)}
+            out["message_age_ms"] = {"min": float(age.min()), "p50": float(np.percentile(age, 50)),
+                                     "p99": float(np.percentile(age, 99)), "n": int(age.size)}
         if len(self.step_wall) > 2:
             periods = np.diff(self.step_wall) * 1e3
             out["period_ms"] = {"mean": float(periods.mean()), "std": float(periods.std()),
                                 "min": float(periods.min()), "max": float(periods.max()),
                                 "p99": float(np.percentile(periods, 99))}
             out["missed_periods"] = int(getattr(self, "catch_up_steps", 0))
+            out["spare_ticks"] = int(getattr(self, "spare_ticks", 0))
         return out

@@ -177,11 +177,13 @@ def main(argv: list[str] | None = None) -> int:
             state["started"] = True
             cpu_marks["start"] = cpu_now()
             delay = control.start_at - time.time()
+            realtime = [n for n in mission if n.mode == "realtime"]
+            if delay < 0 and realtime:  # late: start on the next step boundary, so ticks keep t0's phase
+                delay %= realtime[0].scenario.dt
             if delay > 0:
-                time.sleep(delay)  # realtime: every process starts its timers at t0
-            for n in mission:
-                if n.mode == "realtime":
-                    n.start_realtime(control.start_at)
+                time.sleep(delay)  # realtime: every process starts its timers at t0 + k dt
+            for n in realtime:
+                n.start_realtime(control.start_at)
             for c in clocks:
                 c.start()
         if state["started"] and not state["done"] and mission + clocks and all(n.done for n in mission + clocks):
