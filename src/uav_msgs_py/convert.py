@@ -148,52 +148,6 @@ def clock_msg(t_ns: int) -> Clock:
     return msg
 
 
-# --- visualization_msgs/MarkerArray: the formation for Foxglove / RViz ----------------------
-
-_COLOURS = {"uavs": (0.12, 0.47, 0.71, 1.0), "desired": (1.0, 0.5, 0.05, 0.5), "links": (0.3, 0.3, 0.3, 0.8)}
-_AXIS_COLOURS = ((0.85, 0.1, 0.1, 1.0), (0.1, 0.7, 0.1, 1.0), (0.1, 0.1, 0.85, 1.0))
-
-
-def formation_markers(t_ns: int, positions: np.ndarray, desired: np.ndarray, pairs: list[tuple[int, int]],
-                      xi_c: np.ndarray, frame_id: str, axis_length: float = 1.0):
-    """UAVs (spheres), desired positions (translucent spheres), formation links (lines) and
-    the controlled reference frame (three arrows), all in `frame_id`."""
-    from geometry_msgs.msg import Point
-    from visualization_msgs.msg import Marker, MarkerArray
-
-    from uav_consensus.frames import rotation
-
-    out = MarkerArray()
-
-    def marker(ns: str, mid: int, kind: int, colour: tuple, scale: tuple) -> Marker:
-        m = Marker()
-        m.header.frame_id = frame_id
-        set_stamp(m.header.stamp, t_ns)
-        m.ns, m.id, m.type, m.action = ns, mid, kind, Marker.ADD
-        m.pose.orientation.w = 1.0
-        m.scale.x, m.scale.y, m.scale.z = scale
-        m.color.r, m.color.g, m.color.b, m.color.a = colour
-        out.markers.append(m)
-        return m
-
-    def point(p) -> Point:
-        return Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
-
-    for i, (p, d) in enumerate(zip(positions, desired, strict=True)):
-        m = marker("uavs", i, Marker.SPHERE, _COLOURS["uavs"], (0.25, 0.25, 0.25))
-        m.pose.position = point(p)
-        m = marker("desired", i, Marker.SPHERE, _COLOURS["desired"], (0.3, 0.3, 0.3))
-        m.pose.position = point(d)
-    links = marker("links", 0, Marker.LINE_LIST, _COLOURS["links"], (0.03, 0.0, 0.0))
-    links.points = [point(positions[k]) for pair in pairs for k in pair]
-    rot = rotation(np.asarray(xi_c[3:], dtype=float))
-    origin = np.asarray(xi_c[:3], dtype=float)
-    for a in range(3):
-        m = marker("reference_frame", a, Marker.ARROW, _AXIS_COLOURS[a], (0.05, 0.1, 0.15))
-        m.points = [point(origin), point(origin + axis_length * rot[:, a])]
-    return out
-
-
 def all_finite(*arrays: np.ndarray) -> bool:
     """True when every value is finite (messages with NaN or inf are rejected and counted)."""
     return all(bool(np.isfinite(a).all()) for a in arrays)

@@ -77,7 +77,7 @@ class ClockNode(Node):
                 raw=True))
         self.recorded_k = -1
         self._progress_sub = self.create_subscription(Clock, RECORDER_PROGRESS, self._on_progress,
-                                                      profile_for(RECORDER_PROGRESS, self.steps))
+                                                      profile_for(RECORDER_PROGRESS, self.steps), raw=True)
         self.k = -1
         self.done = False
         self.started = False
@@ -112,8 +112,12 @@ class ClockNode(Node):
         self._seen[k].add(topic)
         self._advance()
 
-    def _on_progress(self, msg: Clock) -> None:
-        self.recorded_k = max(self.recorded_k, convert.stamp_ns(msg.clock) // self.dt_ns)
+    def _on_progress(self, data: bytes) -> None:
+        try:
+            t_ns = cdr.stamp_ns(data)
+        except cdr.CdrError:
+            return  # not the recorder's (its progress is trusted: a hidden topic of the graph)
+        self.recorded_k = max(self.recorded_k, t_ns // self.dt_ns)
         self._advance()
 
     def _watchdog(self) -> None:

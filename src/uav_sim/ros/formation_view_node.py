@@ -19,6 +19,7 @@ from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
 from uav_msgs_py import cdr, convert
+from uav_msgs_py.markers import FormationMarkersWriter
 from uav_msgs_py.topics import LEADER_REFERENCE, MARKER_EVERY, MARKERS, VIEW_NODE, WORLD_FRAME, uav_name, uav_topic
 from uav_sim.metrics import adjacent_pairs
 from uav_sim.plan import expected_subscribers, mission_plan
@@ -34,8 +35,8 @@ class FormationViewNode(Node):
         self.scenario, self.mode, _ = mission_parameters(self)
         s = self.scenario
         self.dt_ns = convert.dt_ns(s.dt)
-        self.pairs = adjacent_pairs(s.formation)
-        self.axis_length = float(max(0.5, np.abs(s.formation).max()))
+        self.writer = FormationMarkersWriter(s.n, adjacent_pairs(s.formation), WORLD_FRAME,
+                                             axis_length=float(max(0.5, np.abs(s.formation).max())))
         self.pub = self.create_publisher(MarkerArray, MARKERS, profile_for(MARKERS, s.steps))
         self._expected = expected_subscribers(mission_plan(s, self.mode)).get(MARKERS, 0)
         self._pending: dict[int, dict] = defaultdict(dict)
@@ -105,8 +106,7 @@ class FormationViewNode(Node):
         n = self.scenario.n
         pos = np.array([got[("pos", i)] for i in range(n)])
         des = np.array([got[("des", i)] for i in range(n)])
-        self.pub.publish(convert.formation_markers(k * self.dt_ns, pos, des, self.pairs, got[("ref", 0)],
-                                                   WORLD_FRAME, self.axis_length))
+        self.pub.publish(self.writer.encode(k * self.dt_ns, pos, des, got[("ref", 0)]))
         self.sent += 1
 
     def matched(self) -> bool:

@@ -104,7 +104,7 @@ class MissionNode(Node):
             self.create_timer(0.002, self._release_delayed)
         if self.mode == "lockstep":
             self._mission_subs.append(self.create_subscription(Clock, CLOCK, self._on_clock,
-                                                               profile_for(CLOCK, self.steps)))
+                                                               profile_for(CLOCK, self.steps), raw=True))
             self.create_subscription(String, DROPPED, self._on_dropped, dropped_qos())
         from diagnostic_msgs.msg import DiagnosticArray
 
@@ -275,8 +275,14 @@ class MissionNode(Node):
             self.pause_at = None
             pause(seconds)
 
-    def _on_clock(self, msg: Clock) -> None:
-        self.clock_k = max(self.clock_k, convert.stamp_ns(msg.clock) // self.dt_ns)
+    def _on_clock(self, data: bytes) -> None:
+        """lockstep: the clock's time as CDR bytes (its stamp is all a step needs)."""
+        try:
+            t_ns = cdr.stamp_ns(data)
+        except cdr.CdrError:
+            self.rejected[CLOCK]["wrong_size"] += 1
+            return
+        self.clock_k = max(self.clock_k, t_ns // self.dt_ns)
         self.advance()
 
     def inputs_of(self, k: int) -> dict[str, tuple] | None:
