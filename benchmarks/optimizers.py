@@ -182,6 +182,8 @@ def main() -> int:
     ap.add_argument("--out", default=None)
     ap.add_argument("--cache", default=None, help="JSON-lines file of finished runs (read, then appended)")
     ap.add_argument("--report-only", action="store_true", help="make the table from the cache, run nothing")
+    ap.add_argument("--partial", action="store_true",
+                    help="make the table even if runs are missing (cells say how many seeds they hold)")
     args = ap.parse_args()
     from tqdm import tqdm
 
@@ -191,7 +193,6 @@ def main() -> int:
         tasks.append((opt, fname, dim, seed, True, budget))
         if opt in CENTRE_BIAS:
             tasks.append((opt, fname, dim, seed, False, budget))
-    t0 = time.perf_counter()
     results = {}
     overhead = defaultdict(list)
     cache = Path(args.cache) if args.cache else None
@@ -215,70 +216,90 @@ def main() -> int:
                                         "shifted": task[4], "budget": task[5], "best": best, "nfev": nfev,
                                         "overhead": ovh}) + "\n")
     missing = [t for t in tasks if t[:5] not in results]
-    if missing:
-        print(f"{len(missing)} runs still missing: the table is not made yet", file=sys.stderr)
+    if missing and not args.partial:
+        print(f"{len(missing)} runs still missing: the table is not made yet (--partial makes it from "
+              "the runs that are done)", file=sys.stderr)
         return 1
-    text = report(args, results, overhead, time.perf_counter() - t0)
-    publish(text, args.out)
+    publish(report(args, results, overhead, len(tasks) - len(missing), len(tasks)), args.out)
     return 0
 
 
-def report(args, results, overhead, wall) -> str:
+def _errors(results, o: str, fn: str, dim: int, seeds, shifted: bool = True) -> dict[int, float]:
+    """seed -> error of the runs of (o, fn, dim) that are done."""
+    return {s: results[(o, fn, dim, s, shifted)] for s in seeds if (o, fn, dim, s, shifted) in results}
+
+
+def _cell(errors: dict[int, float], want: int) -> str:
+    if not errors:
+        return "-"
+    e = np.array(list(errors.values()))
+    q1, q3 = np.percentile(e, [25, 75])
+    return f"{np.median(e):.3g} [{q1:.2g}, {q3:.2g}]" + (f" (n={e.size})" if e.size < want else "")
+
+
+def _wilcoxon_cells(results, mine: str, opts, funcs, dims, seeds) -> list[str]:
+    """win/tie/loss of `mine` against each peer, paired by seed (p < 0.05); pairs with fewer
+    than 5 common seeds are left out and counted in a fourth figure."""
+    cells = []
+    for peer in opts:
+        w = t = lo = left_out = 0
+        for fn, dim in itertools.product(funcs, dims):
+            a, b = _errors(results, mine, fn, dim, seeds), _errors(results, peer, fn, dim, seeds)
+            common = sorted(set(a) & set(b))
+            if len(common) < 5 and peer != mine:
+                left_out += 1
+                continue
+            x, y = np.array([a[s] for s in common]), np.array([b[s] for s in common])
+            if peer == mine or np.allclose(x, y) or wilcoxon(x, y).pvalue >= 0.05:
+                t += 1
+            elif np.median(x - y) < 0:
+                w += 1
+            else:
+                lo += 1
+        cells.append(f"{w}/{t}/{lo}" + (f" ({left_out} n/a)" if left_out else ""))
+    return cells
+
+
+def report(args, results, overhead, n_runs: int, n_tasks: int) -> str:
     opts, funcs, dims, seeds = args.optimizers, args.functions, args.dims, range(args.seeds)
+    command = (f"python benchmarks/optimizers.py --dims {' '.join(map(str, dims))} --seeds {args.seeds} "
+               f"--budget-factor {args.budget_factor}")
     lines = [f"# Optimiser benchmark ({date.today().isoformat()})", "",
-             f"Command: `python benchmarks/optimizers.py --dims {' '.join(map(str, dims))} --seeds {args.seeds} "
-             f"--budget-factor {args.budget_factor}`; {platform.machine()}, Python {platform.python_version()}, "
-             f"{args.workers} workers, {wall / 60:.1f} min.", "",
+             f"Command: `{command}{f' --cache {args.cache}' if args.cache else ''}"
+             f"{' --report-only --partial' if n_runs < n_tasks else ''}`; {platform.machine()}, "
+             f"Python {platform.python_version()}; {n_runs:,} of {n_tasks:,} runs done"
+             + (" (a cell with fewer seeds than the protocol's says n=; a Wilcoxon pair needs 5 common seeds)."
+                if n_runs < n_tasks else "."), "",
              f"Budget {args.budget_factor} x D evaluations, population 30 for the population methods; error = "
              "f(x_best) - f*; median [IQR] over seeds.", ""]
     for dim in dims:
         lines += [f"## D = {dim}", "", "| function | " + " | ".join(opts) + " |", "|---|" + "---|" * len(opts)]
         for fn in funcs:
-            cells = []
-            for o in opts:
-                e = np.array([results[(o, fn, dim, s, True)] for s in seeds])
-                q1, q3 = np.percentile(e, [25, 75])
-                cells.append(f"{np.median(e):.3g} [{q1:.2g}, {q3:.2g}]")
+            cells = [_cell(_errors(results, o, fn, dim, seeds), args.seeds) for o in opts]
             lines.append(f"| {fn} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += ["## Wilcoxon win / tie / loss (p < 0.05, paired by seed, over functions x dimensions)", "",
               "| method | " + " | ".join(o for o in opts) + " |", "|---|" + "---|" * len(opts)]
     for mine in [o for o in ("aasca-paper", "aasca-robust") if o in opts]:
-        cells = []
-        for peer in opts:
-            w = t = lo = 0
-            for fn, dim in itertools.product(funcs, dims):
-                a = np.array([results[(mine, fn, dim, s, True)] for s in seeds])
-                b = np.array([results[(peer, fn, dim, s, True)] for s in seeds])
-                if peer == mine or np.allclose(a, b) or len(a) < 5:
-                    t += 1
-                    continue
-                p = wilcoxon(a, b).pvalue
-                if p >= 0.05:
-                    t += 1
-                elif np.median(a - b) < 0:
-                    w += 1
-                else:
-                    lo += 1
-            cells.append(f"{w}/{t}/{lo}")
-        lines.append(f"| {mine} | " + " | ".join(cells) + " |")
+        lines.append(f"| {mine} | " + " | ".join(_wilcoxon_cells(results, mine, opts, funcs, dims, seeds)) + " |")
+    biased = [o for o in opts if o in CENTRE_BIAS]
     lines += ["", "## Centre-bias ratio: median error shifted / median error centred (geometric mean over "
               "functions; >> 1: drawn to the centre of the box)", "",
-              "| D | " + " | ".join(o for o in opts if o in CENTRE_BIAS) + " |",
-              "|---|" + "---|" * len([o for o in opts if o in CENTRE_BIAS])]
+              "| D | " + " | ".join(biased) + " |", "|---|" + "---|" * len(biased)]
     for dim in dims:
         cells = []
-        for o in [o for o in opts if o in CENTRE_BIAS]:
+        for o in biased:
             ratios = []
             for fn in funcs:
-                sh = np.median([results[(o, fn, dim, s, True)] for s in seeds])
-                ce = np.median([results[(o, fn, dim, s, False)] for s in seeds])
-                ratios.append((sh + 1e-12) / (ce + 1e-12))
-            cells.append(f"{np.exp(np.mean(np.log(ratios))):.3g}")
+                sh, ce = _errors(results, o, fn, dim, seeds), _errors(results, o, fn, dim, seeds, shifted=False)
+                if sh and ce:
+                    ratios.append((np.median(list(sh.values())) + 1e-12) / (np.median(list(ce.values())) + 1e-12))
+            cells.append(f"{np.exp(np.mean(np.log(ratios))):.3g}" + (f" ({len(ratios)} fns)" if len(ratios) < len(funcs)
+                                                                       else "") if ratios else "-")
         lines.append(f"| {dim} | " + " | ".join(cells) + " |")
     lines += ["", "## Optimiser overhead (ms per 1,000 evaluations, median over runs)", "",
               "| " + " | ".join(opts) + " |", "|" + "---|" * len(opts),
-              "| " + " | ".join(f"{np.median(overhead[o]):.2f}" for o in opts) + " |"]
+              "| " + " | ".join(f"{np.median(overhead[o]):.2f}" if overhead[o] else "-" for o in opts) + " |"]
     return "\n".join(lines)
 
 
