@@ -79,6 +79,7 @@ class MissionNode(Node):
         self._sender_ids: dict[str, bytes] = {}  # the same, as header.frame_id bytes
         self._input_subs: dict[str, Any] = {}
         self._mission_pubs: list = []
+        self._topic_of: dict = {}  # publisher -> its topic (rclpy's topic_name asks rcl every time)
         self._mission_subs: list = []
         self._timer = None
         self.t0_wall = None
@@ -114,11 +115,13 @@ class MissionNode(Node):
     def output(self, msg_type: type, topic: str):
         pub = self.create_publisher(msg_type, topic, profile_for(topic, self.steps))
         self._mission_pubs.append(pub)
+        self._topic_of[pub] = topic
         return pub
 
     def publish(self, pub, msg) -> None:
         pub.publish(msg)
-        self.sent[pub.topic_name] += 1
+        topic = self._topic_of.get(pub) or pub.topic_name
+        self.sent[topic] += 1
 
     def input(self, msg_type: type, topic: str, parser: Parser) -> None:
         """Subscribe to `topic` as serialized bytes (cdr decodes them, no rclpy message objects)."""
