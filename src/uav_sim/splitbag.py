@@ -101,6 +101,12 @@ class SplitBagWriter:
         self.files.append(FileSummary(path))
         self._window_end = (t_ns // self.split_ns + 1) * self.split_ns
 
+    def open_first(self, t_ns: int = 0) -> None:
+        """Open the file of time t_ns now (imports, schemas, channels: 37 ms measured at N = 24),
+        so that the mission's first messages do not wait for it."""
+        if self._writer is None and not self.closed:
+            self._open(t_ns)
+
     def write(self, topic: str, t_ns: int, data: bytes | memoryview) -> None:
         if self.closed:
             return

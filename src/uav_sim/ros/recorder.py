@@ -72,6 +72,7 @@ class RecorderNode(Node):
             self.writer.add_topic(Topic(topic, type_name, msgdef, typestore.hash_rihs01(type_name),
                                         bag_qos(topic, self.scenario.steps)))
         shutil.copyfile(scenario_file, self.bag / SCENARIO_FILE)
+        self.writer.open_first()  # every mission's stamps start at t = 0
         self.counts = {t: 0 for t in self.topics}
         # topics with one owner: messages from anyone else are recorded (evidence) but do not
         # count towards a complete bag

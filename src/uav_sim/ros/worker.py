@@ -15,6 +15,7 @@ and SIGTERM act like STOP, so a recorder always closes its bag.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import signal
@@ -176,6 +177,10 @@ def main(argv: list[str] | None = None) -> int:
         if state["ready"] and not state["started"] and control.start_at is not None:
             state["started"] = True
             cpu_marks["start"] = cpu_now()
+            # collect the set-up's garbage now and keep it out of later collections, instead of a
+            # full collection (13-42 ms measured with 24 UAV nodes) in the mission's first steps
+            gc.collect()
+            gc.freeze()
             delay = control.start_at - time.time()
             realtime = [n for n in mission if n.mode == "realtime"]
             if delay < 0 and realtime:  # late: start on the next step boundary, so ticks keep t0's phase
