@@ -157,13 +157,17 @@ def test_compare_over_the_graph_runs_every_variant(capsys, tmp_path):
             assert not kill_strays(info)
 
 
-def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays):
-    record = run_graph(capsys, "realtime", PAPER, "ref_pd", no_strays)
+@pytest.mark.parametrize("per_process", ["1", "all"])  # all: one timer ticks every node of the process
+def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays, per_process):
+    record = run_graph(capsys, "realtime", PAPER, "ref_pd", no_strays, "--nodes-per-process", per_process)
     inproc = run_inproc(str(PAPER), "ref_pd", [], None)
     assert record["J_total"] == pytest.approx(inproc["J_total"], rel=0.10)
     assert score_bag(no_strays)["J_total"] == record["J_total"]
     assert record["accel_violation_s"] <= 0.05
     reports = json.loads(no_strays.with_name("bag.run").joinpath("result.json").read_text())["reports"]
+    steps = load_variant(PAPER, "ref_pd")[0].steps
+    assert {r["node"]: r["steps"] for r in reports if r["role"] in ("uav", "leader")} == {
+        **{f"uav_{i}": steps for i in range(1, 7)}, "virtual_leader": steps}
     for rep in (r for r in reports if r["role"] == "uav"):  # every accepted input is aged on arrival
         age = rep["message_age_ms"]
         # step k is never published before it is due at t0 + k dt (the sender and the receiver

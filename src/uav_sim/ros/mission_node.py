@@ -339,15 +339,17 @@ class MissionNode(Node):
         self.source_events.append((k, self.get_name(), "rejoined"))
         self.get_logger().warning(f"restarted: rejoined the mission at step {k} from its neighbours' state")
 
-    def start_realtime(self, t0_wall: float) -> None:
-        """Publish step 0 now; a timer at 1/dt then keeps step k at wall time t0 + k dt."""
+    def start_realtime(self, t0_wall: float, own_timer: bool = True) -> None:
+        """Publish step 0 now; a timer at 1/dt then keeps step k at wall time t0 + k dt
+        (own_timer False: the caller calls tick() at 1/dt, one timer for all of its nodes)."""
         self.t0_wall = t0_wall
         self._t0_wall_ns = int(t0_wall * 1e9)
         self._t0_mono = time.monotonic() - (time.time() - t0_wall)
         self.catch_up_steps = 0
         self.spare_ticks = 0
         # the timer first: its phase is its creation time, which must not wait for step 0's publishing
-        self._timer = self.create_timer(self.scenario.dt, self._tick)
+        if own_timer:
+            self._timer = self.create_timer(self.scenario.dt, self.tick)
         if self.rejoin_state is not None:  # restarted: no step 0, the timer rejoins when it can
             return
         self.publish_step(0)
@@ -355,7 +357,7 @@ class MissionNode(Node):
         self.k = 0
         self.step_wall.append(time.monotonic())
 
-    def _tick(self) -> None:
+    def tick(self) -> None:
         """Step to the wall clock: a late tick runs the missed steps at once (counted), so
         every node keeps mission time = wall time and no node drifts behind its neighbours.
         A tick with no step due yet (an executor firing a late timer's missed calls in a
@@ -387,7 +389,8 @@ class MissionNode(Node):
         self.step_wall.append(time.monotonic())
         if self.k >= self.steps:
             self.done = True
-            self._timer.cancel()
+            if self._timer is not None:
+                self._timer.cancel()
 
     def _diagnostics(self, k: int) -> None:
         """Every DIAGNOSTICS_EVERY steps and at the last: counts on /diagnostics (and the bag)."""

@@ -166,6 +166,12 @@ def main(argv: list[str] | None = None) -> int:
         return t.user + t.system
     finished = Future()
 
+    def tick_all(realtime: list, timer: Any) -> None:
+        for n in realtime:
+            n.tick()
+        if all(n.done for n in realtime):
+            timer.cancel()
+
     def poll() -> None:
         """Every 20 ms of wall time: readiness, start, completion, stop (kept off the hot path)."""
         if control.stop:
@@ -187,8 +193,10 @@ def main(argv: list[str] | None = None) -> int:
                 delay %= realtime[0].scenario.dt
             if delay > 0:
                 time.sleep(delay)  # realtime: every process starts its timers at t0 + k dt
+            if len(realtime) > 1:  # one timer ticks every node: one executor wake-up a period, not one a node
+                shared = realtime[0].create_timer(realtime[0].scenario.dt, lambda: tick_all(realtime, shared))
             for n in realtime:
-                n.start_realtime(control.start_at)
+                n.start_realtime(control.start_at, own_timer=len(realtime) == 1)
             for c in clocks:
                 c.start()
         if state["started"] and not state["done"] and mission + clocks and all(n.done for n in mission + clocks):
