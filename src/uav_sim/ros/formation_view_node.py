@@ -50,6 +50,7 @@ class FormationViewNode(Node):
         self._last: dict[tuple, Any] = {}
         self._newest: dict[tuple, int] = {}  # step of the newest message of each key
         self._gone: set[tuple] = set()  # keys of dropped UAVs: drawn where they were last seen
+        self._stale_at: tuple = (None, set())  # ((newest step, len(_gone)), the keys gone then)
         self.sent = 0
         if self.mode == "lockstep":
             from std_msgs.msg import String
@@ -66,18 +67,27 @@ class FormationViewNode(Node):
         for i in range(self.scenario.n):
             if uav_name(i) in nodes:
                 self._gone |= {("pos", i), ("des", i)}
+        gone = self._gone_now()
         for k in sorted(self._pending):
-            self._try(k)
+            self._try(k, gone)
 
-    def _stale(self, k: int) -> set[tuple]:
-        """Realtime: UAV keys silent for STALE_STEPS by step k (a UAV that died)."""
+    def _gone_now(self) -> set[tuple]:
+        """Keys drawn from their last value: dropped UAVs and, in realtime, UAVs silent for
+        STALE_STEPS behind the newest step heard (a UAV that died). Made once per newest step."""
+        if self.mode != "realtime" or not self._newest:
+            return self._gone
         from uav_sim.ros.mission_node import STALE_STEPS
 
-        return {key for key, newest in self._newest.items() if k - newest > STALE_STEPS}
+        newest = max(self._newest.values())
+        if self._stale_at[0] != (newest, len(self._gone)):
+            stale = {key for key, k in self._newest.items() if newest - k > STALE_STEPS}
+            self._stale_at = ((newest, len(self._gone)), self._gone | stale)
+        return self._stale_at[1]
 
-    def _try(self, k: int) -> None:
+    def _try(self, k: int, gone: set[tuple]) -> None:
         got = self._pending.get(k, {})
-        gone = self._gone | (self._stale(max(self._newest.values(), default=k)) if self.mode == "realtime" else set())
+        if len(got) + len(gone) < self._needed:  # most calls: the step still lacks messages
+            return
         if len(set(got) | gone) >= self._needed and all(key in got or key in self._last for key in gone):
             self._publish(k, {**{key: self._last[key] for key in gone if key not in got}, **self._pending.pop(k)})
 
@@ -98,8 +108,9 @@ class FormationViewNode(Node):
             self._pending[k][key] = value
             self._last[key] = value
             self._newest[key] = max(k, self._newest.get(key, k))
+            gone = self._gone_now()
             for step in sorted(s for s in self._pending if s <= k):
-                self._try(step)
+                self._try(step, gone)
         self.handlers[topic] = callback
 
     def _publish(self, k: int, got: dict) -> None:
