@@ -155,7 +155,7 @@ def sender_of(data: bytes | memoryview, type_name: str) -> bytes:
 
 # --- writers: a buffer laid out once, then only the stamp and the values change -----------
 
-class _Layout:
+class Layout:
     """Builds a message's bytes field by field, recording where the doubles go."""
 
     def __init__(self):
@@ -191,10 +191,10 @@ class _Writer:
         self.fields = [self.view[at:at + 8 * n].view("<f8") for at, n in fields]
 
     def _stamp(self, t_ns: int) -> None:
-        _STAMP["<"].pack_into(self.buf, _ORIGIN, *divmod(int(t_ns), NS))
+        pack_stamp(self.buf, _ORIGIN, t_ns)
 
 
-def _header(lay: _Layout, sender: str) -> None:
+def _header(lay: Layout, sender: str) -> None:
     lay.buf += bytes(8)  # stamp
     lay.string(sender)
 
@@ -203,7 +203,7 @@ class VectorWriter(_Writer):
     """sensor_msgs/JointState of fixed labels; position/velocity/effort of fixed lengths."""
 
     def __init__(self, sender: str, names: tuple[str, ...], sizes: tuple[int, int, int]):
-        lay = _Layout()
+        lay = Layout()
         _header(lay, sender)
         lay.u32(len(names))
         for name in names:
@@ -227,7 +227,7 @@ class OdometryWriter(_Writer):
     """nav_msgs/Odometry of one UAV (frame_id = child_frame_id = sender), covariances zero."""
 
     def __init__(self, sender: str):
-        lay = _Layout()
+        lay = Layout()
         _header(lay, sender)
         lay.string(sender)
         pose = lay.doubles(7 + 36)
@@ -248,7 +248,7 @@ class PointWriter(_Writer):
     """geometry_msgs/PointStamped."""
 
     def __init__(self, sender: str):
-        lay = _Layout()
+        lay = Layout()
         _header(lay, sender)
         super().__init__(lay.buf, [(lay.doubles(3), 3)])
 
@@ -256,6 +256,11 @@ class PointWriter(_Writer):
         self._stamp(t_ns)
         self.fields[0][:] = p[:3]
         return bytes(self.buf)
+
+
+def pack_stamp(buf: bytearray, offset: int, t_ns: int) -> None:
+    """Write a builtin_interfaces/Time of t_ns at `offset` of a little-endian message."""
+    _STAMP["<"].pack_into(buf, offset, *divmod(int(t_ns), NS))
 
 
 def encode_clock(t_ns: int) -> bytes:

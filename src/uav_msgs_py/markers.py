@@ -17,7 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from uav_consensus.frames import rotation
-from uav_msgs_py.cdr import _STAMP, NS, _Layout
+from uav_msgs_py.cdr import Layout, pack_stamp
 
 SPHERE, LINE_LIST, ARROW = 2, 5, 0  # visualization_msgs/Marker types
 ADD = 0
@@ -27,8 +27,8 @@ SCALES = {"uavs": (0.25, 0.25, 0.25), "desired": (0.3, 0.3, 0.3), "links": (0.03
           "reference_frame": (0.05, 0.1, 0.15)}
 
 
-class _MarkerLayout(_Layout):
-    """_Layout with the fields a Marker needs; records where the stamps and points go."""
+class _MarkerLayout(Layout):
+    """cdr.Layout with the fields a Marker needs; records where the stamps and points go."""
 
     def __init__(self):
         super().__init__()
@@ -94,9 +94,8 @@ class FormationMarkersWriter:
 
     def encode(self, t_ns: int, positions: np.ndarray, desired: np.ndarray, xi_c: np.ndarray) -> bytes:
         """The view at time t_ns: UAV positions, desired positions (n x 3) and the reference xi_c."""
-        stamp = divmod(int(t_ns), NS)
         for offset in self._stamps:
-            _STAMP["<"].pack_into(self.buf, offset, *stamp)
+            pack_stamp(self.buf, offset, t_ns)
         for field, p in zip(self._uavs, positions, strict=True):
             field[:] = p
         for field, p in zip(self._desired, desired, strict=True):
