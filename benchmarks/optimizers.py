@@ -6,8 +6,9 @@ scipy's differential evolution, CMA-ES (BIPOP restarts) and random search.
                                     [--cache benchmarks/results/optimizer_runs.jsonl]
 
 Every finished run is appended to the cache (JSON lines) as it completes, and runs
-already in the cache are not repeated: the full protocol (about 5 hours on 2 cores) can
-be run in pieces, across sessions, and the table made from whatever is complete.
+already in the cache are not repeated: the full protocol (about ten core-hours, most of
+them mealpy's) can be run in pieces, across sessions. The table is made once every run
+is done, or from whatever is done with `--report-only --partial`.
 
 Shifted and rotated test functions on [-100, 100]^D (own implementations; shift vector and
 rotation from the seed, the same for every optimiser of a seed). Reported per function
