@@ -46,7 +46,8 @@ bench: $(STAMP)
 	$(PY) benchmarks/scale.py --out benchmarks/results/scale.md
 	$(PY) benchmarks/summary.py --out benchmarks/results/BENCHMARKS.md
 
-# The optimiser benchmark of issue 5 (about 5 hours on 2 cores at the full protocol).
+# The optimiser benchmark of issue 5 (about ten core-hours at the full protocol; finished runs are
+# cached, so it resumes where it stopped).
 bench-optimizers: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[ros,dev,bench]"
 	$(PY) benchmarks/optimizers.py --dims 10 30 --seeds 25 --out benchmarks/results/optimizers.md \

@@ -205,7 +205,8 @@ def main() -> int:
                 results[key] = r["best"]
                 overhead[r["opt"]].append(r["overhead"])
     todo = [] if args.report_only else [t for t in tasks if t[:5] not in results]
-    print(f"{len(tasks) - len(todo)} runs from the cache, {len(todo)} to run", file=sys.stderr)
+    done = sum(t[:5] in results for t in tasks)
+    print(f"{done} of {len(tasks)} runs in the cache, {len(todo)} to run", file=sys.stderr)
     with mp.get_context("fork").Pool(args.workers) as pool:
         for task, best, nfev, ovh in tqdm(pool.imap_unordered(one, todo), total=len(todo), file=sys.stderr):
             results[task[:5]] = best
