@@ -78,10 +78,8 @@ class MissionNode(Node):
         self._senders: dict[str, str] = {}
         self._sender_ids: dict[str, bytes] = {}  # the same, as header.frame_id bytes
         self._input_subs: dict[str, Any] = {}
-        self._mission_pubs: list = []
-        self._topic_of: dict = {}  # publisher -> its topic (rclpy's topic_name asks rcl every time)
+        self._mission_pubs: dict = {}  # publisher -> its topic (rclpy's topic_name asks rcl every time)
         self._mission_subs: list = []
-        self._timer = None
         self.t0_wall = None
         self.step_wall: list[float] = []  # realtime: wall time of each step (jitter statistics)
         self.latencies_ns: list[int] = []  # source -> receive time of input messages
@@ -114,14 +112,12 @@ class MissionNode(Node):
     # --- endpoints --------------------------------------------------------------------------
     def output(self, msg_type: type, topic: str):
         pub = self.create_publisher(msg_type, topic, profile_for(topic, self.steps))
-        self._mission_pubs.append(pub)
-        self._topic_of[pub] = topic
+        self._mission_pubs[pub] = topic
         return pub
 
     def publish(self, pub, msg) -> None:
         pub.publish(msg)
-        topic = self._topic_of.get(pub) or pub.topic_name
-        self.sent[topic] += 1
+        self.sent[self._mission_pubs[pub]] += 1
 
     def input(self, msg_type: type, topic: str, parser: Parser) -> None:
         """Subscribe to `topic` as serialized bytes (cdr decodes them, no rclpy message objects)."""
@@ -141,8 +137,8 @@ class MissionNode(Node):
 
     def matched(self) -> bool:
         """Every publisher sees all its planned subscribers and every input has a publisher."""
-        for pub in self._mission_pubs:
-            if pub.get_subscription_count() < self._expected_subs.get(pub.topic_name, 0):
+        for pub, topic in self._mission_pubs.items():
+            if pub.get_subscription_count() < self._expected_subs.get(topic, 0):
                 return False
         return all(sub.get_publisher_count() >= 1 for sub in self._mission_subs)
 
@@ -339,17 +335,14 @@ class MissionNode(Node):
         self.source_events.append((k, self.get_name(), "rejoined"))
         self.get_logger().warning(f"restarted: rejoined the mission at step {k} from its neighbours' state")
 
-    def start_realtime(self, t0_wall: float, own_timer: bool = True) -> None:
-        """Publish step 0 now; a timer at 1/dt then keeps step k at wall time t0 + k dt
-        (own_timer False: the caller calls tick() at 1/dt, one timer for all of its nodes)."""
+    def start_realtime(self, t0_wall: float) -> None:
+        """Publish step 0 now; the process's timer then calls tick() at 1/dt, which keeps
+        step k at wall time t0 + k dt (one timer for all the nodes of a process)."""
         self.t0_wall = t0_wall
         self._t0_wall_ns = int(t0_wall * 1e9)
         self._t0_mono = time.monotonic() - (time.time() - t0_wall)
         self.catch_up_steps = 0
         self.spare_ticks = 0
-        # the timer first: its phase is its creation time, which must not wait for step 0's publishing
-        if own_timer:
-            self._timer = self.create_timer(self.scenario.dt, self.tick)
         if self.rejoin_state is not None:  # restarted: no step 0, the timer rejoins when it can
             return
         self.publish_step(0)
@@ -389,8 +382,6 @@ class MissionNode(Node):
         self.step_wall.append(time.monotonic())
         if self.k >= self.steps:
             self.done = True
-            if self._timer is not None:
-                self._timer.cancel()
 
     def _diagnostics(self, k: int) -> None:
         """Every DIAGNOSTICS_EVERY steps and at the last: counts on /diagnostics (and the bag)."""

@@ -193,10 +193,11 @@ def main(argv: list[str] | None = None) -> int:
                 delay %= realtime[0].scenario.dt
             if delay > 0:
                 time.sleep(delay)  # realtime: every process starts its timers at t0 + k dt
-            if len(realtime) > 1:  # one timer ticks every node: one executor wake-up a period, not one a node
+            if realtime:  # one timer ticks every node: one executor wake-up a period, not one a node; made
+                # before step 0 is published, as its phase is its creation time
                 shared = realtime[0].create_timer(realtime[0].scenario.dt, lambda: tick_all(realtime, shared))
             for n in realtime:
-                n.start_realtime(control.start_at, own_timer=len(realtime) == 1)
+                n.start_realtime(control.start_at)
             for c in clocks:
                 c.start()
         if state["started"] and not state["done"] and mission + clocks and all(n.done for n in mission + clocks):
