@@ -174,6 +174,11 @@ def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays, per_proce
         # read the same host clock; 0.1 ms allows for converting it between time bases)
         assert age["n"] == sum(rep["received"].values()), rep
         assert -0.1 <= age["min"] <= age["p50"] <= age["p99"] < 1000.0, age
+        # each input is paired with its publisher's log: every message is timed, and none
+        # arrives before it was sent (a wrong pairing gives negative or missing latencies)
+        lat = rep["latency_ms"]
+        assert lat["n"] == age["n"] and 0.0 <= lat["min"] <= lat["p50"] <= lat["p99"] <= lat["max"], lat
+        assert lat["p50"] <= age["p50"] + 0.1, (lat, age)  # publishing comes after the step is due
 
 
 def test_sigint_mid_run_leaves_a_readable_bag(tmp_path):

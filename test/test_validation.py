@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from uav_msgs_py import validation as v
-from uav_msgs_py.topics import DIAGNOSTICS, expected_messages, expected_sender
+from uav_msgs_py.topics import DIAGNOSTICS, diagnostics_phase, diagnostics_step, expected_messages, expected_sender
 
 GOOD_XI = np.array([1.0, 2.0, 3.0, 0.1, -0.2, 0.3])
 
@@ -42,8 +42,19 @@ def test_bad_extents_states_senders_and_steps():
 
 def test_topic_owners_and_diagnostic_counts():
     assert expected_sender("/uav_4/maxdist") == "uav_4" and expected_sender("/leader/reference") == "virtual_leader"
-    # 7 mission nodes (6 UAVs + leader), each at k = 0, 100, ..., 1200
+    # 7 mission nodes (6 UAVs + leader): the leader at k = 0, 100, ..., 1200, uav_i at
+    # k = i, 100 + i, ..., 1100 + i and the last step
     assert expected_messages(DIAGNOSTICS, 1200, 6) == 7 * 13
     assert expected_messages(DIAGNOSTICS, 1250, 6) == 7 * 14  # and once more at the last step
+    # 3 steps: the leader at 0 and 3, uav_1 and uav_2 at i and 3, uav_3 at 3 (its phase is the
+    # last step), uav_4..6 only at the last
+    assert expected_messages(DIAGNOSTICS, 3, 6) == 2 + 2 + 2 + 1 + 3
+    for steps, n in [(1200, 6), (1250, 24), (7, 150), (0, 3)]:  # the count is what the schedule publishes
+        nodes = ["virtual_leader"] + [f"uav_{i}" for i in range(1, n + 1)]
+        assert expected_messages(DIAGNOSTICS, steps, n) == sum(
+            diagnostics_step(k, steps, diagnostics_phase(node)) for node in nodes for k in range(steps + 1))
+    # staggered: at most one UAV of 24 builds its diagnostics in any one step but the last
+    phases = [diagnostics_phase(f"uav_{i}") for i in range(1, 25)]
+    assert max(sum(diagnostics_step(k, 1250, p) for p in phases) for k in range(1250)) == 1
     with pytest.raises(ValueError):
         expected_messages(DIAGNOSTICS, 1200)

@@ -75,9 +75,19 @@ def all_topics(n: int, lockstep: bool) -> dict[str, str]:
     return topics
 
 
-def diagnostics_step(k: int, steps: int) -> bool:
-    """Whether a mission node publishes its diagnostics at step k."""
-    return k % DIAGNOSTICS_EVERY == 0 or k == steps
+def diagnostics_phase(node: str) -> int:
+    """Step offset of a node's diagnostics: uav_<i> publishes them at steps i mod
+    DIAGNOSTICS_EVERY, the leader at 0. Staggered, because the nodes of one process all
+    building them in the same step stalled a realtime process (missed periods at N = 24)."""
+    prefix = uav_name(0)[:-1]
+    if node.startswith(prefix) and node[len(prefix):].isdigit():
+        return int(node[len(prefix):]) % DIAGNOSTICS_EVERY
+    return 0
+
+
+def diagnostics_step(k: int, steps: int, phase: int = 0) -> bool:
+    """Whether a mission node whose diagnostics_phase is `phase` publishes them at step k."""
+    return k % DIAGNOSTICS_EVERY == phase or k == steps
 
 
 def recorded_through(topic: str, count: int) -> int:
@@ -98,9 +108,14 @@ def expected_messages(topic: str, steps: int, n_uavs: int | None = None) -> int:
     if topic == DIAGNOSTICS:
         if n_uavs is None:
             raise ValueError("expected_messages(/diagnostics) needs n_uavs")
-        per_node = sum(1 for k in range(steps + 1) if diagnostics_step(k, steps))
-        return (n_uavs + 1) * per_node
+        nodes = [LEADER_NODE] + [uav_name(i) for i in range(n_uavs)]
+        return sum(_diagnostics_count(steps, diagnostics_phase(n)) for n in nodes)
     return steps + 1
+
+
+def _diagnostics_count(steps: int, phase: int) -> int:
+    on_schedule = (steps - phase) // DIAGNOSTICS_EVERY + 1 if steps >= phase else 0
+    return on_schedule + (steps % DIAGNOSTICS_EVERY != phase)
 
 
 def expected_sender(topic: str) -> str:

@@ -22,8 +22,9 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from uav_msgs_py import cdr, convert
-from uav_msgs_py.topics import CLOCK, DIAGNOSTICS, DROPPED, diagnostics_step, expected_sender
+from uav_msgs_py.topics import CLOCK, DIAGNOSTICS, DROPPED, diagnostics_phase, diagnostics_step, expected_sender
 from uav_msgs_py.validation import check_sender, check_step
+from uav_sim.latency import StepLog
 from uav_sim.plan import expected_subscribers, mission_plan
 from uav_sim.ros.node_params import mission_parameters, rejoin_schedule
 from uav_sim.ros.qos_profiles import profile_for
@@ -53,9 +54,6 @@ class MissionNode(Node):
     """Base class: subclasses declare inputs and outputs, and implement compute(k)."""
 
     role = "node"
-    #: take rclpy's message info (source/receive timestamps: latency statistics) with each
-    #: message; the EventsExecutor cannot deliver it, so the worker turns this off there
-    with_message_info = True
 
     def __init__(self, name: str, **kwargs: Any):
         super().__init__(name, **kwargs)
@@ -82,10 +80,12 @@ class MissionNode(Node):
         self._mission_subs: list = []
         self.t0_wall = None
         self.step_wall: list[float] = []  # realtime: wall time of each step (jitter statistics)
-        self.latencies_ns: list[int] = []  # source -> receive time of input messages
-        # realtime: receive time - the wall time the message's step was due (t0 + k dt):
-        # transport latency plus the sender's timer lag and compute, for any executor
-        self.ages_ns: list[int] = []
+        # realtime: per topic and step, microseconds after the step was due (t0 + k dt) at
+        # which this node published it / an input's callback ran. An input's value is the
+        # message's age; paired with its publisher's log after the run, its latency
+        self.published_us = StepLog(self.steps)
+        self.received_us = StepLog(self.steps)
+        self._publishing_step = 0
         self.dropped_sources: dict[str, int] = {}  # neighbour node -> the step it was dropped at
         self.source_events: list[tuple[int, str, str]] = []  # (step, node, "dropped" | "restored")
         self.kill_at_step: int | None = None  # fault injection (the worker sets these)
@@ -108,6 +108,7 @@ class MissionNode(Node):
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.pub_diagnostics = self.output(DiagnosticArray, DIAGNOSTICS)
+        self._diagnostics_phase = diagnostics_phase(name)
 
     # --- endpoints --------------------------------------------------------------------------
     def output(self, msg_type: type, topic: str):
@@ -116,8 +117,12 @@ class MissionNode(Node):
         return pub
 
     def publish(self, pub, msg) -> None:
+        topic = self._mission_pubs[pub]
+        if self.t0_wall is not None and topic != DIAGNOSTICS:
+            k = self._publishing_step
+            self.published_us.mark(topic, k, (time.time_ns() - self._t0_wall_ns - k * self.dt_ns) // 1000)
         pub.publish(msg)
-        self.sent[self._mission_pubs[pub]] += 1
+        self.sent[topic] += 1
 
     def input(self, msg_type: type, topic: str, parser: Parser) -> None:
         """Subscribe to `topic` as serialized bytes (cdr decodes them, no rclpy message objects)."""
@@ -125,12 +130,8 @@ class MissionNode(Node):
         self._senders[topic] = expected_sender(topic)
         self._sender_ids[topic] = expected_sender(topic).encode()
         self._inbox[topic] = {}
-        if self.with_message_info:
-            def callback(msg, info, t=topic):
-                self._on_input(t, msg, info)
-        else:
-            def callback(msg, t=topic):
-                self._on_input(t, msg, None)
+        def callback(msg, t=topic):
+            self._on_input(t, msg)
         sub = self.create_subscription(msg_type, topic, callback, profile_for(topic, self.steps), raw=True)
         self._mission_subs.append(sub)
         self._input_subs[topic] = sub
@@ -154,19 +155,19 @@ class MissionNode(Node):
             return 2
         return int((time.time() - self.t0_wall) / self.scenario.dt) + 2
 
-    def _on_input(self, topic: str, msg: Any, info: dict) -> None:
+    def _on_input(self, topic: str, msg: Any) -> None:
         if self.receive_delay_s > 0:  # held back, then handled as if it had just arrived
-            self._delayed.append((time.monotonic() + self.receive_delay_s, topic, msg, info))
+            self._delayed.append((time.monotonic() + self.receive_delay_s, topic, msg))
             return
-        self._handle_input(topic, msg, info)
+        self._handle_input(topic, msg)
 
     def _release_delayed(self) -> None:
         now = time.monotonic()
         while self._delayed and self._delayed[0][0] <= now:
-            _, topic, msg, info = self._delayed.popleft()
-            self._handle_input(topic, msg, info)
+            _, topic, msg = self._delayed.popleft()
+            self._handle_input(topic, msg)
 
-    def _handle_input(self, topic: str, data: bytes, info: dict) -> None:
+    def _handle_input(self, topic: str, data: bytes) -> None:
         try:
             step = cdr.stamp_ns(data) // self.dt_ns
             sender, payload = self._parsers[topic](data)
@@ -179,11 +180,8 @@ class MissionNode(Node):
             self.rejected[topic][reason] += 1
             return
         self.received[topic] += 1
-        src = info.get("source_timestamp") if info else None
-        if src:
-            self.latencies_ns.append(int(info["received_timestamp"]) - int(src))
-        elif self.t0_wall is not None:  # realtime: how old the value is when it arrives
-            self.ages_ns.append(time.time_ns() - self._t0_wall_ns - step * self.dt_ns)
+        if self.t0_wall is not None:  # realtime: how old the value is when it arrives
+            self.received_us.mark(topic, step, (time.time_ns() - self._t0_wall_ns - step * self.dt_ns) // 1000)
         if self.mode == "lockstep":
             box = self._inbox.get(topic)
             (box if box is not None else self._parked[topic])[step] = payload
@@ -329,6 +327,7 @@ class MissionNode(Node):
         self.rejoin(k, inputs)
         self.rejoin_state = None
         self._drop_before(k)
+        self._publishing_step = k
         self.publish_step(k)
         self._diagnostics(k)
         self.k = k
@@ -376,6 +375,7 @@ class MissionNode(Node):
             self._check_fault(k)
             self._drop_stale(k)
             self.compute(k, dict(self._latest))
+            self._publishing_step = k
             self.publish_step(k)
             self._diagnostics(k)
             self.k = k
@@ -384,8 +384,9 @@ class MissionNode(Node):
             self.done = True
 
     def _diagnostics(self, k: int) -> None:
-        """Every DIAGNOSTICS_EVERY steps and at the last: counts on /diagnostics (and the bag)."""
-        if not diagnostics_step(k, self.steps):
+        """Every DIAGNOSTICS_EVERY steps (at the node's phase) and at the last: counts on
+        /diagnostics (and the bag)."""
+        if not diagnostics_step(k, self.steps, self._diagnostics_phase):
             return
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -429,14 +430,14 @@ class MissionNode(Node):
                                "extra_publishers": dict(self.extra_publishers),
                                "dropped_sources": dict(self.dropped_sources),
                                "source_events": [list(e) for e in self.source_events]}
-        if self.latencies_ns:
-            lat = np.array(self.latencies_ns) / 1e6
-            out["latency_ms"] = {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
-                                 "n": int(lat.size)}
-        if self.ages_ns:
-            age = np.array(self.ages_ns) / 1e6
+        ages = [us for log in self.received_us.us.values() for us in log.values()]
+        if ages:
+            age = np.array(ages) / 1e3
             out["message_age_ms"] = {"min": float(age.min()), "p50": float(np.percentile(age, 50)),
                                      "p99": float(np.percentile(age, 99)), "n": int(age.size)}
+        if self.t0_wall is not None:  # the orchestrator pairs them into latency_ms (uav_sim.latency)
+            out["published_us"] = self.published_us.encode()
+            out["received_us"] = self.received_us.encode()
         if len(self.step_wall) > 2:
             periods = np.diff(self.step_wall) * 1e3
             out["period_ms"] = {"mean": float(periods.mean()), "std": float(periods.std()),

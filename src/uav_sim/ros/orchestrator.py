@@ -25,6 +25,7 @@ from typing import Any
 import yaml
 
 from uav_msgs_py.topics import CLOCK_NODE, LEADER_NODE, RECORDER_NODE, VIEW_NODE, expected_sender, uav_name, uav_topic
+from uav_sim import latency
 from uav_sim.plan import mission_plan
 from uav_sim.scenario import ConfigError, Scenario, dump_scenario
 
@@ -519,6 +520,7 @@ class Mission:
 
     def _reports(self) -> dict[str, Any]:
         reports = [r for w in self.workers for r in w.reports]
+        latency.pair(reports)  # realtime: publish and receive logs -> each node's input latency
         clock = next((r for r in reports if r.get("role") == "clock"), None)
         if clock and clock.get("stepping_wall_s"):
             self.timing["stepping_wall_s"] = clock["stepping_wall_s"]

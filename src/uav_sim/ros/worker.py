@@ -124,7 +124,6 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=["worker", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     from uav_sim.ros.mission_node import MissionNode
 
-    MissionNode.with_message_info = args.executor != "events"
     nodes = []
     try:
         nodes = [make_node(n) for n in args.nodes.split(",") if n]
