@@ -70,6 +70,12 @@ def test_bag_has_every_topic_and_message(capsys, no_strays, mode):
             assert m.ros_msg is not None
             decoded += 1
     assert decoded == sum(counts.values())
+    from mcap.reader import make_reader
+
+    for path in files:  # one schema a message type, shared by its topics (as rosbag2 writes them)
+        with open(path, "rb") as f:
+            summary = make_reader(f).get_summary()
+        assert sorted(x.name for x in summary.schemas.values()) == sorted(set(expected.values()))
     meta = (no_strays / "metadata.yaml").read_text()
     assert "storage_identifier: mcap" in meta and "reliability: reliable" in meta
     assert f"depth: {history_depth(s.steps)}" in meta  # the whole mission, for repairs

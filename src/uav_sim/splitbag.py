@@ -93,9 +93,12 @@ class SplitBagWriter:
         w = Writer(self._stream, chunk_size=self.chunk_bytes, compression=CompressionType.ZSTD)
         w.start(profile="ros2", library="uav-formation splitbag")
         self._channels = {}
+        schemas: dict[str, int] = {}  # one schema a type, shared by its topics (as rosbag2 writes them)
         for t in self.topics.values():
-            sid = w.register_schema(name=t.type_name, encoding="ros2msg", data=t.msgdef.encode())
-            self._channels[t.name] = w.register_channel(topic=t.name, message_encoding="cdr", schema_id=sid,
+            if t.type_name not in schemas:
+                schemas[t.type_name] = w.register_schema(name=t.type_name, encoding="ros2msg", data=t.msgdef.encode())
+            self._channels[t.name] = w.register_channel(topic=t.name, message_encoding="cdr",
+                                                        schema_id=schemas[t.type_name],
                                                         metadata={"offered_qos_profiles": t.qos_text})
         self._writer = w
         self.files.append(FileSummary(path))
