@@ -112,3 +112,40 @@ def test_truncated_or_garbage_bytes_raise_cdr_error(decode):
         decode(bytes(huge_count))
     with pytest.raises(cdr.CdrError):
         decode(b"\x00\x07\x00\x00" + good[4:])  # an encapsulation it does not read
+
+
+def test_a_vector_reader_decodes_as_field_by_field_whatever_the_bytes_change():
+    """A reader takes the learnt offsets for a message that fits its layout; anything that
+    changes the structure bytes (sender, counts, byte order) is decoded field by field."""
+    for sender in ("uav_1", "uav_12", "virtual_leader"):
+        for names, sizes in [(XI_NAMES, (6, 6, 6)), (ZETA_NAMES, (6, 0, 0)), (CORRECTION_NAMES, (7, 7, 0))]:
+            w, read = cdr.VectorWriter(sender, names, sizes), cdr.VectorReader()
+            for k in range(3):
+                values = [RNG.normal(size=n) for n in sizes]
+                data = bytes(w.encode(k, *values))
+                assert read(data) == cdr.decode_vector_values(data)
+                assert read(data)[0] == sender.encode()
+                assert [list(v) for v in read(data)[1:]] == [v.tolist() for v in values]
+    read = cdr.VectorReader()
+    a = bytes(cdr.VectorWriter("uav_1", XI_NAMES, (6, 6, 6)).encode(5, *[np.ones(6)] * 3))
+    b = bytes(cdr.VectorWriter("uav_2", XI_NAMES, (6, 6, 6)).encode(5, *[np.ones(6)] * 3))
+    assert len(a) == len(b) and read(a)[0] == b"uav_1" and read(a)[0] == b"uav_1"
+    assert read(b)[0] == b"uav_2" and read(a)[0] == b"uav_1"  # same length, another sender
+    msg = TYPES.deserialize_cdr(a, "sensor_msgs/msg/JointState")
+    big = TYPES.serialize_cdr(msg, "sensor_msgs/msg/JointState", little_endian=False)
+    assert len(big) == len(a) and read(a) == read(big) == read(a)
+    shorter = bytearray(a)  # ... count (4 bytes), padding (4), six doubles: the effort
+    shorter[-56:-52] = (5).to_bytes(4, "little")  # effort count 6 -> 5, same length
+    assert read(a)[3] == (1.0,) * 6 and read(bytes(shorter))[3] == (1.0,) * 5
+    padded = bytearray(a)
+    padded[-52:-48] = b"\xff" * 4  # garbage in the padding: nothing to read there
+    assert read(a) == read(bytes(padded)) == cdr.decode_vector_values(bytes(padded))
+    for bad in (a[:-1], a + b"\x00" * 8, b"\x00\x07" + a[2:]):  # cut, longer, unknown encapsulation
+        read(a)
+        try:
+            want = cdr.decode_vector_values(bad)
+        except cdr.CdrError:
+            with pytest.raises(cdr.CdrError):
+                read(bad)
+        else:
+            assert read(bad) == want

@@ -95,6 +95,30 @@ def decode_vector(data: bytes | memoryview) -> tuple[bytes, np.ndarray, np.ndarr
 
 def decode_vector_values(data: bytes | memoryview) -> tuple[bytes, tuple, tuple, tuple]:
     """decode_vector with plain tuples of floats (what the validation checks before arrays)."""
+    sender, values, _, _ = _decode_vector_fields(data)
+    return (sender, *values)
+
+
+class VectorReader:
+    """decode_vector_values for the messages of one topic: it learns their layout from the
+    first and reads the values of the next ones at its offsets (1 us instead of 3-4). A
+    message that does not fit the layout is decoded field by field, and teaches the next."""
+
+    def __init__(self) -> None:
+        self._layout: _VectorLayout | None = None
+
+    def __call__(self, data: bytes | memoryview) -> tuple[bytes, tuple, tuple, tuple]:
+        if self._layout is not None:
+            values = self._layout.decode(data)
+            if values is not None:
+                return values
+        sender, values, arrays, order = _decode_vector_fields(data)
+        self._layout = _VectorLayout(bytes(data), sender, arrays, order)
+        return (sender, *values)
+
+
+def _decode_vector_fields(data: bytes | memoryview) -> tuple[bytes, list, list[tuple[int, int]], str]:
+    """Field by field: (sender, three value tuples, (offset, count) of each array, order)."""
     order = _order(data)
     u32 = _U32[order]
     o = _string_end(data, _ORIGIN + 8, u32)
@@ -108,15 +132,49 @@ def decode_vector_values(data: bytes | memoryview) -> tuple[bytes, tuple, tuple,
     o += 4
     for _ in range(n_names):
         o = _string_end(data, o, u32)
-    out = []
+    out, arrays = [], []
     for _ in range(3):
         o = _align(o, 4)
         if o + 4 > len(data):
             raise CdrError("truncated")
         (n,) = u32.unpack_from(data, o)
-        values, o = _doubles(data, o + 4, n, order)
+        values, end = _doubles(data, o + 4, n, order)
+        arrays.append((end - 8 * n, n))
         out.append(values)
-    return sender, out[0], out[1], out[2]
+        o = end
+    return sender, out, arrays, order
+
+
+class _VectorLayout:
+    """Where a JointState's values sit, learnt from one message decoded field by field.
+
+    A topic's messages all have the same frame_id, names and array lengths: they differ
+    only in the stamp and the doubles. A message of the same length whose other bytes
+    (encapsulation, frame_id, names, counts, padding) equal the learnt ones parses the same
+    way field by field, so its values are at the learnt offsets."""
+
+    __slots__ = ("head", "fixed", "arrays", "sender")
+
+    def __init__(self, data: bytes, sender: bytes, arrays: list[tuple[int, int]], order: str):
+        self.head = data[:_ORIGIN]
+        self.fixed = []  # (start, end, bytes): everything after the stamp but the doubles
+        o = _ORIGIN + 8
+        for offset, n in arrays:
+            self.fixed.append((o, offset, data[o:offset]))
+            o = offset + 8 * n
+        self.fixed.append((o, len(data), data[o:]))
+        self.arrays = [(offset, _struct_f64(order, n)) for offset, n in arrays]
+        self.sender = sender
+
+    def decode(self, data: bytes | memoryview) -> tuple[bytes, tuple, tuple, tuple] | None:
+        """The values, or None if the bytes differ from the layout's (then decode field by field)."""
+        if len(data) != self.fixed[-1][1] or data[:_ORIGIN] != self.head:
+            return None
+        for start, end, want in self.fixed:
+            if data[start:end] != want:
+                return None
+        (o1, s1), (o2, s2), (o3, s3) = self.arrays
+        return self.sender, s1.unpack_from(data, o1), s2.unpack_from(data, o2), s3.unpack_from(data, o3)
 
 
 def decode_odometry(data: bytes | memoryview) -> tuple[bytes, np.ndarray]:

@@ -24,7 +24,7 @@ from uav_msgs_py.topics import (
 from uav_reference_ctrl.qp import STATUS_INACTIVE
 from uav_sim.agents import LeaderAgent
 from uav_sim.ros.mission_node import MissionNode
-from uav_sim.ros.uav_node import _parse_maxdist
+from uav_sim.ros.uav_node import maxdist_parser
 
 
 class LeaderNode(MissionNode):
@@ -41,7 +41,7 @@ class LeaderNode(MissionNode):
         for r, j in enumerate(linked):
             topic = uav_topic(j, "maxdist")
             self._row[topic] = r
-            self.input(JointState, topic, _parse_maxdist)
+            self.input(JointState, topic, maxdist_parser())
         self.pub_desired = self.output(JointState, LEADER_DESIRED)
         self.pub_correction = self.output(JointState, LEADER_CORRECTION)
         self.pub_reference = self.output(JointState, LEADER_REFERENCE)

@@ -6,6 +6,7 @@ uav_sim.agents.UavGroup.step, the function the in-process engine uses.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -22,14 +23,24 @@ from uav_sim.ros.mission_node import MissionNode
 from uav_sim.wiring import uav_group, uav_wiring
 
 
-def _parse_consensus(data: bytes) -> tuple[bytes, tuple | str]:
-    sender, xi, dxi, ddxi = cdr.decode_vector_values(data)
-    return sender, check_vector(xi, dxi, ddxi) or (np.array(xi), np.array(dxi), np.array(ddxi))
+def consensus_parser() -> Callable[[bytes], tuple[bytes, tuple | str]]:
+    """A parser for one consensus topic (its reader learns that topic's layout)."""
+    read = cdr.VectorReader()
+
+    def parse(data: bytes) -> tuple[bytes, tuple | str]:
+        sender, xi, dxi, ddxi = read(data)
+        return sender, check_vector(xi, dxi, ddxi) or (np.array(xi), np.array(dxi), np.array(ddxi))
+    return parse
 
 
-def _parse_maxdist(data: bytes) -> tuple[bytes, tuple | str]:
-    sender, zeta, _, _ = cdr.decode_vector_values(data)
-    return sender, check_extent(zeta) or (np.array(zeta),)
+def maxdist_parser() -> Callable[[bytes], tuple[bytes, tuple | str]]:
+    """A parser for one max-distance topic."""
+    read = cdr.VectorReader()
+
+    def parse(data: bytes) -> tuple[bytes, tuple | str]:
+        sender, zeta, _, _ = read(data)
+        return sender, check_extent(zeta) or (np.array(zeta),)
+    return parse
 
 
 def _parse_state(data: bytes) -> tuple[bytes, tuple | str]:
@@ -56,9 +67,9 @@ class UavNode(MissionNode):
         self.wiring = uav_wiring(s, i)
         self.group: UavGroup = uav_group(s, self.wiring)
         self.world = LocalWorld(s, self.wiring)
-        parsers = {"consensus": _parse_consensus, "maxdist": _parse_maxdist, "state": _parse_state}
+        parsers = {"consensus": consensus_parser, "maxdist": maxdist_parser, "state": lambda: _parse_state}
         for topic, (_, kind) in self.world.row_of_topic.items():
-            self.input(Odometry if kind == "state" else JointState, topic, parsers[kind])
+            self.input(Odometry if kind == "state" else JointState, topic, parsers[kind]())
         self.pub_consensus = self.output(JointState, uav_topic(i, "consensus"))
         self.pub_maxdist = self.output(JointState, uav_topic(i, "maxdist"))
         self.pub_desired = self.output(PointStamped, uav_topic(i, "desired"))
