@@ -5,8 +5,8 @@ realtime timer jitter, neighbour-message latency and CPU per node.
 
 Every configuration runs `--repeat` times; the table gives medians. Stepping time is the
 clock node's first-to-last /clock (start-up excluded); start-up is from spawning the
-processes to every endpoint matched. Latency needs rclpy's message info, which only the
-SingleThreadedExecutor delivers, so realtime runs once with each executor.
+processes to every endpoint matched. Realtime runs once with each executor; latency is
+from a node's publish call to the receiver's callback (uav_sim.latency), for either.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ def realtime_rows(config: Path) -> list[str]:
             p = r.get("period_ms")
             per = f"{p['mean']:.2f} / {p['std']:.2f} / {p['p99']:.2f} / {p['max']:.1f}" if p else "-"
             lat = r.get("latency_ms")
-            lat_s = f"{lat['p50']:.2f} / {lat['p99']:.2f}" if lat else "n/a (no message info)"
+            lat_s = f"{lat['p50']:.2f} / {lat['p99']:.2f}" if lat else "-"
             cpu = (r.get("mission_cpu_s") or float("nan")) / max(wall, 1e-9)
             rows.append(f"| {executor} | {r['node']} | {per} | {r.get('missed_periods', '-')} | {lat_s} | {cpu:.2f} |")
     return rows

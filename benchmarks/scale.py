@@ -102,47 +102,68 @@ def graph_rows(ns: list[int], packs: list, folder: Path, floor_s: float) -> list
     return rows
 
 
-def realtime_rows(ns: list[int], packs: list, folder: Path) -> list[str]:
-    """100 Hz on the wall clock: timer periods, missed periods, latency, CPU and memory per node."""
+def realtime_rows(ns: list[int], packs: list, folder: Path, repeat: int) -> list[str]:
+    """100 Hz on the wall clock: timer periods, missed periods, latency, CPU and memory per
+    node; each configuration `repeat` times (missed periods vary from run to run)."""
     from uav_sim.variants import load_variant
 
-    rows = ["| N | executor | UAV nodes per process | missed periods | period p99 (ms, median / worst node) "
-            "| latency p50 / p99 (ms, median node) | message age min / p50 / p99 (ms: arrival - the step's due "
-            "time t0 + k dt; min over nodes, p50 / p99 of the median node) "
+    rows = ["| N | executor | UAV nodes per process | runs | missed periods (median run; range) "
+            "| period p99 (ms, median / worst node) | latency p50 / p99 (ms, median node; worst node's p99) "
+            "| message age min / p50 / p99 (ms: arrival - the step's due time t0 + k dt) "
             "| CPU per UAV node (cores) | RSS per process (MB) | recorded |",
-            "|---|---|---|---|---|---|---|---|---|---|"]
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
     for n in ns:
         s, _ = load_variant(scenario_file(n, folder), "ref_pd")
         for executor in EXECUTORS:
             for per in packs:
-                try:
-                    out = _run(s, "realtime", per, executor)
-                except Exception as exc:
-                    rows.append(f"| {n} | {executor} | {per} | failed: {str(exc)[:90]} | | | | | | |")
-                    FIGURES["realtime"][f"{n}/{executor}/{per}"] = {"failed": str(exc)[:90]}
+                runs, failed = [], None
+                for _ in range(repeat):
+                    try:
+                        runs.append(_realtime_figures(_run(s, "realtime", per, executor), s))
+                    except Exception as exc:
+                        failed = str(exc)[:90]
+                key = f"{n}/{executor}/{per}"
+                if not runs:
+                    rows.append(f"| {n} | {executor} | {per} | 0 of {repeat} | failed: {failed} | | | | | | |")
+                    FIGURES["realtime"][key] = {"failed": failed}
                     continue
-                reps = [r for r in out["reports"] if r.get("role") in ("uav", "leader")]
-                missed = sum(r.get("missed_periods", 0) for r in reps)
-                p99 = [r["period_ms"]["p99"] for r in reps if r.get("period_ms")]
-                lat = [r["latency_ms"] for r in reps if r.get("latency_ms")]
-                med = {q: statistics.median(x[q] for x in lat) for q in ("p50", "p99")} if lat else None
-                lat_s = f"{med['p50']:.2f} / {med['p99']:.2f}" if med else "n/a (no message info)"
-                ages = [r["message_age_ms"] for r in reps if r.get("message_age_ms")]
-                age = {q: statistics.median(x[q] for x in ages) for q in ("p50", "p99")} if ages else None
-                age_s = (f"{min(x['min'] for x in ages):.2f} / {age['p50']:.2f} / {age['p99']:.2f}"
-                         if age else "-")
-                wall = out["timing"]["mission_wall_s"]
-                cpu = statistics.median((r.get("mission_cpu_s") or 0) / max(1, r.get("process_nodes", 1)) / wall
-                                        for r in reps if r.get("role") == "uav")
-                rss = statistics.median(r.get("process_max_rss_mb", float("nan")) for r in out["reports"])
-                FIGURES["realtime"][f"{n}/{executor}/{per}"] = {
-                    "missed_pct": 100 * missed / (len(reps) * s.steps), "period_p99_ms": max(p99),
-                    "latency_p99_ms": med["p99"] if med else None, "age_p99_ms": age["p99"] if age else None,
-                    "recorded_pct": recorded(out, s)}
-                rows.append(f"| {n} | {executor} | {per} | {missed} of {len(reps) * s.steps} "
-                            f"({100 * missed / (len(reps) * s.steps):.1f} %) | {statistics.median(p99):.1f} / "
-                            f"{max(p99):.1f} | {lat_s} | {age_s} | {cpu:.2f} | {rss:.0f} | {recorded(out, s):.1f} % |")
+                runs.sort(key=lambda r: r["missed_pct"])
+                med = runs[(len(runs) - 1) // 2]  # the median run (the lower one of an even count)
+                FIGURES["realtime"][key] = {
+                    "missed_pct": med["missed_pct"],
+                    "missed_pct_range": [runs[0]["missed_pct"], runs[-1]["missed_pct"]],
+                    "period_p99_ms": med["period_worst"], "latency_p99_ms": med["lat"]["p99"],
+                    "latency_p99_ms_worst_node": med["lat_worst"], "age_p99_ms": med["age"]["p99"],
+                    "recorded_pct": min(r["recorded"] for r in runs), "runs": len(runs)}
+                runs_s = f"{len(runs)}" + (f" of {repeat} ({failed})" if failed else "")
+                rows.append(
+                    f"| {n} | {executor} | {per} | {runs_s} | {med['missed']} of {med['planned']} "
+                    f"({med['missed_pct']:.1f} %; {runs[0]['missed_pct']:.1f}-{runs[-1]['missed_pct']:.1f} %) "
+                    f"| {med['period_med']:.1f} / {med['period_worst']:.1f} "
+                    f"| {med['lat']['p50']:.2f} / {med['lat']['p99']:.2f} ({med['lat_worst']:.2f}) "
+                    f"| {med['age_min']:.2f} / {med['age']['p50']:.2f} / {med['age']['p99']:.2f} "
+                    f"| {med['cpu']:.2f} | {med['rss']:.0f} | {min(r['recorded'] for r in runs):.1f} % |")
     return rows
+
+
+def _realtime_figures(out: dict, s) -> dict:
+    """One realtime run's figures; per-node statistics are summarised by the median node."""
+    reps = [r for r in out["reports"] if r.get("role") in ("uav", "leader")]
+    missed = sum(r.get("missed_periods", 0) for r in reps)
+    p99 = [r["period_ms"]["p99"] for r in reps if r.get("period_ms")]
+    lat = [r["latency_ms"] for r in reps if r.get("latency_ms")]
+    ages = [r["message_age_ms"] for r in reps if r.get("message_age_ms")]
+    wall = out["timing"]["mission_wall_s"]
+    return {"missed": missed, "planned": len(reps) * s.steps, "missed_pct": 100 * missed / (len(reps) * s.steps),
+            "period_med": statistics.median(p99), "period_worst": max(p99),
+            "lat": {q: statistics.median(x[q] for x in lat) for q in ("p50", "p99")},
+            "lat_worst": max(x["p99"] for x in lat),
+            "age": {q: statistics.median(x[q] for x in ages) for q in ("p50", "p99")},
+            "age_min": min(x["min"] for x in ages),
+            "cpu": statistics.median((r.get("mission_cpu_s") or 0) / max(1, r.get("process_nodes", 1)) / wall
+                                     for r in reps if r.get("role") == "uav"),
+            "rss": statistics.median(r.get("process_max_rss_mb", float("nan")) for r in out["reports"]),
+            "recorded": recorded(out, s)}
 
 
 def recorded(out: dict, s) -> float:
@@ -186,6 +207,7 @@ def main() -> int:
                     help="UAV nodes per process to compare (all: every node in one process)")
     ap.add_argument("--realtime-n", type=int, nargs="+", default=[6, 24])
     ap.add_argument("--realtime-packs", type=_pack, nargs="+", default=[1, "all"])
+    ap.add_argument("--realtime-repeat", type=int, default=3, help="runs of each realtime configuration")
     ap.add_argument("--recorder-n", type=int, default=48)
     ap.add_argument("--recorder-packs", type=_pack, nargs="+", default=[8, "all"])
     ap.add_argument("--repeat", type=int, default=5)
@@ -200,7 +222,7 @@ def main() -> int:
         FIGURES["pingpong_floor_us"] = floor * 1e6
         engine = engine_rows(args.engine_n, args.repeat, folder)
         graph = graph_rows(args.graph_n, args.packs, folder, floor)
-        realtime = realtime_rows(args.realtime_n, args.realtime_packs, folder)
+        realtime = realtime_rows(args.realtime_n, args.realtime_packs, folder, args.realtime_repeat)
         recorder = recorder_rows(args.recorder_n, args.recorder_packs, folder)
     lines = [f"# Scale ({date.today().isoformat()})", "",
              f"Command: `python benchmarks/scale.py`; {platform.machine()}, Python {platform.python_version()}, "
@@ -208,7 +230,7 @@ def main() -> int:
              "", "## In-process engine (ref_pd)", "", *engine, "",
              f"## Lockstep ROS 2 graph (EventsExecutor); ping-pong floor {floor * 1e6:.0f} us per round trip "
              f"(median of 2,000, same run)", "", *graph, "",
-             "## Realtime 100 Hz (latency needs rclpy's message info: SingleThreadedExecutor only)", "",
+             "## Realtime 100 Hz (latency: a node's publish call to the receiver's callback, any executor)", "",
              *realtime, "", "## Recorder, realtime 100 Hz", "", *recorder]
     publish("\n".join(lines), args.out, FIGURES)
     return 0

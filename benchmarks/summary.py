@@ -77,10 +77,11 @@ def target_rows(scale: dict, qp: dict) -> list[str]:
     row(f"lockstep N = 48, nodes packed ({best[0].split('/')[1] if best else '-'} per process, the best)",
         ">= 1x real time", best[1] if best else None, "{:.2f}x", lambda v: v >= 1)
     for per in ("1", "all"):
-        row(f"realtime 100 Hz N = 24, missed periods (events, {per} per process)", "< 1 %",
+        row(f"realtime 100 Hz N = 24, missed periods (events, {per} per process; median run)", "< 1 %",
             fig("realtime", f"24/events/{per}", "missed_pct"), "{:.1f} %", lambda v: v < 1)
-    row("realtime 100 Hz N = 24, neighbour latency p99 (single executor, 1 per process)", "< 5 ms",
-        fig("realtime", "24/single/1", "latency_p99_ms"), "{:.2f} ms", lambda v: v < 5)
+    for executor, per in (("events", "1"), ("events", "all"), ("single", "1")):
+        row(f"realtime 100 Hz N = 24, neighbour latency p99 ({executor}, {per} per process; median node)",
+            "< 5 ms", fig("realtime", f"24/{executor}/{per}", "latency_p99_ms"), "{:.2f} ms", lambda v: v < 5)
     row("QP p99 per solve, default solver (OSQP)", "< 200 us", qp.get("osqp_p99_us"), "{:.0f} us",
         lambda v: v < 200)
     row("in-process engine N = 96", ">= 10x real time", _get(scale, "engine_rtf", "96"), "{:.0f}x",

@@ -319,7 +319,7 @@ def graph_options(p: argparse.ArgumentParser) -> None:
                    help="DDS discovery range (default localhost, so parallel runs never cross-talk)")
     p.add_argument("--executor", choices=("single", "events"), default="events",
                    help="rclpy executor of the worker processes (default events: the EventsExecutor "
-                        "keeps realtime periods steady; single also measures message latency)")
+                        "keeps realtime periods steady; single: rclpy's SingleThreadedExecutor)")
     p.add_argument("--fault", action="append", metavar="SPEC",
                    help="inject a fault: kill:uav_4@6.0 (SIGKILL at mission time 6 s) or pause:uav_1@6.0+1.0 "
                         "(SIGSTOP for 1 s of wall time); repeatable")
