@@ -148,13 +148,15 @@ def realtime_rows(ns: list[int], packs: list, folder: Path, repeat: int) -> list
 
 def _realtime_figures(out: dict, s) -> dict:
     """One realtime run's figures; per-node statistics are summarised by the median node."""
+    from uav_sim.latency import missed_periods
+
     reps = [r for r in out["reports"] if r.get("role") in ("uav", "leader")]
-    missed = sum(r.get("missed_periods", 0) for r in reps)
+    missed, planned = missed_periods(out["reports"], s.steps)
     p99 = [r["period_ms"]["p99"] for r in reps if r.get("period_ms")]
     lat = [r["latency_ms"] for r in reps if r.get("latency_ms")]
     ages = [r["message_age_ms"] for r in reps if r.get("message_age_ms")]
     wall = out["timing"]["mission_wall_s"]
-    return {"missed": missed, "planned": len(reps) * s.steps, "missed_pct": 100 * missed / (len(reps) * s.steps),
+    return {"missed": missed, "planned": planned, "missed_pct": 100 * missed / planned,
             "period_med": statistics.median(p99), "period_worst": max(p99),
             "lat": {q: statistics.median(x[q] for x in lat) for q in ("p50", "p99")},
             "lat_worst": max(x["p99"] for x in lat),

@@ -185,6 +185,10 @@ def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays, per_proce
         lat = rep["latency_ms"]
         assert lat["n"] == age["n"] and 0.0 <= lat["min"] <= lat["p50"] <= lat["p99"] <= lat["max"], lat
         assert lat["p50"] <= age["p50"] + 0.1, (lat, age)  # publishing comes after the step is due
+    n_paired = sum(r["latency_ms"]["n"] for r in reports if "latency_ms" in r)
+    assert n_paired > 0 and record["latency_p50_ms"] <= record["latency_p99_ms"]  # the mission's, pooled
+    missed = sum(r["missed_periods"] for r in reports if r["role"] in ("uav", "leader"))
+    assert record["missed_periods_pct"] == pytest.approx(100 * missed / (7 * steps))
 
 
 def test_sigint_mid_run_leaves_a_readable_bag(tmp_path):

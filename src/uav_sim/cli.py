@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from uav_msgs_py.topics import RECORDER_NODE
+from uav_sim import latency
 from uav_sim.metrics import METRIC_KEYS
 from uav_sim.scenario import ConfigError
 from uav_sim.tables import comparison_markdown, fmt
@@ -92,6 +93,11 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
                               "tuned": str(tuned_used) if tuned_used else None}
     record.update({k: metrics[k] for k in METRIC_KEYS})
     record["recorded_pct"] = delivery["total_pct"]
+    if args.mode == "realtime":  # how well the wall clock was kept, and how fast messages went
+        missed, planned = latency.missed_periods(out["reports"], scenario.steps)
+        record["missed_periods_pct"] = 100.0 * missed / planned if planned else None
+        lat = out.get("latency_ms") or {}
+        record["latency_p50_ms"], record["latency_p99_ms"] = lat.get("p50"), lat.get("p99")
     if args.delay:
         record["delay_ms"] = args.delay
         record["delay_emulated"] = "receive path"

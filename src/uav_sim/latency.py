@@ -1,4 +1,5 @@
-"""Neighbour-message latency for any executor: publish call to subscriber callback.
+"""Realtime timing of a mission from its nodes' reports: neighbour-message latency for any
+executor (publish call to subscriber callback) and missed periods.
 
 rclpy's message info (DDS source and receive timestamps) is not delivered by the
 EventsExecutor, so the nodes time messages themselves. In realtime mode every node logs,
@@ -52,13 +53,15 @@ def decode(text: str) -> np.ndarray:
     return np.frombuffer(base64.b64decode(text), dtype="<i4").astype(np.int64)
 
 
-def pair(reports: list[dict[str, Any]]) -> None:
+def pair(reports: list[dict[str, Any]]) -> dict[str, float] | None:
     """Replace every report's publish/receive logs by its input latency in ms
-    ({min, p50, p99, max, n}: messages whose publish and receipt were both logged)."""
+    ({min, p50, p99, max, n}: messages whose publish and receipt were both logged), and
+    return the same over every message of the mission (None without logs: lockstep)."""
     published: dict[str, np.ndarray] = {}
     for rep in reports:
         for topic, text in (rep.pop("published_us", None) or {}).items():
             published[topic] = decode(text)
+    pooled = []
     for rep in reports:
         received = rep.pop("received_us", None)
         if not received:
@@ -66,8 +69,21 @@ def pair(reports: list[dict[str, Any]]) -> None:
         lat = [_latencies(decode(text), published.get(topic)) for topic, text in received.items()]
         lat = np.concatenate(lat) / 1e3 if lat else np.empty(0)
         if lat.size:
-            rep["latency_ms"] = {"min": float(lat.min()), "p50": float(np.percentile(lat, 50)),
-                                 "p99": float(np.percentile(lat, 99)), "max": float(lat.max()), "n": int(lat.size)}
+            rep["latency_ms"] = _stats(lat)
+            pooled.append(lat)
+    return _stats(np.concatenate(pooled)) if pooled else None
+
+
+def missed_periods(reports: list[dict[str, Any]], steps: int) -> tuple[int, int]:
+    """Realtime: (periods the mission nodes missed, periods they had): a step run late,
+    in a catch-up, is a missed period."""
+    mission = [r for r in reports if r.get("role") in ("uav", "leader")]
+    return sum(r.get("missed_periods", 0) for r in mission), len(mission) * steps
+
+
+def _stats(lat: np.ndarray) -> dict[str, float]:
+    return {"min": float(lat.min()), "p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)),
+            "max": float(lat.max()), "n": int(lat.size)}
 
 
 def _latencies(rx: np.ndarray, tx: np.ndarray | None) -> np.ndarray:

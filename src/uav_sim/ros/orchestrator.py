@@ -520,11 +520,13 @@ class Mission:
 
     def _reports(self) -> dict[str, Any]:
         reports = [r for w in self.workers for r in w.reports]
-        latency.pair(reports)  # realtime: publish and receive logs -> each node's input latency
+        pooled = latency.pair(reports)  # realtime: publish and receive logs -> input latency
         clock = next((r for r in reports if r.get("role") == "clock"), None)
         if clock and clock.get("stepping_wall_s"):
             self.timing["stepping_wall_s"] = clock["stepping_wall_s"]
         out = {"reports": reports, "timing": dict(self.timing), "faults": list(self.fault_log)}
+        if pooled:
+            out["latency_ms"] = pooled
         if self.net is not None:
             out["loss"] = {"percent": self.loss_pct, **self.net.counters()}
         return out
