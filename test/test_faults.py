@@ -167,7 +167,7 @@ def test_sigkill_of_the_recorder_then_bag_recover_keeps_every_complete_chunk(tmp
     run_dir = tmp_path / "bag.run"
     with domain_id() as domain:
         mission = subprocess.Popen([*CLI, "run", "--config", str(paper), "--mode", "lockstep", "--bag", str(bag),
-                                    "--domain", str(domain), "--bag-split", "1.0"],
+                                    "--domain", str(domain), "--bag-split", "1.0", "--nodes-per-process", "1"],
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
         try:
             deadline = time.monotonic() + 120

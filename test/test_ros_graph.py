@@ -107,11 +107,13 @@ def test_bad_graph_options_exit_2(capsys, tmp_path):
     assert "--nodes-per-process 1" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("variant", ["no_ref", "ref_pd"])
-def test_lockstep_equals_the_engine(capsys, no_strays, variant):
-    """The proof that the graph implements the same algorithm: same trajectories, same metrics."""
+@pytest.mark.parametrize("variant,per_process", [("no_ref", "auto"), ("ref_pd", "auto"), ("ref_pd", "1")])
+def test_lockstep_equals_the_engine(capsys, no_strays, variant, per_process):
+    """The proof that the graph implements the same algorithm: same trajectories, same metrics,
+    with every node in one process (the default) and with a process per node."""
     args = ["duration=5.0"]
-    record = run_graph(capsys, "lockstep", PAPER, variant, no_strays, *sum((["--set", a] for a in args), []))
+    record = run_graph(capsys, "lockstep", PAPER, variant, no_strays, *sum((["--set", a] for a in args), []),
+                       "--nodes-per-process", per_process)
     s, _ = load_variant(PAPER, variant, args)
     engine = run(s, variant)
     bag = read_bag(no_strays)
@@ -131,8 +133,9 @@ def test_nodes_packed_per_process_give_the_same_run(capsys, no_strays):
 
 
 def test_every_node_in_one_process_gives_the_same_run(capsys, no_strays):
-    """--nodes-per-process all: in-process DDS delivery, the same lockstep run, a whole bag."""
-    record = run_graph(capsys, "lockstep", LINE3, "ref_pd", no_strays, "--nodes-per-process", "all")
+    """The default layout (auto, without faults or loss: all): in-process DDS delivery, the
+    same lockstep run, a whole bag."""
+    record = run_graph(capsys, "lockstep", LINE3, "ref_pd", no_strays)
     inproc = run_inproc(str(LINE3), "ref_pd", [], None)
     for key in METRIC_KEYS:
         assert record[key] == pytest.approx(inproc[key], abs=1e-12), key

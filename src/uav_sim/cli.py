@@ -57,6 +57,8 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
     if args.domain is not None and not 0 <= args.domain <= 232:
         raise ConfigError("--domain", "", f"ROS_DOMAIN_ID must be in 0..232, got {args.domain}")
     per = str(args.nodes_per_process)  # compare calls this once per variant: parsed after the first
+    if per == "auto":
+        per = "1" if needs_process_per_node(args) else "all"
     if per != "all" and not (per.isdigit() and int(per) >= 1):
         raise ConfigError("--nodes-per-process", "", f"must be a whole number >= 1 or all, got {per}")
     args.nodes_per_process = per if per == "all" else int(per)
@@ -155,6 +157,14 @@ def recorded_vs_sent(reports: list[dict], scenario: Any, mode: str, killed: set[
     total_sent = sum(v["sent"] for v in known)
     total_pct = 100.0 * sum(v["recorded"] for v in known) / total_sent if total_sent else None
     return {"total_pct": total_pct, "topics": topics}
+
+
+def needs_process_per_node(args: argparse.Namespace) -> bool:
+    """Faults act on whole processes, --loss on the links between them, and a multi-host
+    run places nodes by host: those need one process per node. Anything else runs fastest
+    with every node in one process (Speed in the README: at every N measured)."""
+    return bool(getattr(args, "fault", None) or getattr(args, "loss", None) is not None
+                or getattr(args, "only", None) or getattr(args, "role", None))
 
 
 def multi_host_options(args: argparse.Namespace, scenario: Any) -> set[str] | None:
@@ -316,9 +326,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def graph_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--nodes-per-process", default="1", metavar="K|all",
-                   help="pack K UAV nodes into one process and executor (default 1); all: every node of the "
-                        "mission in one process, the fastest lockstep layout (no faults, no --loss)")
+    p.add_argument("--nodes-per-process", default="auto", metavar="K|all|auto",
+                   help="pack K UAV nodes into one process and executor; all: every node of the mission in "
+                        "one process (Fast DDS delivers in-process: the fastest layout); auto (default): all, "
+                        "or 1 with --fault, --loss, --only or --role, which need a process per node")
     p.add_argument("--domain", type=int, help="ROS_DOMAIN_ID (default: a free one)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing bag of a previous run")
     p.add_argument("--discovery", choices=("localhost", "subnet"), default="localhost",
