@@ -42,6 +42,7 @@ bench: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[ros,dev,bench]"
 	$(PY) benchmarks/engine_speed.py --out benchmarks/results/engine_speed.md
 	$(PY) benchmarks/qp_solvers.py --out benchmarks/results/qp_solvers.md
+	$(PY) benchmarks/message_codec.py --out benchmarks/results/message_codec.md
 	$(PY) benchmarks/graph_speed.py --out benchmarks/results/graph_speed.md
 	$(PY) benchmarks/scale.py --out benchmarks/results/scale.md
 	$(PY) benchmarks/summary.py --out benchmarks/results/BENCHMARKS.md
