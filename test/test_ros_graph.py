@@ -7,6 +7,7 @@ localhost; the `no_strays` fixture kills whatever a failed test left behind.
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -105,6 +106,9 @@ def test_bad_graph_options_exit_2(capsys, tmp_path):
     assert main([*base, "--bag", str(tmp_path / "c"), "--nodes-per-process", "all",
                  "--fault", "kill:uav_2@1.0"]) == 2
     assert "--nodes-per-process 1" in capsys.readouterr().err
+    for bad in ("0", "100"):
+        assert main([*base, "--bag", str(tmp_path / "c"), "--rt-priority", bad]) == 2
+        assert "must be 1..99" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("variant,per_process", [("no_ref", "auto"), ("ref_pd", "auto"), ("ref_pd", "1")])
@@ -192,6 +196,25 @@ def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays, per_proce
     assert n_paired > 0 and record["latency_p50_ms"] <= record["latency_p99_ms"]  # the mission's, pooled
     missed = sum(r["missed_periods"] for r in reports if r["role"] in ("uav", "leader"))
     assert record["missed_periods_pct"] == pytest.approx(100 * missed / (7 * steps))
+
+
+def _may_use_sched_fifo() -> bool:
+    try:
+        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, policy, param)
+        return True
+    except (PermissionError, AttributeError):
+        return False
+
+
+@pytest.mark.skipif(not _may_use_sched_fifo(), reason="SCHED_FIFO needs root or CAP_SYS_NICE on this machine")
+def test_rt_priority_runs_every_node_process_under_sched_fifo(capsys, no_strays):
+    record = run_graph(capsys, "realtime", LINE3, "ref_pd", no_strays, "--rt-priority", "5")
+    assert record["recorded_pct"] == 100.0
+    reports = json.loads(no_strays.with_name("bag.run").joinpath("result.json").read_text())["reports"]
+    assert reports and all(r["process_sched_fifo"] for r in reports)
+    assert os.sched_getscheduler(0) != os.SCHED_FIFO  # the CLI tried it on itself, then changed back
 
 
 def test_sigint_mid_run_leaves_a_readable_bag(tmp_path):

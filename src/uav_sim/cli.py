@@ -75,7 +75,7 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
                       transport=args.transport, split_s=args.bag_split, faults=faults,
                       node_timeout_s=args.node_timeout, delay_ms=args.delay,
                       respawn_after_s=args.respawn_after if args.respawn else None,
-                      loss_pct=loss_options(args, part))
+                      loss_pct=loss_options(args, part), rt_priority=rt_priority_option(args))
     timing = out["timing"]
     if part is not None and RECORDER_NODE not in part:  # the recorder's host scores the bag
         record = {"variant": variant, "mode": args.mode, "scenario": scenario.name, "part": sorted(part),
@@ -157,6 +157,28 @@ def recorded_vs_sent(reports: list[dict], scenario: Any, mode: str, killed: set[
     total_sent = sum(v["sent"] for v in known)
     total_pct = 100.0 * sum(v["recorded"] for v in known) / total_sent if total_sent else None
     return {"total_pct": total_pct, "topics": topics}
+
+
+def rt_priority_option(args: argparse.Namespace) -> int | None:
+    """--rt-priority P: 1..99, and a process allowed to use SCHED_FIFO (root or CAP_SYS_NICE)."""
+    import os
+
+    prio = getattr(args, "rt_priority", None)
+    if prio is None:
+        return None
+    if not hasattr(os, "SCHED_FIFO"):
+        raise ConfigError("--rt-priority", "", "SCHED_FIFO is not available on this system")
+    low, high = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
+    if not low <= prio <= high:
+        raise ConfigError("--rt-priority", "", f"must be {low}..{high}, got {prio}")
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:  # the workers inherit what this process may do: try it here, then change back
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+    except PermissionError:
+        raise ConfigError("--rt-priority", "", "SCHED_FIFO needs root, CAP_SYS_NICE or an RLIMIT_RTPRIO "
+                          f"of at least {prio}") from None
+    os.sched_setscheduler(0, policy, param)
+    return prio
 
 
 def needs_process_per_node(args: argparse.Namespace) -> bool:
@@ -334,6 +356,9 @@ def graph_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--overwrite", action="store_true", help="replace an existing bag of a previous run")
     p.add_argument("--discovery", choices=("localhost", "subnet"), default="localhost",
                    help="DDS discovery range (default localhost, so parallel runs never cross-talk)")
+    p.add_argument("--rt-priority", type=int, metavar="P",
+                   help="run the node processes under SCHED_FIFO at priority P (1..99; root or CAP_SYS_NICE): "
+                        "other processes no longer delay a realtime tick")
     p.add_argument("--executor", choices=("single", "events"), default="events",
                    help="rclpy executor of the worker processes (default events: the EventsExecutor "
                         "keeps realtime periods steady; single: rclpy's SingleThreadedExecutor)")

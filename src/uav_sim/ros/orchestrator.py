@@ -213,8 +213,9 @@ class Mission:
                  discovery_server: str | None = None, start_discovery_server: bool = False,
                  transport: str = "default", split_s: float = 2.0, faults: list | None = None,
                  node_timeout_s: float = 2.0, delay_ms: float = 0.0, respawn_after_s: float | None = None,
-                 loss_pct: int | None = None):
+                 loss_pct: int | None = None, rt_priority: int | None = None):
         self.s, self.mode, self.bag = s, mode, bag
+        self.rt_priority = rt_priority  # SCHED_FIFO priority of the worker processes (None: the default policy)
         self.run_dir = run_directory(bag)
         self.nodes_per_process = nodes_per_process if nodes_per_process == ALL_IN_ONE else max(1, nodes_per_process)
         self.domain, self.discovery, self.executor = domain, discovery, executor
@@ -304,8 +305,9 @@ class Mission:
     def _start_worker(self, nodes: list[str], extra: list[str], suffix: str = "") -> Worker:
         name = ("+".join(nodes) if len(nodes) <= 3 else f"{nodes[0]}..{nodes[-1]}") + suffix
         log = self.run_dir / "logs" / f"{nodes[0]}{suffix.replace(' ', '_')}.log"
+        rt = ["--rt-priority", str(self.rt_priority)] if self.rt_priority else []
         cmd = [sys.executable, "-m", "uav_sim.ros.worker", "--nodes", ",".join(nodes), "--executor", self.executor,
-               *extra, "--ros-args", "--params-file", str(self._params)]
+               *rt, *extra, "--ros-args", "--params-file", str(self._params)]
         if self.net is not None:
             cmd = self.net.wrap(nodes[0], cmd)
         with open(log, "w") as log_file:

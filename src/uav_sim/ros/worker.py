@@ -119,7 +119,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pause-at", type=int, help="fault: SIGSTOP this process before this step ...")
     ap.add_argument("--pause-s", type=float, default=1.0, help="... for this long (the orchestrator resumes it)")
     ap.add_argument("--rejoin-state", help="respawn: JSON file with the vehicle's last recorded state")
+    ap.add_argument("--rt-priority", type=int, help="run under SCHED_FIFO at this priority (the CLI checked it)")
     args = ap.parse_args(own)
+    if args.rt_priority:  # before rclpy.init: the DDS threads it starts inherit the policy
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
 
     rclpy.init(args=["worker", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     from uav_sim.ros.mission_node import MissionNode
@@ -239,7 +242,8 @@ def main(argv: list[str] | None = None) -> int:
         mission_cpu = cpu_marks["done"] - cpu_marks["start"] if {"start", "done"} <= cpu_marks.keys() else None
         for n in nodes:
             emit("report", **n.report(), process_cpu_s=cpu_now(), mission_cpu_s=mission_cpu,
-                 process_nodes=len(nodes), process_max_rss_mb=max_rss_mb())
+                 process_nodes=len(nodes), process_max_rss_mb=max_rss_mb(),
+                 process_sched_fifo=os.sched_getscheduler(0) == os.SCHED_FIFO)
         executor.shutdown(timeout_sec=1.0)
         for n in nodes:
             n.destroy_node()
