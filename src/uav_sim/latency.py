@@ -7,7 +7,8 @@ per topic and step, when it called publish and when an input's callback ran, bot
 microseconds after the step was due (t0 + k dt, on the one host clock). A topic has one
 publisher, so a message is (topic, step), and its latency is receive - publish. The logs
 travel in the nodes' reports as base64 int32 arrays and are paired here, after the run:
-no process needs another's log while it runs. Pure numpy: no ROS.
+no process needs another's log while it runs. A multi-host run pairs what its own host's
+processes sent each other (the hosts' clocks are not one). Pure numpy: no ROS.
 """
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ MISSING = np.iinfo(np.int32).min  # no message for this step
 
 class StepLog:
     """Per topic, microseconds after each step was due, first event per step only.
-    Plain dicts while the mission runs (a numpy scalar write costs ten times more)."""
+    Plain dicts while the mission runs: 76 ns a mark, against 870 ns writing numpy scalars."""
 
     def __init__(self, steps: int):
         self.steps = steps
