@@ -40,7 +40,7 @@ def per_call_us(fn, calls: int, repeat: int) -> float:
 
 
 def cases():
-    """(message, our encode, our decode, our reader or None, rclpy encode, rclpy decode)."""
+    """(message, our encode, our decode, our reader, rclpy encode, rclpy decode); None: not done."""
     from nav_msgs.msg import Odometry
 
     rng = np.random.default_rng(0)
@@ -65,6 +65,22 @@ def cases():
     yield ("Odometry, state", lambda: odometry.encode(10_000_000, state), lambda: cdr.decode_odometry(o_bytes), None,
            lambda: serialize_message(convert.fill_odometry(o_msg, 10_000_000, state)),
            lambda: convert.odometry_to_state(deserialize_message(o_bytes, Odometry)))
+    values = [(f"received /uav_{i}/consensus", str(1000 + i)) for i in range(24)]
+    yield ("DiagnosticArray, 24 key-values (written only)",
+           lambda: cdr.encode_diagnostics(10_000_000, "uav_3", 0, "ok", values), None, None,
+           lambda: serialize_message(_diagnostics(values)), None)
+
+
+def _diagnostics(values):
+    """What the nodes built before cdr.encode_diagnostics: rclpy's message objects."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    status = DiagnosticStatus(name="uav_3", hardware_id="uav_3", level=DiagnosticStatus.OK, message="ok",
+                              values=[KeyValue(key=k, value=v) for k, v in values])
+    msg = DiagnosticArray(status=[status])
+    convert.set_stamp(msg.header.stamp, 10_000_000)
+    msg.header.frame_id = "uav_3"
+    return msg
 
 
 def main() -> int:
@@ -75,11 +91,10 @@ def main() -> int:
     args = ap.parse_args()
     rows = ["| message | encode: ours / rclpy (us) | decode: ours field by field / VectorReader / rclpy (us) |",
             "|---|---|---|"]
-    for name, enc, dec, reader, ros_enc, ros_dec in cases():
-        us = [per_call_us(f, args.calls, args.repeat) for f in (enc, ros_enc, dec)]
-        read_us = f"{per_call_us(reader, args.calls, args.repeat):.2f}" if reader else "-"
-        ros_dec_us = per_call_us(ros_dec, args.calls, args.repeat)
-        rows.append(f"| {name} | {us[0]:.2f} / {us[1]:.2f} | {us[2]:.2f} / {read_us} / {ros_dec_us:.2f} |")
+    for name, *fns in cases():
+        enc, dec, reader, ros_enc, ros_dec = (f"{per_call_us(f, args.calls, args.repeat):.2f}" if f else "-"
+                                              for f in fns)
+        rows.append(f"| {name} | {enc} / {ros_enc} | {dec} / {reader} / {ros_dec} |")
     text = "\n".join([f"# Message codec ({date.today().isoformat()})", "",
                       f"Command: `python benchmarks/message_codec.py --calls {args.calls} --repeat {args.repeat}`; "
                       f"{platform.machine()}, Python {platform.python_version()}; medians of {args.repeat} batches "

@@ -149,3 +149,24 @@ def test_a_vector_reader_decodes_as_field_by_field_whatever_the_bytes_change():
                 read(bad)
         else:
             assert read(bad) == want
+
+
+def test_diagnostics_bytes_are_rclpys_with_the_padding_zeroed():
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    diag = "diagnostic_msgs/msg/DiagnosticArray"
+    for level, message, values in [(0, "ok", []), (1, "2 rejected, 1 topics with extra publishers",
+                                                    [("received /uav_2/consensus", "1201"),
+                                                     ("rejected /uav_2/consensus non_finite", "2"), ("é", "")])]:
+        status = DiagnosticStatus(name="uav_12", hardware_id="uav_12", level=bytes([level]), message=message,
+                                  values=[KeyValue(key=k, value=v) for k, v in values])
+        msg = DiagnosticArray(status=[status])
+        convert.set_stamp(msg.header.stamp, 98_760_000_000)
+        msg.header.frame_id = "uav_12"
+        ours = cdr.encode_diagnostics(98_760_000_000, "uav_12", level, message, values)
+        ros = serialize_message(msg)
+        assert len(ours) == len(ros)
+        assert ours == bytes(TYPES.serialize_cdr(TYPES.deserialize_cdr(ros, diag), diag))  # rclpy's padding is garbage
+        back = deserialize_message(ours, DiagnosticArray)
+        assert back.status[0].level == bytes([level]) and back.status[0].message == message
+        assert [(kv.key, kv.value) for kv in back.status[0].values] == values

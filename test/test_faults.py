@@ -89,8 +89,11 @@ def impostor():
 
 def test_bad_messages_are_dropped_counted_and_change_nothing(impostor, tmp_path):
     bag = tmp_path / "bag"
+    # one process per node: the mission steps for about 4 s, time enough for the impostor's
+    # endpoints to be discovered (all in one process it stepped in 1.6 s, and a hearer
+    # sometimes saw none of its messages)
     r = subprocess.run([*CLI, "run", "--config", str(PAPER), "--mode", "lockstep", "--variant", "ref_pd",
-                        "--bag", str(bag), "--domain", str(impostor), "--json"],
+                        "--bag", str(bag), "--domain", str(impostor), "--json", "--nodes-per-process", "1"],
                        capture_output=True, text=True, timeout=300)
     try:
         assert r.returncode == 0, r.stderr[-800:]

@@ -321,6 +321,24 @@ def pack_stamp(buf: bytearray, offset: int, t_ns: int) -> None:
     _STAMP["<"].pack_into(buf, offset, *divmod(int(t_ns), NS))
 
 
+def encode_diagnostics(t_ns: int, node: str, level: int, message: str, values: list[tuple[str, str]]) -> bytes:
+    """diagnostic_msgs/DiagnosticArray of one node's one DiagnosticStatus (name = hardware_id
+    = frame_id = node), without building rclpy's message objects (29 us against 46 us with
+    24 key-values, benchmarks/message_codec.py)."""
+    lay = Layout()
+    _header(lay, node)
+    pack_stamp(lay.buf, _ORIGIN, t_ns)
+    lay.u32(1)  # one status
+    lay.buf.append(level)  # byte, no alignment
+    for text in (node, message, node):  # name, message, hardware_id
+        lay.string(text)
+    lay.u32(len(values))
+    for key, value in values:
+        lay.string(key)
+        lay.string(value)
+    return bytes(lay.buf)
+
+
 def encode_clock(t_ns: int) -> bytes:
     """rosgraph_msgs/Clock."""
     return ENCAPSULATION_LE + _STAMP["<"].pack(*divmod(int(t_ns), NS))

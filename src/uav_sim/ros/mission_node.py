@@ -17,6 +17,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
@@ -47,6 +48,7 @@ def parse_dropped(msg: Any) -> tuple[int, set[str]]:
     return int(doc["k"]), set(doc["nodes"])
 
 
+DIAGNOSTIC_OK, DIAGNOSTIC_WARN = ord(DiagnosticStatus.OK), ord(DiagnosticStatus.WARN)  # byte constants
 STALE_STEPS = 50  # realtime: a neighbour silent this many steps (0.5 s at 100 Hz) is left out until it returns
 
 
@@ -388,8 +390,6 @@ class MissionNode(Node):
         /diagnostics (and the bag)."""
         if not diagnostics_step(k, self.steps, self._diagnostics_phase):
             return
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
         for topic, sub in self._input_subs.items():
             extra = sub.get_publisher_count() - 1
             if extra > 0 and self.extra_publishers.get(topic) != extra:
@@ -398,21 +398,15 @@ class MissionNode(Node):
             if extra > 0:
                 self.extra_publishers[topic] = extra
         rejected = sum(sum(r.values()) for r in self.rejected.values())
-        status = DiagnosticStatus(name=self.get_name(), hardware_id=self.get_name())
         warn = rejected or self.extra_publishers
-        status.level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
-        status.message = (f"{rejected} rejected, {len(self.extra_publishers)} topics with extra publishers"
-                          if warn else "ok")
-        values = [KeyValue(key=f"received {t}", value=str(n)) for t, n in sorted(self.received.items())]
-        values += [KeyValue(key=f"rejected {t} {r}", value=str(n))
+        message = f"{rejected} rejected, {len(self.extra_publishers)} topics with extra publishers" if warn else "ok"
+        values = [(f"received {t}", str(n)) for t, n in sorted(self.received.items())]
+        values += [(f"rejected {t} {r}", str(n))
                    for t, reasons in sorted(self.rejected.items()) for r, n in sorted(reasons.items())]
-        values += [KeyValue(key=f"extra_publishers {t}", value=str(n))
-                   for t, n in sorted(self.extra_publishers.items())]
-        status.values = values
-        msg = DiagnosticArray(status=[status])
-        convert.set_stamp(msg.header.stamp, k * self.dt_ns)
-        msg.header.frame_id = self.get_name()
-        self.publish(self.pub_diagnostics, msg)
+        values += [(f"extra_publishers {t}", str(n)) for t, n in sorted(self.extra_publishers.items())]
+        level = DIAGNOSTIC_WARN if warn else DIAGNOSTIC_OK
+        self.publish(self.pub_diagnostics, cdr.encode_diagnostics(k * self.dt_ns, self.get_name(), level, message,
+                                                                  values))
 
     def compute(self, k: int, inputs: dict[str, tuple]) -> None:  # pragma: no cover - abstract
         """Step k from {topic: (step of the message, payload)}: step k-1 in lockstep, the
