@@ -21,7 +21,7 @@ from conftest import CONFIG, alive
 from uav_msgs_py.qos import history_depth
 from uav_msgs_py.topics import all_topics, expected_messages
 from uav_sim.bagio import read_bag, score_bag
-from uav_sim.cli import main, run_inproc
+from uav_sim.cli import main, run_inproc, sched_fifo_allowed
 from uav_sim.engine import run
 from uav_sim.metrics import METRIC_KEYS
 from uav_sim.variants import load_variant
@@ -198,17 +198,8 @@ def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays, per_proce
     assert record["missed_periods_pct"] == pytest.approx(100 * missed / (7 * steps))
 
 
-def _may_use_sched_fifo() -> bool:
-    try:
-        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
-        os.sched_setscheduler(0, policy, param)
-        return True
-    except (PermissionError, AttributeError):
-        return False
-
-
-@pytest.mark.skipif(not _may_use_sched_fifo(), reason="SCHED_FIFO needs root or CAP_SYS_NICE on this machine")
+@pytest.mark.skipif(not hasattr(os, "SCHED_FIFO") or not sched_fifo_allowed(5),
+                    reason="SCHED_FIFO needs root or CAP_SYS_NICE on this machine")
 def test_rt_priority_runs_every_node_process_under_sched_fifo(capsys, no_strays):
     record = run_graph(capsys, "realtime", LINE3, "ref_pd", no_strays, "--rt-priority", "5")
     assert record["recorded_pct"] == 100.0

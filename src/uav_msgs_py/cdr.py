@@ -323,8 +323,8 @@ def pack_stamp(buf: bytearray, offset: int, t_ns: int) -> None:
 
 def encode_diagnostics(t_ns: int, node: str, level: int, message: str, values: list[tuple[str, str]]) -> bytes:
     """diagnostic_msgs/DiagnosticArray of one node's one DiagnosticStatus (name = hardware_id
-    = frame_id = node), without building rclpy's message objects (29 us against 46 us with
-    24 key-values, benchmarks/message_codec.py)."""
+    = frame_id = node), without building rclpy's message objects (26 us against 42 us with
+    24 key-values in benchmarks/results/message_codec.md)."""
     lay = Layout()
     _header(lay, node)
     pack_stamp(lay.buf, _ORIGIN, t_ns)

@@ -171,14 +171,24 @@ def rt_priority_option(args: argparse.Namespace) -> int | None:
     low, high = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
     if not low <= prio <= high:
         raise ConfigError("--rt-priority", "", f"must be {low}..{high}, got {prio}")
+    if not sched_fifo_allowed(prio):
+        raise ConfigError("--rt-priority", "", "SCHED_FIFO needs root, CAP_SYS_NICE or an RLIMIT_RTPRIO "
+                          f"of at least {prio}")
+    return prio
+
+
+def sched_fifo_allowed(prio: int) -> bool:
+    """Whether this process (and so the workers it starts) may run under SCHED_FIFO at
+    `prio`: tried here, then changed back."""
+    import os
+
     policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
-    try:  # the workers inherit what this process may do: try it here, then change back
+    try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
     except PermissionError:
-        raise ConfigError("--rt-priority", "", "SCHED_FIFO needs root, CAP_SYS_NICE or an RLIMIT_RTPRIO "
-                          f"of at least {prio}") from None
+        return False
     os.sched_setscheduler(0, policy, param)
-    return prio
+    return True
 
 
 def needs_process_per_node(args: argparse.Namespace) -> bool:

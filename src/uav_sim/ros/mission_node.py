@@ -121,8 +121,7 @@ class MissionNode(Node):
     def publish(self, pub, msg) -> None:
         topic = self._mission_pubs[pub]
         if self.t0_wall is not None and topic != DIAGNOSTICS:
-            k = self._publishing_step
-            self.published_us.mark(topic, k, (time.time_ns() - self._t0_wall_ns - k * self.dt_ns) // 1000)
+            self.published_us.mark(topic, self._publishing_step, self._us_after_due(self._publishing_step))
         pub.publish(msg)
         self.sent[topic] += 1
 
@@ -157,6 +156,10 @@ class MissionNode(Node):
             return 2
         return int((time.time() - self.t0_wall) / self.scenario.dt) + 2
 
+    def _us_after_due(self, step: int) -> int:
+        """realtime: microseconds from the wall time step was due (t0 + k dt) to now."""
+        return (time.time_ns() - self._t0_wall_ns - step * self.dt_ns) // 1000
+
     def _on_input(self, topic: str, msg: Any) -> None:
         if self.receive_delay_s > 0:  # held back, then handled as if it had just arrived
             self._delayed.append((time.monotonic() + self.receive_delay_s, topic, msg))
@@ -183,7 +186,7 @@ class MissionNode(Node):
             return
         self.received[topic] += 1
         if self.t0_wall is not None:  # realtime: how old the value is when it arrives
-            self.received_us.mark(topic, step, (time.time_ns() - self._t0_wall_ns - step * self.dt_ns) // 1000)
+            self.received_us.mark(topic, step, self._us_after_due(step))
         if self.mode == "lockstep":
             box = self._inbox.get(topic)
             (box if box is not None else self._parked[topic])[step] = payload
