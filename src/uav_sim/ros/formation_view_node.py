@@ -10,7 +10,6 @@ messages it needs only every MARKER_EVERY-th of.
 
 from __future__ import annotations
 
-from collections import defaultdict
 from collections.abc import Callable
 from typing import Any
 
@@ -25,6 +24,7 @@ from uav_sim.metrics import adjacent_pairs
 from uav_sim.plan import expected_subscribers, mission_plan
 from uav_sim.ros.node_params import mission_parameters
 from uav_sim.ros.qos_profiles import profile_for
+from uav_sim.view_steps import StepAssembler
 
 
 class FormationViewNode(Node):
@@ -39,18 +39,17 @@ class FormationViewNode(Node):
                                              axis_length=float(max(0.5, np.abs(s.formation).max())))
         self.pub = self.create_publisher(MarkerArray, MARKERS, profile_for(MARKERS, s.steps))
         self._expected = expected_subscribers(mission_plan(s, self.mode)).get(MARKERS, 0)
-        self._pending: dict[int, dict] = defaultdict(dict)
         #: topic -> handler of its serialized messages (the recorder calls them: attach_to)
         self.handlers: dict[str, Callable[[bytes], None]] = {}
+        keys = []
         for i in range(s.n):
-            self._listen(uav_topic(i, "state"), ("pos", i), lambda d: cdr.decode_odometry(d)[1][:3])
-            self._listen(uav_topic(i, "desired"), ("des", i), lambda d: cdr.decode_point(d)[1])
-        self._listen(LEADER_REFERENCE, ("ref", 0), lambda d: cdr.decode_vector(d)[1])
-        self._needed = 2 * s.n + 1
-        self._last: dict[tuple, Any] = {}
-        self._newest: dict[tuple, int] = {}  # step of the newest message of each key
-        self._gone: set[tuple] = set()  # keys of dropped UAVs: drawn where they were last seen
-        self._stale_at: tuple = (None, set())  # ((newest step, len(_gone)), the keys gone then)
+            keys += [self._listen(uav_topic(i, "state"), ("pos", i), lambda d: cdr.decode_odometry(d)[1][:3]),
+                     self._listen(uav_topic(i, "desired"), ("des", i), lambda d: cdr.decode_point(d)[1])]
+        keys.append(self._listen(LEADER_REFERENCE, ("ref", 0), lambda d: cdr.decode_vector(d)[1]))
+        from uav_sim.ros.mission_node import STALE_STEPS
+
+        # realtime has no clock to drop a dead UAV: one silent for STALE_STEPS is drawn where it was
+        self.steps = StepAssembler(keys, MARKER_EVERY, STALE_STEPS if self.mode == "realtime" else None)
         self.sent = 0
         if self.mode == "lockstep":
             from std_msgs.msg import String
@@ -64,40 +63,16 @@ class FormationViewNode(Node):
         from uav_sim.ros.mission_node import parse_dropped
 
         _, nodes = parse_dropped(msg)
-        for i in range(self.scenario.n):
-            if uav_name(i) in nodes:
-                self._gone |= {("pos", i), ("des", i)}
-        gone = self._gone_now()
-        for k in sorted(self._pending):
-            self._try(k, gone)
-
-    def _gone_now(self) -> set[tuple]:
-        """Keys drawn from their last value: dropped UAVs and, in realtime, UAVs silent for
-        STALE_STEPS behind the newest step heard (a UAV that died). Made once per newest step."""
-        if self.mode != "realtime" or not self._newest:
-            return self._gone
-        from uav_sim.ros.mission_node import STALE_STEPS
-
-        newest = max(self._newest.values())
-        if self._stale_at[0] != (newest, len(self._gone)):
-            stale = {key for key, k in self._newest.items() if newest - k > STALE_STEPS}
-            self._stale_at = ((newest, len(self._gone)), self._gone | stale)
-        return self._stale_at[1]
-
-    def _try(self, k: int, gone: set[tuple]) -> None:
-        got = self._pending.get(k, {})
-        if len(got) + len(gone) < self._needed:  # most calls: the step still lacks messages
-            return
-        if len(set(got) | gone) >= self._needed and all(key in got or key in self._last for key in gone):
-            self._publish(k, {**{key: self._last[key] for key in gone if key not in got}, **self._pending.pop(k)})
+        gone = [key for i in range(self.scenario.n) if uav_name(i) in nodes for key in (("pos", i), ("des", i))]
+        self._publish(self.steps.drop(gone))
 
     def attach_to(self, recorder: Any) -> None:
         """Read the messages `recorder` records (both nodes live in one process)."""
         for topic, handler in self.handlers.items():
             recorder.taps[topic] = handler
 
-    def _listen(self, topic: str, key: tuple, parse) -> None:
-        def callback(data, key=key, parse=parse):  # serialized: most steps need only the stamp
+    def _listen(self, topic: str, key: tuple, parse: Callable[[bytes], Any]) -> tuple:
+        def callback(data: bytes) -> None:  # serialized: most steps need only the stamp
             try:
                 k = cdr.stamp_ns(data) // self.dt_ns
                 if k % MARKER_EVERY:
@@ -105,20 +80,17 @@ class FormationViewNode(Node):
                 value = parse(data)
             except cdr.CdrError:
                 return  # malformed: the step is drawn from the last good value
-            self._pending[k][key] = value
-            self._last[key] = value
-            self._newest[key] = max(k, self._newest.get(key, k))
-            gone = self._gone_now()
-            for step in sorted(s for s in self._pending if s <= k):
-                self._try(step, gone)
+            self._publish(self.steps.add(key, k, value))
         self.handlers[topic] = callback
+        return key
 
-    def _publish(self, k: int, got: dict) -> None:
+    def _publish(self, whole: list[tuple[int, dict]]) -> None:
         n = self.scenario.n
-        pos = np.array([got[("pos", i)] for i in range(n)])
-        des = np.array([got[("des", i)] for i in range(n)])
-        self.pub.publish(self.writer.encode(k * self.dt_ns, pos, des, got[("ref", 0)]))
-        self.sent += 1
+        for k, got in whole:
+            pos = np.array([got[("pos", i)] for i in range(n)])
+            des = np.array([got[("des", i)] for i in range(n)])
+            self.pub.publish(self.writer.encode(k * self.dt_ns, pos, des, got[("ref", 0)]))
+            self.sent += 1
 
     def matched(self) -> bool:
         return self.pub.get_subscription_count() >= self._expected
