@@ -93,6 +93,19 @@ def target_rows(scale: dict, qp: dict) -> list[str]:
     return rows
 
 
+def floor_rows(floor: dict) -> list[str]:
+    """Lockstep all in one process against the in-process message floor (delivery_floor.py)."""
+    steps = floor.get("steps") or {}
+    if not steps:
+        return []
+    return ["", "Lockstep with every node in one process, against the least rclpy and Fast DDS charge for "
+            "the step's messages with callbacks that do nothing ([delivery_floor.md](delivery_floor.md), "
+            "measured side by side in one run):", "",
+            "| N | floor (ms a step) | measured (ms a step) | measured / floor |", "|---|---|---|---|",
+            *(f"| {n} | {v['floor_ms']:.2f} | {v['measured_ms']:.2f} | {v['measured_ms'] / v['floor_ms']:.1f}x |"
+              for n, v in sorted(steps.items(), key=lambda kv: int(kv[0])))]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--results", default=str(ROOT / "benchmarks" / "results"))
@@ -101,13 +114,15 @@ def main() -> int:
     res = Path(args.results)
     scale = json.loads((res / "scale.json").read_text()) if (res / "scale.json").exists() else {}
     qp = json.loads((res / "qp_solvers.json").read_text()) if (res / "qp_solvers.json").exists() else {}
+    floor = json.loads((res / "delivery_floor.json").read_text()) if (res / "delivery_floor.json").exists() else {}
     lines = [f"# Benchmarks ({date.today().isoformat()})", "", f"Machine: {machine()}.", "",
              "Made by `make bench` (about 30 min on 2 cores). Targets of issue 8; the figures come from "
              "[scale.md](scale.md) (engine, lockstep graph, realtime, recorder; ping-pong floor "
              f"{scale.get('pingpong_floor_us', float('nan')):.0f} us per round trip in the same run) and "
              "[qp_solvers.md](qp_solvers.md); [engine_speed.md](engine_speed.md) and "
              "[graph_speed.md](graph_speed.md) have the per-variant and per-node detail.", "",
-             "| figure | target | measured | met |", "|---|---|---|---|", *target_rows(scale, qp)]
+             "| figure | target | measured | met |", "|---|---|---|---|", *target_rows(scale, qp),
+             *floor_rows(floor)]
     publish("\n".join(lines), args.out)
     return 0
 
