@@ -89,3 +89,16 @@ def test_topic_names_and_qos():
     assert profile_for(CLOCK, 1200).depth == 1201 and qos_for(CLOCK, 1200).reliability == "reliable"
     with pytest.raises(KeyError):
         uav_topic(0, "battery")
+
+
+def test_control_topics_are_transient_local_whatever_the_mission_length():
+    """The clock's drops and a partial run's announcements reach nodes that join late."""
+    from uav_msgs_py.topics import DROPPED, PARTS
+
+    for topic in (DROPPED, PARTS):
+        for steps in (None, 50, 10**6):
+            spec = qos_for(topic, steps)
+            assert (spec.reliability, spec.durability) == ("reliable", "transient_local"), (topic, steps)
+        p = profile_for(topic)
+        assert (p.reliability.name, p.durability.name) == ("RELIABLE", "TRANSIENT_LOCAL")
+    assert qos_for(DROPPED).depth == 10 and qos_for(PARTS).depth == 100

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-from uav_msgs_py.topics import CLOCK
+from uav_msgs_py.topics import CLOCK, DROPPED, PARTS
 
 DATA_DEPTH = 1000
 MAX_DEPTH = 10_000  # 100 s at 100 Hz; a recorder further behind than this can still lose samples
@@ -34,6 +34,9 @@ class QosSpec:
 
 DATA_QOS = QosSpec("keep_last", DATA_DEPTH, "reliable", "volatile")
 CLOCK_QOS = QosSpec("keep_last", DATA_DEPTH, "reliable", "volatile")
+# control topics (a few messages a mission): transient-local, so a late joiner hears them
+CONTROL_QOS = {DROPPED: QosSpec("keep_last", 10, "reliable", "transient_local"),
+               PARTS: QosSpec("keep_last", 100, "reliable", "transient_local")}
 
 
 def history_depth(steps: int) -> int:
@@ -43,6 +46,8 @@ def history_depth(steps: int) -> int:
 
 def qos_for(topic: str, steps: int | None = None) -> QosSpec:
     """The QoS of a project topic (of a mission of `steps` steps; None: the default depth)."""
+    if topic in CONTROL_QOS:
+        return CONTROL_QOS[topic]
     spec = CLOCK_QOS if topic == CLOCK else DATA_QOS
     if steps is None:
         return spec

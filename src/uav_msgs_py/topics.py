@@ -33,6 +33,7 @@ CLOCK = "/clock"
 # hidden (a '_' name part): lockstep back-pressure, the last step the recorder holds on every topic
 RECORDER_PROGRESS = "/_recorder/progress"
 DROPPED = "/_clock/dropped"  # lockstep: the nodes the clock gave up on (std_msgs/String, JSON)
+PARTS = "/_mission/parts"  # a mission run in parts: each orchestrator announces its state (String, JSON)
 # the clock runs at most this far ahead of the recorder: well inside the history depth of 1000, and
 # small, because what a crashing node sent but the recorder had not yet received is lost with it
 RECORDER_LAG_STEPS = 25

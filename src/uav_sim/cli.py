@@ -135,7 +135,7 @@ def recorded_vs_sent(reports: list[dict], scenario: Any, mode: str, killed: set[
     killed: nodes a fault killed. Their process reports nothing, so what they sent is
     unknown (a respawned process reports only its own part): no ratio for their topics.
     """
-    from uav_msgs_py.topics import all_topics, expected_sender
+    from uav_msgs_py.topics import DIAGNOSTICS, all_topics, expected_sender
 
     sent: dict[str, int] = {}
     recorded: dict[str, int] = {}
@@ -151,8 +151,8 @@ def recorded_vs_sent(reports: list[dict], scenario: Any, mode: str, killed: set[
         v["pct"] = 100.0 * v["recorded"] / v["sent"] if v["sent"] and expected_sender(t) not in killed else None
     # a node killed by a fault reports nothing: its topics have no sent count and stay out, and
     # so does /diagnostics, which holds its messages too
-    if (killed or any(v["recorded"] and not v["sent"] for v in topics.values())) and "/diagnostics" in topics:
-        topics["/diagnostics"]["pct"] = None
+    if (killed or any(v["recorded"] and not v["sent"] for v in topics.values())) and DIAGNOSTICS in topics:
+        topics[DIAGNOSTICS]["pct"] = None
     known = [v for v in topics.values() if v["sent"] and v["pct"] is not None]
     total_sent = sum(v["sent"] for v in known)
     total_pct = 100.0 * sum(v["recorded"] for v in known) / total_sent if total_sent else None

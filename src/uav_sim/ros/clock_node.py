@@ -60,12 +60,10 @@ class ClockNode(Node):
         self.rejoin_at = rejoin_schedule(self)
         self.ready_rejoiners: set[str] = set()
         self.rejoined: dict[str, int] = {}
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import String
 
         self._String = String
-        self.pub_dropped = self.create_publisher(String, DROPPED, QoSProfile(
-            depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.pub_dropped = self.create_publisher(String, DROPPED, profile_for(DROPPED))
         self._last_progress = time.monotonic()
         self.create_timer(0.25, self._watchdog)
         self._seen: dict[int, set[str]] = defaultdict(set)

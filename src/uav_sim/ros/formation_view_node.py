@@ -55,9 +55,8 @@ class FormationViewNode(Node):
             from std_msgs.msg import String
 
             from uav_msgs_py.topics import DROPPED
-            from uav_sim.ros.mission_node import dropped_qos
 
-            self.create_subscription(String, DROPPED, self._on_dropped, dropped_qos())
+            self.create_subscription(String, DROPPED, self._on_dropped, profile_for(DROPPED))
 
     def _on_dropped(self, msg: Any) -> None:
         from uav_sim.ros.mission_node import parse_dropped

@@ -34,13 +34,6 @@ from uav_sim.ros.qos_profiles import profile_for
 Parser = Callable[[bytes], tuple[bytes, tuple | str]]
 
 
-def dropped_qos():
-    """QoS of /_clock/dropped: reliable and transient-local, so late joiners learn the drops."""
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
 def parse_dropped(msg: Any) -> tuple[int, set[str]]:
     import json
 
@@ -106,7 +99,7 @@ class MissionNode(Node):
         if self.mode == "lockstep":
             self._mission_subs.append(self.create_subscription(Clock, CLOCK, self._on_clock,
                                                                profile_for(CLOCK, self.steps), raw=True))
-            self.create_subscription(String, DROPPED, self._on_dropped, dropped_qos())
+            self.create_subscription(String, DROPPED, self._on_dropped, profile_for(DROPPED))
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.pub_diagnostics = self.output(DiagnosticArray, DIAGNOSTICS)

@@ -16,7 +16,6 @@ import socket
 import time
 from typing import Any
 
-PARTS_TOPIC = "/_mission/parts"
 START_MARGIN_S = 1.0
 
 
@@ -32,8 +31,10 @@ class PartCoordinator:
                 os.environ.pop(key, None)
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import String
+
+        from uav_msgs_py.topics import PARTS
+        from uav_sim.ros.qos_profiles import profile_for
 
         self._String = String
         self.part_id = f"{socket.gethostname()}-{os.getpid()}"
@@ -42,10 +43,8 @@ class PartCoordinator:
         rclpy.init(context=self.context, domain_id=domain)
         self.node = rclpy.create_node(f"_mission_part_{os.getpid()}", context=self.context,
                                       start_parameter_services=False, enable_rosout=False)
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.pub = self.node.create_publisher(String, PARTS_TOPIC, qos)
-        self.node.create_subscription(String, PARTS_TOPIC, self._on_message, qos)
+        self.pub = self.node.create_publisher(String, PARTS, profile_for(PARTS))
+        self.node.create_subscription(String, PARTS, self._on_message, profile_for(PARTS))
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.seen: dict[str, dict[str, dict[str, Any]]] = {}  # part id -> state -> announcement

@@ -91,9 +91,8 @@ class RecorderNode(Node):
             from std_msgs.msg import String
 
             from uav_msgs_py.topics import DROPPED
-            from uav_sim.ros.mission_node import dropped_qos
 
-            self.create_subscription(String, DROPPED, self._on_dropped, dropped_qos())
+            self.create_subscription(String, DROPPED, self._on_dropped, profile_for(DROPPED))
         self._record_subs = []
         for topic, type_name in self.topics.items():
             self._record_subs.append(self.create_subscription(
