@@ -80,7 +80,7 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
     from rosbags.highlevel import AnyReaderError
     from rosbags.serde import SerdeError
 
-    from uav_msgs_py.convert import quaternion_to_euler
+    from uav_msgs_py.convert import correction_arrays, odometry_to_state, point_array
     from uav_msgs_py.topics import expected_sender
 
     owner = {t: expected_sender(t) for t in where}
@@ -104,12 +104,9 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
                     continue
                 counts[conn.topic] = counts.get(conn.topic, 0) + 1
                 if kind == "state":
-                    p, q = msg.pose.pose.position, msg.pose.pose.orientation
-                    v, w = msg.twist.twist.linear, msg.twist.twist.angular
-                    state[k, i] = [p.x, p.y, p.z, v.x, v.y, v.z, *quaternion_to_euler(q.x, q.y, q.z, q.w),
-                                   w.x, w.y, w.z]
+                    state[k, i] = odometry_to_state(msg)
                 elif kind == "desired":
-                    r_d[k, i] = [msg.point.x, msg.point.y, msg.point.z]
+                    r_d[k, i] = point_array(msg)
                 elif kind == "consensus":
                     xi[k, i] = msg.position
                 elif kind == "maxdist":
@@ -119,8 +116,7 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
                 elif kind == "leader_reference":
                     lead["xi_c"][k], lead["dxi_c"][k], lead["ddxi_c"][k] = msg.position, msg.velocity, msg.effort
                 else:
-                    lead["c_a"][k] = msg.position[:6]
-                    qp_status[k] = int(round(msg.position[6]))
+                    lead["c_a"][k], _, qp_status[k] = correction_arrays(msg)
     except BagError:
         raise
     except Exception as exc:  # rosbags raises several types for damaged files
