@@ -56,7 +56,7 @@ bench-optimizers: $(STAMP)
 		--cache benchmarks/results/optimizer_runs.jsonl
 
 bench-faults: system-deps $(STAMP)
-	$(PY) benchmarks/faults.py --out benchmarks/results/faults.md
+	$(PY) benchmarks/faults.py --repeat 3 --out benchmarks/results/faults.md
 
 bench-delay: $(STAMP)
 	$(PY) benchmarks/delay_margin.py --out benchmarks/results/delay_margin.md

@@ -94,7 +94,8 @@ def main() -> int:
         errors = [e for r, _, e in results if r is None]
         rows.append((name, mode, ok, sum(walls) / len(walls), errors))
     lines = [f"# Fault table ({date.today().isoformat()})", "",
-             f"Command: `python benchmarks/faults.py`; paper scenario (6 UAVs, 12 s), ref_pd; {platform.machine()}, "
+             f"Command: `python benchmarks/faults.py --repeat {args.repeat}`; paper scenario (6 UAVs, 12 s), ref_pd; "
+             f"{platform.machine()}, "
              f"Python {platform.python_version()}. Metrics from each run's bag, over the UAVs that flew to the end; "
              f"realtime rows: {args.repeat} run(s) each, cells give the range.",
              "", "| fault | mode | " + " | ".join(COLUMNS) + " | lost / rejoined | wall (s) |",
