@@ -9,7 +9,7 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import pytest
 
-from conftest import CONFIG, ROOT
+from conftest import CONFIG, ROOT, kill_strays
 from uav_sim.analysis import load_bag
 from uav_sim.cli import main, run_inproc
 from uav_sim.metrics import METRIC_KEYS
@@ -24,8 +24,11 @@ def bags(tmp_path_factory) -> dict[str, Path]:
     out = {}
     for variant in ("ref_pd", "no_ref"):
         bag = runs / "line3" / f"{variant}-lockstep"
-        code = main(["run", "--mode", "lockstep", "--config", str(LINE3), "--variant", variant, "--bag", str(bag),
-                     "--json"])
+        try:
+            code = main(["run", "--mode", "lockstep", "--config", str(LINE3), "--variant", variant, "--bag",
+                         str(bag), "--json"])
+        finally:
+            assert not kill_strays(bag.with_name(bag.name + ".run") / "run.json")
         assert code == 0
         out[variant] = bag
     return out

@@ -129,7 +129,7 @@ def test_a_vector_reader_decodes_as_field_by_field_whatever_the_bytes_change():
     read = cdr.VectorReader()
     a = bytes(cdr.VectorWriter("uav_1", XI_NAMES, (6, 6, 6)).encode(5, *[np.ones(6)] * 3))
     b = bytes(cdr.VectorWriter("uav_2", XI_NAMES, (6, 6, 6)).encode(5, *[np.ones(6)] * 3))
-    assert len(a) == len(b) and read(a)[0] == b"uav_1" and read(a)[0] == b"uav_1"
+    assert len(a) == len(b) and read(a)[0] == b"uav_1"
     assert read(b)[0] == b"uav_2" and read(a)[0] == b"uav_1"  # same length, another sender
     msg = TYPES.deserialize_cdr(a, "sensor_msgs/msg/JointState")
     big = TYPES.serialize_cdr(msg, "sensor_msgs/msg/JointState", little_endian=False)

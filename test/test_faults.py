@@ -92,10 +92,10 @@ def test_bad_messages_are_dropped_counted_and_change_nothing(impostor, tmp_path)
     # one process per node: the mission steps for about 4 s, time enough for the impostor's
     # endpoints to be discovered (all in one process it stepped in 1.6 s, and a hearer
     # sometimes saw none of its messages)
-    r = subprocess.run([*CLI, "run", "--config", str(PAPER), "--mode", "lockstep", "--variant", "ref_pd",
-                        "--bag", str(bag), "--domain", str(impostor), "--json", "--nodes-per-process", "1"],
-                       capture_output=True, text=True, timeout=300)
     try:
+        r = subprocess.run([*CLI, "run", "--config", str(PAPER), "--mode", "lockstep", "--variant", "ref_pd",
+                            "--bag", str(bag), "--domain", str(impostor), "--json", "--nodes-per-process", "1"],
+                           capture_output=True, text=True, timeout=300)
         assert r.returncode == 0, r.stderr[-800:]
         record = json.loads(r.stdout.strip().splitlines()[-1])
         single = run_inproc(str(PAPER), "ref_pd", [], None)
@@ -335,10 +335,10 @@ def test_a_respawned_uav_rejoins_a_realtime_mission(tmp_path):
     (["--respawn", "--fault", "kill:uav_1@1", "--respawn-after", "0.01"], "at least 2 steps"),
     (["--fault", "kill:uav_1@1", "--fault", "kill:uav_1@1.5"], "one fault of each kind per node"),
 ])
-def test_bad_respawn_options_exit_2(extra, message, capsys):
+def test_bad_respawn_options_exit_2(extra, message, capsys, tmp_path):
     from uav_sim.cli import main
 
-    assert main(["run", "--config", str(LINE3), "--mode", "lockstep", "--bag", "x", *extra]) == 2
+    assert main(["run", "--config", str(LINE3), "--mode", "lockstep", "--bag", str(tmp_path / "bag"), *extra]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
 
@@ -359,10 +359,11 @@ def test_a_pause_shorter_than_the_node_timeout_only_delays_a_lockstep_mission(tm
     ("explode:uav_1@1", "unknown fault"), ("kill:uav_9@1", "no node 'uav_9'"), ("kill:uav_1@99", "within the mission"),
     ("pause:uav_1@1", "needs its length"), ("kill:uav_1@1+2", "has no length"), ("kill-uav_1", "expected kill:NODE@T"),
 ])
-def test_bad_fault_specs_exit_2(spec, message, capsys):
+def test_bad_fault_specs_exit_2(spec, message, capsys, tmp_path):
     from uav_sim.cli import main
 
-    assert main(["run", "--config", str(LINE3), "--mode", "lockstep", "--bag", "x", "--fault", spec]) == 2
+    assert main(["run", "--config", str(LINE3), "--mode", "lockstep", "--bag", str(tmp_path / "bag"),
+                 "--fault", spec]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
 
@@ -395,9 +396,12 @@ def test_realtime_neighbours_leave_out_a_silent_uav_and_take_it_back(tmp_path):
 
 
 def test_delay_is_emulated_on_receipt_and_said_so(tmp_path):
-    r = subprocess.run([*CLI, "run", "--config", str(LINE3), "--mode", "lockstep", "--bag", str(tmp_path / "bag"),
-                        "--delay", "20", "--json"], capture_output=True, text=True, timeout=300)
-    assert not kill_strays(tmp_path / "bag.run" / "run.json")
+    try:
+        r = subprocess.run([*CLI, "run", "--config", str(LINE3), "--mode", "lockstep", "--bag",
+                            str(tmp_path / "bag"), "--delay", "20", "--json"], capture_output=True, text=True,
+                           timeout=300)
+    finally:
+        assert not kill_strays(tmp_path / "bag.run" / "run.json")
     assert r.returncode == 0, r.stderr[-600:]
     assert "emulated in the nodes' receive path" in r.stderr
     record = json.loads(r.stdout.strip().splitlines()[-1])

@@ -10,6 +10,7 @@ as root and `make setup` installs nftables); elsewhere these tests skip and say 
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 
@@ -81,14 +82,15 @@ def test_realtime_under_20_percent_loss_completes_with_a_whole_bag(tmp_path):
     record = _run_lossy(tmp_path, "realtime", 20)
     assert 15.0 <= record["radio_dropped_pct"] <= 25.0, record["radio_dropped_pct"]
     assert record["recorded_pct"] == 100.0  # the ground links (recorder, clock) are not lossy
-    assert record["final_task_error_m"] == record["final_task_error_m"]  # a number, not NaN
+    assert math.isfinite(record["final_task_error_m"]) and math.isfinite(record["J_total"])
 
 
 @pytest.mark.parametrize("loss, message", [("101", "a percentage 0..100"), ("-1", "a percentage 0..100")])
-def test_bad_loss_values_exit_2(loss, message, capsys):
+def test_bad_loss_values_exit_2(loss, message, capsys, tmp_path):
     from uav_sim.cli import main
 
-    assert main(["run", "--config", str(LINE3), "--mode", "lockstep", "--bag", "x", "--loss", loss]) == 2
+    assert main(["run", "--config", str(LINE3), "--mode", "lockstep", "--bag", str(tmp_path / "bag"),
+                 "--loss", loss]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
 

@@ -148,17 +148,21 @@ def test_a_node_in_two_parts_is_refused(tmp_path):
     assert errors and any("uav_1 (also in" in e for e in errors), results
 
 
-def test_partial_run_needs_a_domain_and_valid_names(capsys):
+def test_partial_run_needs_a_domain_and_valid_names(capsys, tmp_path):
+    from domain_coordinator import domain_id
+
     from uav_sim.cli import main
 
-    assert main(["run", "--config", str(PAPER), "--mode", "lockstep", "--only", "uav_1", "--bag", "x"]) == 2
+    bag = str(tmp_path / "bag")  # refused before anything starts; were it not, nothing leaves tmp_path
+    assert main(["run", "--config", str(PAPER), "--mode", "lockstep", "--only", "uav_1", "--bag", bag]) == 2
     assert "needs --domain" in capsys.readouterr().err
-    assert main(["run", "--config", str(PAPER), "--mode", "lockstep", "--only", "uav_9", "--domain", "5",
-                 "--bag", "x"]) == 2
-    assert "no node 'uav_9'" in capsys.readouterr().err
-    assert main(["run", "--config", str(PAPER), "--mode", "realtime", "--role", "clock", "--domain", "5",
-                 "--bag", "x"]) == 2
-    assert "only in lockstep" in capsys.readouterr().err
+    with domain_id() as domain:  # a reserved domain, so a wrongly started part could hear no other run
+        assert main(["run", "--config", str(PAPER), "--mode", "lockstep", "--only", "uav_9", "--domain", str(domain),
+                     "--bag", bag]) == 2
+        assert "no node 'uav_9'" in capsys.readouterr().err
+        assert main(["run", "--config", str(PAPER), "--mode", "realtime", "--role", "clock", "--domain",
+                     str(domain), "--bag", bag]) == 2
+        assert "only in lockstep" in capsys.readouterr().err
     assert main(["run", "--config", str(PAPER), "--mode", "lockstep", "--discovery-server", "nohost",
-                 "--bag", "x"]) == 2
+                 "--bag", bag]) == 2
     assert "HOST:PORT" in capsys.readouterr().err

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import CONFIG, alive
+from conftest import CONFIG
 from uav_msgs_py.qos import history_depth
 from uav_msgs_py.topics import all_topics, expected_messages
 from uav_sim.bagio import read_bag, score_bag
@@ -131,7 +131,8 @@ def test_lockstep_equals_the_engine(capsys, no_strays, variant, per_process):
 def test_nodes_packed_per_process_give_the_same_run(capsys, no_strays):
     record = run_graph(capsys, "lockstep", LINE3, "ref_pd", no_strays, "--nodes-per-process", "3")
     inproc = run_inproc(str(LINE3), "ref_pd", [], None)
-    assert record["J_total"] == pytest.approx(inproc["J_total"], abs=1e-12)
+    for key in METRIC_KEYS:
+        assert record[key] == pytest.approx(inproc[key], abs=1e-12), key
     info = json.loads(no_strays.with_name("bag.run").joinpath("run.json").read_text())
     assert ["uav_1", "uav_2", "uav_3"] in info["nodes"].values()
 
@@ -154,10 +155,10 @@ def test_compare_over_the_graph_runs_every_variant(capsys, tmp_path):
     """compare parses the graph options once per variant: every variant's lockstep run equals
     the engine's."""
     runs = tmp_path / "runs"
-    code = main(["compare", "--mode", "lockstep", "--config", str(LINE3), "--runs", str(runs),
-                 "--nodes-per-process", "3", "--json"])
-    out, err = capsys.readouterr()
     try:
+        code = main(["compare", "--mode", "lockstep", "--config", str(LINE3), "--runs", str(runs),
+                     "--nodes-per-process", "3", "--json"])
+        out, err = capsys.readouterr()
         assert code == 0, err
         records = json.loads(out.strip().splitlines()[-1])  # a JSON list, one record per variant
         assert [r["variant"] for r in records] == ["traditional", "no_ref", "ref_pd", "proposed", "leader_follower"]
@@ -225,12 +226,17 @@ def test_sigint_mid_run_leaves_a_readable_bag(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+            proc.wait()
+        from conftest import kill_strays
+
+        strays = kill_strays(run_json)  # the nodes run in sessions of their own: kill them too
     assert proc.returncode == 130, err
     assert "Traceback" not in err
+    assert not strays, f"the interrupted CLI left {strays} running"
     from rosbags.highlevel import AnyReader
 
+    s = load_variant(PAPER, "ref_pd")[0]
+    whole = sum(expected_messages(t, s.steps, s.n) for t in all_topics(s.n, lockstep=False))
     with AnyReader([bag]) as reader:
         n = sum(1 for _ in reader.messages())
-    assert 0 < n < 28 * 1201  # some, not all: the mission was cut short
-    pids = json.loads(run_json.read_text())["pids"].values()
-    assert not [p for p in pids if alive(p)]
+    assert 0 < n < whole, (n, whole)  # some, not all: the mission was cut short

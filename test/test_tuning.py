@@ -37,7 +37,7 @@ def test_tiny_tune_writes_a_file_that_proposed_loads(tmp_path, capsys, optimizer
     doc = yaml.safe_load(out.read_text())
     t = doc["tuning"]
     assert t["optimizer"] == optimizer and t["rollouts"] <= 12 and t["configs"] == [LINE3]
-    assert "# Made by: uav-formation" in out.read_text() or "Made by" in out.read_text()
+    assert "\n# Made by: uav-formation tune --config " in out.read_text()
     proposed = run_inproc(LINE3, "proposed", [], str(out))
     assert proposed["tuned"] == str(out)
     sets = [f"{k}={v}" for k, v in doc["params"].items()]

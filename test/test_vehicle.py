@@ -105,4 +105,5 @@ def test_presets_match_their_sources():
     assert paper.f_max > paper.mass * paper.gravity
     assert (thesis.mass, thesis.gravity, thesis.drag_model) == (0.45, 9.81, "quadratic")
     assert thesis.f_max == pytest.approx(5.2245)
-    assert math.isclose(9.8 * math.tan(0.05), 0.4904, abs_tol=1e-4)
+    a_pos, a_neg = limits_at(np.zeros(3), paper)  # at rest: g tan(0.05) either way horizontally
+    assert a_pos[0] == pytest.approx(0.4904, abs=1e-4) and a_neg[0] == pytest.approx(-0.4904, abs=1e-4)

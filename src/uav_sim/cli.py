@@ -459,7 +459,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     if args.workers < 1:
         raise ConfigError("--workers", "", f"must be >= 1, got {args.workers}")
     doc = tune(args.config, args.optimizer, args.budget, args.seed, args.pop_size, args.workers, args.quiet)
-    command = "uav-formation " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    command = "uav-formation " + " ".join(shlex.quote(a) for a in args.argv)
     path = write_tuned(doc, args.out, command)
     t = doc["tuning"]
     print(f"objective {t['objective']:.4g} (ref_pd {t['ref_pd_objective']:.4g}) after {t['rollouts']} rollouts "
@@ -719,6 +719,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # what a tuned file says made it
     try:
         return args.func(args)
     except ConfigError as exc:
