@@ -321,7 +321,8 @@ def test_a_respawned_uav_rejoins_a_realtime_mission(tmp_path):
     assert code == 0, err[-600:]
     back = record["respawned"]["uav_4"]
     assert back["rejoin_step"] >= 500 and back["state_from_step"] == 399  # no sooner than 1 s after the kill
-    assert np.isfinite(back["final_task_error_m"]) and record["recorded_pct"] == 100.0
+    # it flies back into the formation (0.003-0.048 m in the fault table's runs)
+    assert back["final_task_error_m"] < 0.5 and record["recorded_pct"] == 100.0
     reports = {r["node"]: r for r in json.loads((tmp_path / "bag.run" / "result.json").read_text())["reports"]}
     for name in ("uav_5", "uav_6"):
         kinds = [e[2] for e in reports[name]["source_events"] if e[1] == "uav_4"]

@@ -94,3 +94,4 @@ def test_an_existing_file_is_not_overwritten_without_asking(tmp_path, capsys):
     assert main(["scenario", "new", "--n", "3", "--out", str(out)]) == 2
     assert out.read_text() == "mine" and "exists already" in capsys.readouterr().err
     assert main(["scenario", "new", "--n", "3", "--out", str(out), "--overwrite"]) == 0
+    assert load_scenario(out).n == 3  # replaced by a scenario that loads

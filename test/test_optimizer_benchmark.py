@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import sys
 
+import pytest
+
 from conftest import ROOT
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -51,15 +53,25 @@ def test_a_complete_cache_makes_the_table_without_running(tmp_path, monkeypatch)
     cache = tmp_path / "runs.jsonl"
     _cache(cache, {"aasca-robust": 6, "random": 6, "de": 6})
     out = tmp_path / "table.md"
-    assert _main(monkeypatch, "--cache", str(cache), "--report-only", "--out", str(out)) == 0
+
+    def no_run(task):
+        raise AssertionError(f"ran {task} although the cache holds it")
+
+    monkeypatch.setattr(optimizers, "one", no_run)
+    assert _main(monkeypatch, "--cache", str(cache), "--out", str(out)) == 0  # not --report-only: nothing to run
     table = out.read_text()
     assert "(n=" not in table and "n/a" not in table and "--partial" not in table
+    assert "30 of 30 runs done" in table
+    row = next(line for line in table.splitlines() if line.startswith("| sphere |"))
+    medians = [float(cell.split("[")[0]) for cell in row.strip("|").split("|")[1:]]
+    # per optimiser, the median over 6 seeds of the cached errors rank + 0.01 seed (3 figures shown)
+    assert medians == pytest.approx([1.025, 5.025, 2.025], abs=0.006)
 
 
 def test_the_centre_bias_ratio_is_shifted_over_centred_error(tmp_path, monkeypatch):
     cache = tmp_path / "runs.jsonl"
     _cache(cache, {"aasca-robust": 6, "random": 6, "de": 6})
     out = tmp_path / "table.md"
-    _main(monkeypatch, "--cache", str(cache), "--report-only", "--out", str(out))
+    assert _main(monkeypatch, "--cache", str(cache), "--report-only", "--out", str(out)) == 0
     row = next(line for line in out.read_text().splitlines() if line.startswith("| 10 |"))
     assert row.split("|")[2].strip() == "1"  # the same errors shifted and centred
