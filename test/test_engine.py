@@ -43,3 +43,6 @@ def test_trajectory_record_shapes():
     assert traj.state.shape == (k1, 6, 12) and traj.r_d.shape == (k1, 6, 3)
     assert traj.xi.shape == traj.zeta.shape == (k1, 6, 6)
     assert traj.xi_c.shape == traj.c_a.shape == (k1, 6) and traj.qp_status.shape == (k1,)
+    np.testing.assert_allclose(traj.t, np.arange(k1) * s.dt, atol=1e-12)  # one record per step, from t = 0
+    np.testing.assert_allclose(traj.r_d[0], initial_positions(s), atol=1e-12)  # they start where they should be
+    assert np.isfinite(traj.state).all() and np.isfinite(traj.xi).all() and np.isfinite(traj.c_a).all()

@@ -70,6 +70,9 @@ def test_run_json_prints_exactly_one_object():
         assert key in record
     assert record["variant"] == "ref_pd" and record["mode"] == "inproc"
     assert record["n_uavs"] == 6 and record["steps"] == 1200
+    inproc = run_inproc(str(CONFIG / "paper.yaml"), "ref_pd", [], None)  # the printed metrics are the run's
+    for key in METRIC_KEYS:
+        assert record[key] == pytest.approx(inproc[key], abs=1e-12), key
 
 
 def test_compare_prints_the_table_with_paper_columns():
