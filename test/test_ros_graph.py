@@ -109,6 +109,34 @@ def test_bad_graph_options_exit_2(capsys, tmp_path):
     for bad in ("0", "100"):
         assert main([*base, "--bag", str(tmp_path / "c"), "--rt-priority", bad]) == 2
         assert "must be 1..99" in capsys.readouterr().err
+    afile = tmp_path / "afile"
+    afile.write_text("mine")
+    assert main([*base, "--bag", str(afile / "sub")]) == 2 and "is a file" in capsys.readouterr().err
+    assert afile.read_text() == "mine"
+
+
+def test_a_refused_overwrite_keeps_the_previous_bag(capsys, tmp_path):
+    """--overwrite removes the old bag only once every option has been checked."""
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "scenario.yaml").write_text("a previous run's")  # what marks a bag of ours
+    (bag / "bag_0.mcap").write_bytes(b"recorded")
+    bad_dt = tmp_path / "neg_dt.yaml"
+    bad_dt.write_text(LINE3.read_text().replace("dt: 0.01", "dt: -0.01"))
+    assert "dt: -0.01" in bad_dt.read_text()
+    base = ["run", "--mode", "lockstep", "--bag", str(bag), "--overwrite"]
+    for extra in (["--config", str(bad_dt)], ["--config", str(LINE3), "--domain", "999"],
+                  ["--config", str(LINE3), "--fault", "garbage"], ["--config", str(LINE3), "--bag-split", "0"]):
+        assert main([*base, *extra]) == 2, extra
+        assert len(capsys.readouterr().err.strip().splitlines()) == 1
+        assert (bag / "bag_0.mcap").read_bytes() == b"recorded", extra
+    runs = tmp_path / "runs"
+    old = runs / "line3" / "traditional-lockstep"
+    old.mkdir(parents=True)
+    (old / "scenario.yaml").write_text("a previous run's")
+    assert main(["compare", "--mode", "lockstep", "--config", str(LINE3), "--runs", str(runs), "--overwrite",
+                 "--domain", "999", "--quiet"]) == 2
+    assert (old / "scenario.yaml").read_text() == "a previous run's"
 
 
 @pytest.mark.parametrize("variant,per_process", [("no_ref", "auto"), ("ref_pd", "auto"), ("ref_pd", "1")])

@@ -46,12 +46,10 @@ def run_inproc(config: str, variant: str, overrides: list[str], tuned: str | Non
     return record
 
 
-def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[str, Any]:
-    """Run one variant as a ROS 2 graph and score its bag (same record as run_inproc)."""
-    from pathlib import Path
-
-    from uav_sim.bagio import score_bag
-    from uav_sim.ros.orchestrator import run_mission
+def checked_graph_run(args: argparse.Namespace, variant: str) -> dict[str, Any]:
+    """Check every option of a graph run and load its scenario, before anything is touched:
+    a refused run must not have removed the bag it was asked to overwrite (ConfigError)."""
+    from uav_sim.ros.orchestrator import check_capacity, node_groups
     from uav_sim.variants import load_variant
 
     if args.domain is not None and not 0 <= args.domain <= 232:
@@ -66,7 +64,23 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
         raise ConfigError("--bag-split", "", f"must be a positive number of seconds, got {args.bag_split}")
     scenario, tuned_used = load_variant(args.config, variant, args.set, args.tuned)
     part = multi_host_options(args, scenario)
-    faults = fault_options(args, scenario)
+    options = {"scenario": scenario, "tuned_used": tuned_used, "part": part,
+               "faults": fault_options(args, scenario), "loss_pct": loss_options(args, part),
+               "rt_priority": rt_priority_option(args)}
+    check_capacity(len(node_groups(scenario, args.mode, args.nodes_per_process, part)))
+    return options
+
+
+def run_distributed(args: argparse.Namespace, variant: str, bag: str,
+                    options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run one variant as a ROS 2 graph and score its bag (same record as run_inproc)."""
+    from pathlib import Path
+
+    from uav_sim.bagio import score_bag
+    from uav_sim.ros.orchestrator import run_mission
+
+    o = options if options is not None else checked_graph_run(args, variant)
+    scenario, tuned_used, part, faults = o["scenario"], o["tuned_used"], o["part"], o["faults"]
     out = run_mission(scenario, args.mode, Path(bag), nodes_per_process=args.nodes_per_process,
                       domain=args.domain, discovery=args.discovery, executor=args.executor,
                       extra_info={"variant": variant, "config": str(args.config)}, part=part,
@@ -75,7 +89,7 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str) -> dict[st
                       transport=args.transport, split_s=args.bag_split, faults=faults,
                       node_timeout_s=args.node_timeout, delay_ms=args.delay,
                       respawn_after_s=args.respawn_after if args.respawn else None,
-                      loss_pct=loss_options(args, part), rt_priority=rt_priority_option(args))
+                      loss_pct=o["loss_pct"], rt_priority=o["rt_priority"])
     timing = out["timing"]
     if part is not None and RECORDER_NODE not in part:  # the recorder's host scores the bag
         record = {"variant": variant, "mode": args.mode, "scenario": scenario.name, "part": sorted(part),
@@ -292,8 +306,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         if not args.bag:
             raise ConfigError("--bag", "", f"--mode {args.mode} records a bag: give --bag DIR")
+        options = checked_graph_run(args, args.variant)  # everything checked before the old bag goes
         prepare_bag(args.bag, args.overwrite)
-        record = run_distributed(args, args.variant, args.bag)
+        record = run_distributed(args, args.variant, args.bag, options)
     if args.json:
         print(json.dumps({k: _json_value(v) for k, v in record.items()}))
     else:
@@ -301,25 +316,39 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def prepare_bag(bag: str, overwrite: bool) -> None:
-    """Refuse an existing bag directory unless --overwrite, and then remove only what a
-    previous run of ours wrote there (a bag with our scenario.yaml, and its .run folder)."""
-    import shutil
+def check_bag(bag: str, overwrite: bool) -> list:
+    """The bag directory and its .run folder that --overwrite may replace (ConfigError if it
+    may not): only what a previous run of ours wrote there (our scenario.yaml, run.json)."""
     from pathlib import Path
 
     from uav_sim.ros.orchestrator import run_directory
 
     path = Path(bag)
+    for parent in path.absolute().parents:
+        if parent.exists() and not parent.is_dir():
+            raise ConfigError("--bag", "", f"{parent} is a file, so {path} cannot be a bag directory")
     run_dir = run_directory(path)
+    if path.exists() and not path.is_dir():
+        raise ConfigError("--bag", "", f"{path} is a file, not a bag directory")
     if not path.exists() and not run_dir.exists():
-        return
+        return []
     if not overwrite:
         raise ConfigError("--bag", "", f"{path} exists already (give --overwrite to replace it)")
+    targets = []
     for target, marker in ((path, "scenario.yaml"), (run_dir, "run.json")):
         if target.exists():
             if not (target / marker).exists():
                 raise ConfigError("--bag", "", f"{target} exists and is not a run of uav-formation; not removing it")
-            shutil.rmtree(target)
+            targets.append(target)
+    return targets
+
+
+def prepare_bag(bag: str, overwrite: bool) -> None:
+    """Refuse an existing bag directory unless --overwrite, then remove the previous run's."""
+    import shutil
+
+    for target in check_bag(bag, overwrite):
+        shutil.rmtree(target)
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
@@ -331,15 +360,20 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     records = []
     name = load_variant(args.config, "ref_pd", args.set, args.tuned)[0].name
+    bags, options = {}, {}
+    if args.mode != "inproc":  # every variant's options and bag checked before any run or removal
+        for variant in VARIANTS:
+            bags[variant] = str(Path(args.runs) / name / f"{variant}-{args.mode}")
+            if not Path(bags[variant]).resolve().is_relative_to(Path(args.runs).resolve()):
+                raise ConfigError("--runs", "", f"{bags[variant]} would be outside {args.runs}")
+            options[variant] = checked_graph_run(args, variant)
+            check_bag(bags[variant], args.overwrite)
     for variant in tqdm(VARIANTS, desc="variants", unit="run", file=sys.stderr, disable=args.quiet):
         if args.mode == "inproc":
             records.append(run_inproc(args.config, variant, args.set, args.tuned))
         else:
-            bag = str(Path(args.runs) / name / f"{variant}-{args.mode}")
-            if not Path(bag).resolve().is_relative_to(Path(args.runs).resolve()):
-                raise ConfigError("--runs", "", f"{bag} would be outside {args.runs}")
-            prepare_bag(bag, args.overwrite)
-            records.append(run_distributed(args, variant, bag))
+            prepare_bag(bags[variant], args.overwrite)
+            records.append(run_distributed(args, variant, bags[variant], options[variant]))
     if args.json:
         print(json.dumps([{k: _json_value(v) for k, v in r.items()} for r in records]))
         return 0

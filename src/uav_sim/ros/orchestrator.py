@@ -188,7 +188,10 @@ def reserved_domain(domain: int | None) -> Iterator[int]:
     from domain_coordinator import domain_id
 
     with domain_id() as d:
-        yield d
+        try:
+            yield d
+        except OSError as exc:  # domain_id's generator would take it for a busy port and yield again
+            raise MissionError(f"{type(exc).__name__}: {exc}") from exc
 
 
 def _pump(worker: Worker, sink: queue.Queue) -> None:
