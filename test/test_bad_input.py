@@ -49,6 +49,8 @@ CASES = [
     ("string number", "duration", "twelve", "duration", "expected a number"),
     ("name leaves the run folder", "name", "../../outside", "name", "it names the run folder"),
     ("name with a slash", "name", "a/b", "name", "it names the run folder"),
+    ("mission too long", "duration", 1.0e12, "duration", "at most 1,000,000"),
+    ("dt too small", "dt", 1.0e-12, "duration", "at most 1,000,000"),
 ]
 
 
@@ -113,3 +115,61 @@ def test_a_mission_the_machine_cannot_hold_is_refused_before_it_starts():
         check_capacity(200, available_mb=200 * WORKER_MEMORY_MB)
     with pytest.raises(ConfigError, match="process limit"):
         check_capacity(60, available_mb=1e9, max_processes=64)
+
+
+def test_a_file_that_is_not_utf8_is_refused(tmp_path, capsys):
+    cfg = tmp_path / "binary.yaml"
+    cfg.write_bytes(b"\xff\xfe\x00name")
+    code, _, err = run_cli(["run", "--config", str(cfg)], capsys)
+    assert code == 2 and "not UTF-8" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("args, message", [
+    (["run", "--config", "x.yaml", "--variant", "bogus"], "invalid choice: 'bogus'"),
+    (["scenario", "new", "--n", "abc", "--out", "s.yaml"], "invalid int value: 'abc'"),
+    (["topic", "hz"], "required: topic"),
+    ([], "required: command"),
+])
+def test_argument_errors_take_one_line(args, message, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(args)
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_output_paths_that_cannot_be_written_are_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    """A file where a folder must be, or a folder where a file must be: one line, exit 2, and
+    tune says so before its rollouts (they would be lost), not after."""
+    from conftest import CONFIG
+
+    line3 = str(CONFIG / "examples" / "line3.yaml")
+    afile = tmp_path / "afile"
+    afile.write_text("mine")
+    import uav_sim.tuning
+
+    monkeypatch.setattr(uav_sim.tuning, "tune", lambda *a, **k: pytest.fail("tuned before checking --out"))
+    tune = ["tune", "--config", line3, "--optimizer", "random", "--budget", "2", "--pop-size", "2"]
+    for args, message in (([*tune, "--out", str(tmp_path)], "is a directory"),
+                          ([*tune, "--out", str(afile / "x.yaml")], "is a file"),
+                          ([*tune, "--seed", "-1", "--out", str(tmp_path / "t.yaml")], "--seed: must be >= 0"),
+                          (["scenario", "new", "--n", "3", "--out", str(tmp_path), "--overwrite"], "is a directory"),
+                          (["scenario", "new", "--n", "3", "--out", str(afile / "x.yaml")], "is a file")):
+        code, _, err = run_cli(args, capsys)
+        assert code == 2 and message in err and len(err.strip().splitlines()) == 1, (args, err)
+    assert afile.read_text() == "mine" and not list(tmp_path.glob("*.tmp"))
+
+
+def test_a_run_directory_with_a_bad_run_json_is_refused(tmp_path, capsys):
+    for content in ("[]", "{}", '{"domain": "abc"}', '{"domain": 999}', '{"domain": -3}'):
+        (tmp_path / "run.json").write_text(content)
+        code, _, err = run_cli(["topic", "list", "--run", str(tmp_path)], capsys)
+        assert code == 2 and "0..232" in err and len(err.strip().splitlines()) == 1, (content, err)
+
+
+def test_bag_recover_leaves_a_directory_without_a_readable_message_as_it_was(tmp_path, capsys):
+    (tmp_path / "x_0.mcap").write_bytes(bytes(range(256)) * 20)
+    (tmp_path / "metadata.yaml").write_text("mine: 1\n")
+    code, _, err = run_cli(["bag", "recover", str(tmp_path)], capsys)
+    assert code == 2 and "nothing changed" in err and len(err.strip().splitlines()) == 1, err
+    assert (tmp_path / "metadata.yaml").read_text() == "mine: 1\n"
+    assert (tmp_path / "x_0.mcap").read_bytes() == bytes(range(256)) * 20

@@ -10,6 +10,7 @@ import json
 import math
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from uav_msgs_py.topics import RECORDER_NODE
@@ -316,6 +317,33 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _no_file_above(path: Path, flag: str) -> None:
+    """A file where a folder of `path` must be: refused in one line (ConfigError)."""
+    for parent in path.absolute().parents:
+        if parent.exists() and not parent.is_dir():
+            raise ConfigError(flag, "", f"{parent} is a file, so {path} cannot be written")
+
+
+def check_output_file(out: str, flag: str = "--out") -> None:
+    """An output file's path: not a directory, and no file where a folder must be (ConfigError)."""
+    from pathlib import Path
+
+    path = Path(out)
+    _no_file_above(path, flag)
+    if path.is_dir():
+        raise ConfigError(flag, "", f"{path} is a directory; give a file name")
+
+
+def check_output_dir(out: str, flag: str = "--out") -> None:
+    """An output folder's path: not a file, and no file where a folder must be (ConfigError)."""
+    from pathlib import Path
+
+    path = Path(out)
+    _no_file_above(path, flag)
+    if path.exists() and not path.is_dir():
+        raise ConfigError(flag, "", f"{path} is a file; give a folder")
+
+
 def check_bag(bag: str, overwrite: bool) -> list:
     """The bag directory and its .run folder that --overwrite may replace (ConfigError if it
     may not): only what a previous run of ours wrote there (our scenario.yaml, run.json)."""
@@ -324,9 +352,7 @@ def check_bag(bag: str, overwrite: bool) -> list:
     from uav_sim.ros.orchestrator import run_directory
 
     path = Path(bag)
-    for parent in path.absolute().parents:
-        if parent.exists() and not parent.is_dir():
-            raise ConfigError("--bag", "", f"{parent} is a file, so {path} cannot be a bag directory")
+    _no_file_above(path, "--bag")
     run_dir = run_directory(path)
     if path.exists() and not path.is_dir():
         raise ConfigError("--bag", "", f"{path} is a file, not a bag directory")
@@ -477,6 +503,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     if len(names) > 1:
         listed = ", ".join(sorted(names))
         raise ConfigError("report", "", f"bags of different scenarios ({listed}); report one scenario at a time")
+    check_output_dir(args.out)
     files = write_report(frames, Path(args.out))
     print(f"wrote {len(files)} files to {args.out}: report.md and {len(files) - 1} figures")
     return 0
@@ -492,6 +519,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         load_scenario(cfg)  # bad scenarios stop here, with their one-line error
     if args.workers < 1:
         raise ConfigError("--workers", "", f"must be >= 1, got {args.workers}")
+    if args.seed is not None and args.seed < 0:
+        raise ConfigError("--seed", "", f"must be >= 0, got {args.seed}")
+    check_output_file(args.out)  # before the rollouts, not after
     doc = tune(args.config, args.optimizer, args.budget, args.seed, args.pop_size, args.workers, args.quiet)
     command = "uav-formation " + " ".join(shlex.quote(a) for a in args.argv)
     path = write_tuned(doc, args.out, command)
@@ -600,6 +630,7 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     from uav_sim.scenario import load_scenario
 
     out = Path(args.out)
+    check_output_file(args.out)
     if out.exists() and not args.overwrite:
         raise ConfigError("--out", "", f"{out} exists already (give --overwrite to replace it)")
     try:
@@ -638,8 +669,16 @@ def inspect_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--discovery-server", metavar="HOST:PORT", help="its discovery server (default: the run's)")
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse's errors in one line (its default prints the whole usage first), exit code 2;
+    the subcommands' parsers are made of this class too."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="uav-formation", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="uav-formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     def common(p: argparse.ArgumentParser) -> None:
@@ -767,6 +806,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as exc:  # a path that cannot be read or written: the user's to fix, in one line
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"uav-formation: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except Exception as exc:
         from uav_sim.ros.orchestrator import MissionError
 

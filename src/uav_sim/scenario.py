@@ -28,6 +28,7 @@ from uav_reference_ctrl.trajectory import AccelSegment, ReferenceTrajectory
 from uav_sim.vehicle import VehicleParams
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
+MAX_STEPS = 1_000_000  # steps of a mission: the engine's record holds all of them
 CONSENSUS_LAWS = ("ren", "first_order", "leader_follower")
 
 
@@ -171,9 +172,11 @@ def load_yaml(path: str | Path) -> Any:
     """Read a YAML file; unreadable or malformed files raise ConfigError."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(str(path), "", f"cannot read file ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(str(path), "", f"not UTF-8 text (byte {exc.start})") from None
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -381,6 +384,8 @@ def parse_scenario(data: Any, source: str, scenario_dir: Path | None = None) -> 
     if dt > duration:
         r.fail(f"dt ({dt}) is longer than the mission ({duration})", "dt")
     steps = duration / dt
+    if steps > MAX_STEPS:  # the engine keeps every step of every UAV in memory
+        r.fail(f"duration / dt = {steps:.3g} steps; at most {MAX_STEPS:,} (e.g. 10,000 s at 100 Hz)", "duration")
     if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
         r.fail(f"duration {duration} is not a whole number of dt = {dt} steps", "duration")
     formation = _formation(r)

@@ -218,9 +218,8 @@ def recover(bag: Path) -> RecoverReport:
         raise ValueError(f"{bag}: no .mcap files here")
     files: list[FileSummary] = []
     topics: dict[str, Topic] = {}
-    cut: list[str] = []
-    kept = 0
-    for path in paths:
+    to_rewrite = []
+    for path in paths:  # read everything first: a directory with nothing readable is left as it is
         schemas, channels, messages, clean = _read_records(path)
         for ch in channels.values():
             sch = schemas.get(ch.schema_id)
@@ -233,10 +232,14 @@ def recover(bag: Path) -> RecoverReport:
             if m.channel_id in channels:
                 summary.add(channels[m.channel_id].topic, m.log_time)
         if not clean:
-            cut.append(path.name)
-            kept += summary.count
-            _rewrite(path, schemas, channels, messages)
+            to_rewrite.append((path, schemas, channels, messages, summary.count))
         files.append(summary)
+    if not any(f.count for f in files):
+        raise ValueError(f"{bag}: no readable message in its {len(paths)} .mcap file(s); not a bag, nothing changed")
+    cut = [path.name for path, *_ in to_rewrite]
+    kept = sum(count for *_, count in to_rewrite)
+    for path, schemas, channels, messages, _ in to_rewrite:
+        _rewrite(path, schemas, channels, messages)
     write_metadata(bag, files, topics)
     return RecoverReport(len(files), sum(f.count for f in files), cut, kept)
 

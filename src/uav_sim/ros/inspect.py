@@ -54,12 +54,16 @@ def _alive(pid: int) -> bool:
 def _read_run(run_dir: Path) -> dict[str, Any]:
     path = run_dir / "run.json"
     try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
+        info = json.loads(path.read_text())
+    except (FileNotFoundError, NotADirectoryError):
         raise ConfigError(str(run_dir), "", "no run.json here: not a run directory written by `uav-formation run`") \
             from None
-    except json.JSONDecodeError as exc:
-        raise ConfigError(str(path), "", f"unreadable run.json ({exc.msg})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(str(path), "", f"unreadable run.json ({getattr(exc, 'msg', exc)})") from None
+    domain = info.get("domain") if isinstance(info, dict) else None
+    if not isinstance(domain, int) or isinstance(domain, bool) or not 0 <= domain <= 232:
+        raise ConfigError(str(path), "", f"no ROS_DOMAIN_ID in 0..232 under 'domain' (got {domain!r})")
+    return info
 
 
 def live_runs(root: Path = Path("runs")) -> list[tuple[float, Path, dict[str, Any]]]:
