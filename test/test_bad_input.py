@@ -173,3 +173,20 @@ def test_bag_recover_leaves_a_directory_without_a_readable_message_as_it_was(tmp
     assert code == 2 and "nothing changed" in err and len(err.strip().splitlines()) == 1, err
     assert (tmp_path / "metadata.yaml").read_text() == "mine: 1\n"
     assert (tmp_path / "x_0.mcap").read_bytes() == bytes(range(256)) * 20
+
+
+def test_a_key_given_twice_is_refused(tmp_path, capsys):
+    from conftest import CONFIG
+
+    cfg = tmp_path / "twice.yaml"
+    cfg.write_text((CONFIG / "examples" / "line3.yaml").read_text() + "dt: 0.02\n")
+    code, _, err = run_cli(["run", "--config", str(cfg)], capsys)
+    assert code == 2 and "key 'dt' given twice" in err and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("flag", [["--fault", "kill:uav_1@1"], ["--loss", "10"], ["--delay", "5"], ["--respawn"]])
+def test_graph_options_are_refused_in_process(flag, capsys):
+    from conftest import CONFIG
+
+    code, out, err = run_cli(["run", "--config", str(CONFIG / "examples" / "line3.yaml"), *flag], capsys)
+    assert code == 2 and out == "" and f"{flag[0]}: acts on the ROS 2 node graph" in err, err

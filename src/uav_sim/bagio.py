@@ -120,7 +120,8 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
     except BagError:
         raise
     except Exception as exc:  # rosbags raises several types for damaged files
-        raise BagError(f"{bag}: cannot read the bag ({type(exc).__name__}: {exc})") from None
+        reason = " ".join(str(exc).split())  # the readers' messages can span lines: one line here
+        raise BagError(f"{bag}: cannot read the bag ({type(exc).__name__}: {reason})") from None
     missing = [t for t in where if counts.get(t, 0) < K + 1 and where[t][1] not in lost]
     if missing:
         have = counts.get(missing[0], 0)

@@ -301,7 +301,21 @@ def _print_table(record: dict[str, Any]) -> None:
         print(f"{k:<{width}}  {fmt(v)}")
 
 
+GRAPH_ONLY = {"fault": "--fault", "respawn": "--respawn", "delay": "--delay", "loss": "--loss",
+              "rt_priority": "--rt-priority", "only": "--only", "role": "--role"}
+
+
+def refuse_graph_options_inproc(args: argparse.Namespace) -> None:
+    """Options that act on the ROS 2 graph are an error in --mode inproc, not ignored."""
+    if args.mode != "inproc":
+        return
+    given = [flag for attr, flag in GRAPH_ONLY.items() if getattr(args, attr, None) not in (None, False, 0, 0.0, [])]
+    if given:
+        raise ConfigError(given[0], "", "acts on the ROS 2 node graph: give --mode lockstep or realtime")
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
+    refuse_graph_options_inproc(args)
     if args.mode == "inproc":
         record = run_inproc(args.config, args.variant, args.set, args.tuned)
     else:
@@ -384,6 +398,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     from uav_sim.variants import load_variant
 
+    refuse_graph_options_inproc(args)
     records = []
     name = load_variant(args.config, "ref_pd", args.set, args.tuned)[0].name
     bags, options = {}, {}

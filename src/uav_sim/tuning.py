@@ -184,6 +184,8 @@ def tune(configs: Sequence[str], optimizer: str, budget: int, seed: int, pop_siz
 
     if optimizer not in TUNERS:
         raise ConfigError("--optimizer", "", f"unknown optimizer {optimizer!r} (expected one of {', '.join(TUNERS)})")
+    if pop_size < 2:
+        raise ConfigError("--pop-size", "", f"must be >= 2, got {pop_size}")
     if budget < pop_size:
         raise ConfigError("--budget", "", f"budget ({budget}) must be at least the population size ({pop_size})")
     box = [d.box for d in SPACE]
