@@ -69,6 +69,10 @@ def checked_graph_run(args: argparse.Namespace, variant: str) -> dict[str, Any]:
                "faults": fault_options(args, scenario), "loss_pct": loss_options(args, part),
                "rt_priority": rt_priority_option(args)}
     check_capacity(len(node_groups(scenario, args.mode, args.nodes_per_process, part)))
+    if args.delay and not getattr(args, "delay_noted", False):  # once, and only for a run that goes ahead
+        args.delay_noted = True
+        print(f"uav-formation: note: --delay {args.delay:g} ms is emulated in the nodes' receive path "
+              "(no kernel delay queue on this machine)", file=sys.stderr)
     return options
 
 
@@ -243,9 +247,6 @@ def fault_options(args: argparse.Namespace, scenario: Any) -> list:
         raise ConfigError("--node-timeout", "", f"must be a positive number of seconds, got {args.node_timeout}")
     if not math.isfinite(args.delay) or not 0 <= args.delay <= 10_000:
         raise ConfigError("--delay", "", f"must be 0..10000 ms, got {args.delay}")
-    if args.delay:
-        print(f"uav-formation: note: --delay {args.delay:g} ms is emulated in the nodes' receive path "
-              "(no kernel delay queue on this machine)", file=sys.stderr)
     names = [p.name for p in mission_plan(scenario, args.mode) if p.role in ("uav", "leader")]
     faults = [parse_fault(spec, names, scenario.dt, scenario.steps) for spec in specs]
     if faults and args.nodes_per_process != 1:
