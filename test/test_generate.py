@@ -95,3 +95,9 @@ def test_an_existing_file_is_not_overwritten_without_asking(tmp_path, capsys):
     assert out.read_text() == "mine" and "exists already" in capsys.readouterr().err
     assert main(["scenario", "new", "--n", "3", "--out", str(out), "--overwrite"]) == 0
     assert load_scenario(out).n == 3  # replaced by a scenario that loads
+
+
+def test_an_empty_name_is_refused(tmp_path, capsys):
+    out = tmp_path / "gen.yaml"
+    assert main(["scenario", "new", "--n", "3", "--name", " ", "--out", str(out)]) == 2
+    assert "--name: is empty" in capsys.readouterr().err and not out.exists()

@@ -649,6 +649,8 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     check_output_file(args.out)
     if out.exists() and not args.overwrite:
         raise ConfigError("--out", "", f"{out} exists already (give --overwrite to replace it)")
+    if args.name is not None and not args.name.strip():
+        raise ConfigError("--name", "", "is empty; leave it out for the default <shape><n>-<graph>")
     try:
         doc = new_scenario(args.n, args.shape, args.spacing, args.graph, args.seed, args.vehicle, args.name)
     except ValueError as exc:
