@@ -140,15 +140,15 @@ def test_a_vector_reader_decodes_as_field_by_field_whatever_the_bytes_change():
     padded = bytearray(a)
     padded[-52:-48] = b"\xff" * 4  # garbage in the padding: nothing to read there
     assert read(a) == read(bytes(padded)) == cdr.decode_vector_values(bytes(padded))
-    for bad in (a[:-1], a + b"\x00" * 8, b"\x00\x07" + a[2:]):  # cut, longer, unknown encapsulation
+    for bad, why in ((a[:-1], "truncated"), (b"\x00\x07" + a[2:], "encapsulation 7")):  # cut; unknown encoding
         read(a)
-        try:
-            want = cdr.decode_vector_values(bad)
-        except cdr.CdrError:
-            with pytest.raises(cdr.CdrError):
-                read(bad)
-        else:
-            assert read(bad) == want
+        with pytest.raises(cdr.CdrError, match=why):
+            cdr.decode_vector_values(bad)
+        with pytest.raises(cdr.CdrError, match=why):
+            read(bad)
+    longer = a + b"\x00" * 8  # trailing bytes after the last field: CDR readers ignore them
+    read(a)
+    assert read(longer) == cdr.decode_vector_values(longer) == read(a)
 
 
 def test_diagnostics_bytes_are_rclpys_with_the_padding_zeroed():

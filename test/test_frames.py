@@ -97,5 +97,5 @@ def test_extreme_point_modes():
     shifted = np.array([3.0, 2.0, 1.0, 1.0, 1.0, 1.0])
     grown = extreme_points(shifted, "box8", include_origin=True)
     assert grown.min(axis=0).tolist() == [0.0, 0.0, 0.0]
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="unknown extreme_points mode 'hull'"):
         extreme_points(zeta, "hull")
