@@ -40,8 +40,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 EPS = 2.220446049250313e-16
 VARIANTS = ("paper", "robust")
@@ -51,7 +53,7 @@ class BoundsError(ValueError):
     """Unusable bounds or budget (lower >= upper, non-finite, budget below the population)."""
 
 
-def check_bounds(bounds, budget: int, pop_size: int) -> tuple[np.ndarray, np.ndarray]:
+def check_bounds(bounds: ArrayLike, budget: int, pop_size: int) -> tuple[np.ndarray, np.ndarray]:
     b = np.asarray(bounds, dtype=float)
     if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
         raise BoundsError(f"bounds must be a list of (lower, upper) pairs, got shape {b.shape}")
@@ -82,7 +84,7 @@ class PopulationOptimizer:
 
     name = "base"
 
-    def __init__(self, bounds, *, budget: int, pop_size: int = 30, seed: int | None = None):
+    def __init__(self, bounds: ArrayLike, *, budget: int, pop_size: int = 30, seed: int | None = None):
         self.lo, self.hi = check_bounds(bounds, budget, pop_size)
         self.dim = self.lo.size
         self.budget, self.pop_size = int(budget), int(pop_size)
@@ -154,7 +156,7 @@ class AASCA(PopulationOptimizer):
 
     name = "aasca"
 
-    def __init__(self, bounds, *, budget: int, pop_size: int = 30, seed: int | None = None,
+    def __init__(self, bounds: ArrayLike, *, budget: int, pop_size: int = 30, seed: int | None = None,
                  variant: str = "paper", global_step: str | None = None, local_step: str | None = None,
                  greedy: bool | None = None, moa_min: float = 0.2, moa_max: float = 1.0,
                  alpha: float = 5.0, mu: float = 0.5, a: float = 2.0):
@@ -213,7 +215,7 @@ class AOA(PopulationOptimizer):
 
     name = "aoa"
 
-    def __init__(self, bounds, *, budget: int, pop_size: int = 30, seed: int | None = None,
+    def __init__(self, bounds: ArrayLike, *, budget: int, pop_size: int = 30, seed: int | None = None,
                  moa_min: float = 0.2, moa_max: float = 1.0, alpha: float = 5.0, mu: float = 0.499):
         super().__init__(bounds, budget=budget, pop_size=pop_size, seed=seed)
         self.moa_min, self.moa_max, self.alpha, self.mu = moa_min, moa_max, alpha, mu
@@ -240,7 +242,7 @@ class SCA(PopulationOptimizer):
 
     name = "sca"
 
-    def __init__(self, bounds, *, budget: int, pop_size: int = 30, seed: int | None = None, a: float = 2.0):
+    def __init__(self, bounds: ArrayLike, *, budget: int, pop_size: int = 30, seed: int | None = None, a: float = 2.0):
         super().__init__(bounds, budget=budget, pop_size=pop_size, seed=seed)
         self.a = a
 
@@ -284,8 +286,9 @@ def run(opt: PopulationOptimizer, fun: Callable, vectorized: bool = True,
     return opt.result()
 
 
-def minimize(fun: Callable, bounds, *, budget: int, pop_size: int = 30, seed: int | None = None,
-             variant: str = "paper", vectorized: bool = True, callback=None, **switches) -> OptimizeResult:
+def minimize(fun: Callable, bounds: ArrayLike, *, budget: int, pop_size: int = 30, seed: int | None = None,
+             variant: str = "paper", vectorized: bool = True, callback: Callable[..., Any] | None = None,
+             **switches: Any) -> OptimizeResult:
     """Minimise fun over the box with AASCA. fun takes a (pop, dim) array when vectorized."""
     opt = AASCA(bounds, budget=budget, pop_size=pop_size, seed=seed, variant=variant, **switches)
     return run(opt, fun, vectorized, callback)

@@ -9,6 +9,7 @@ rates [phi', theta', psi'] in twist.angular; the attitude is the ZYX quaternion.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
@@ -26,11 +27,11 @@ def dt_ns(dt: float) -> int:
     return int(round(dt * NS))
 
 
-def set_stamp(stamp, t_ns: int) -> None:
+def set_stamp(stamp: Any, t_ns: int) -> None:  # builtin_interfaces/Time, any binding
     stamp.sec, stamp.nanosec = divmod(int(t_ns), NS)
 
 
-def stamp_ns(stamp) -> int:
+def stamp_ns(stamp: Any) -> int:
     return stamp.sec * NS + stamp.nanosec
 
 

@@ -7,6 +7,7 @@ and the QP status), so an in-process trajectory and a recorded bag score identic
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
@@ -16,6 +17,10 @@ from uav_consensus.maxdist import global_zeta
 from uav_reference_ctrl.accel_model import affine_model, extreme_points
 from uav_reference_ctrl.qp import STATUS_RELAXED
 from uav_sim.vehicle import accel_limits
+
+if TYPE_CHECKING:
+    from uav_sim.engine import Trajectory
+    from uav_sim.scenario import Scenario
 
 METRIC_KEYS = (
     "whole_time_s", "whole_time_settled", "recovery_time_s", "recovery_settled",
@@ -155,7 +160,7 @@ def score(t: np.ndarray, pos: np.ndarray, r_d: np.ndarray, xi_r: np.ndarray,
     }
 
 
-def score_scenario(s, t: np.ndarray, pos: np.ndarray, r_d: np.ndarray, xi_r: np.ndarray, xi_c: np.ndarray,
+def score_scenario(s: Scenario, t: np.ndarray, pos: np.ndarray, r_d: np.ndarray, xi_r: np.ndarray, xi_c: np.ndarray,
                    dxi_c: np.ndarray, ddxi_c: np.ndarray, qp_status: np.ndarray) -> dict[str, float]:
     """score() with the scenario's formation, vehicle and scoring settings."""
     sc = s.scoring
@@ -167,7 +172,7 @@ def score_scenario(s, t: np.ndarray, pos: np.ndarray, r_d: np.ndarray, xi_r: np.
                  disturbance_onset=onset, pairs=list(sc.adjacent_pairs) if sc.adjacent_pairs else None)
 
 
-def score_trajectory(traj) -> dict[str, float]:
+def score_trajectory(traj: Trajectory) -> dict[str, float]:
     """Metrics of an in-process Trajectory."""
     return score_scenario(traj.scenario, traj.t, traj.pos, traj.r_d, traj.xi_r, traj.xi_c, traj.dxi_c,
                           traj.ddxi_c, traj.qp_status)

@@ -113,7 +113,7 @@ def _eval_point(u: np.ndarray) -> float:
 class Evaluator:
     """Vectorised objective over a batch of points, on `workers` forked processes."""
 
-    def __init__(self, configs: Sequence[str], workers: int, progress=None):
+    def __init__(self, configs: Sequence[str], workers: int, progress: Any = None):  # a tqdm bar
         global _CONFIGS
         _CONFIGS = list(configs)
         evaluate(_CONFIGS, None)  # compile / load every kernel before forking

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
@@ -106,12 +107,12 @@ class MissionNode(Node):
         self._diagnostics_phase = diagnostics_phase(name)
 
     # --- endpoints --------------------------------------------------------------------------
-    def output(self, msg_type: type, topic: str):
+    def output(self, msg_type: type, topic: str) -> Publisher:
         pub = self.create_publisher(msg_type, topic, profile_for(topic, self.steps))
         self._mission_pubs[pub] = topic
         return pub
 
-    def publish(self, pub, msg) -> None:
+    def publish(self, pub: Publisher, msg: Any) -> None:
         topic = self._mission_pubs[pub]
         if self.t0_wall is not None and topic != DIAGNOSTICS:
             self.published_us.mark(topic, self._publishing_step, self._us_after_due(self._publishing_step))

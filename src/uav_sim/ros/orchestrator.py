@@ -17,7 +17,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -350,7 +350,7 @@ class Mission:
         tmp.replace(self.run_dir / "run.json")  # readers never see a half-written file
 
     # --- events -----------------------------------------------------------------------------
-    def _wait(self, predicate, timeout: float, what: str) -> None:
+    def _wait(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout
         while not predicate():
             remaining = deadline - time.monotonic()

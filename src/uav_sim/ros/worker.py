@@ -26,7 +26,8 @@ import traceback
 from typing import Any
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
@@ -41,7 +42,7 @@ def emit(event: str, **fields: Any) -> None:
         sys.stderr.flush()
 
 
-def make_node(name: str):
+def make_node(name: str) -> Node:
     from uav_msgs_py.topics import CLOCK_NODE, LEADER_NODE, RECORDER_NODE, VIEW_NODE
 
     if name.startswith("uav_"):
@@ -62,7 +63,7 @@ def make_node(name: str):
     raise ValueError(f"unknown node name {name!r}")
 
 
-def make_executor(kind: str):
+def make_executor(kind: str) -> Executor:
     if kind == "events":
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()
