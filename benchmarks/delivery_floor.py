@@ -37,6 +37,7 @@ if TYPE_CHECKING:
 def seconds_per_message(fanout: int, messages: int) -> float:
     """Wall seconds per message of a chain of `messages` publishes, each to `fanout` raw
     subscriptions in other nodes of the same process (rclpy must be initialised)."""
+    import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.serialization import serialize_message
     from rclpy.task import Future
@@ -51,7 +52,7 @@ def seconds_per_message(fanout: int, messages: int) -> float:
     msg.position, msg.velocity = [0.0] * 6, [0.0] * 6
     data = serialize_message(msg)
     ex = EventsExecutor()
-    source = __import__("rclpy").create_node("source")
+    source = rclpy.create_node("source")
     pub = source.create_publisher(JointState, "/floor", qos)
     nodes = [source]
     done = Future()
@@ -70,7 +71,7 @@ def seconds_per_message(fanout: int, messages: int) -> float:
             done.set_result(True)
 
     for j in range(fanout):
-        node = __import__("rclpy").create_node(f"sink_{j}")
+        node = rclpy.create_node(f"sink_{j}")
         callback = first if j == 0 else (lambda d, j=j: other(d, j))
         node.create_subscription(JointState, "/floor", callback, qos, raw=True)
         nodes.append(node)
