@@ -79,8 +79,6 @@ def checked_graph_run(args: argparse.Namespace, variant: str) -> dict[str, Any]:
 def run_distributed(args: argparse.Namespace, variant: str, bag: str,
                     options: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run one variant as a ROS 2 graph and score its bag (same record as run_inproc)."""
-    from pathlib import Path
-
     from uav_sim.bagio import score_bag
     from uav_sim.ros.orchestrator import run_mission
 
@@ -341,8 +339,6 @@ def _no_file_above(path: Path, flag: str) -> None:
 
 def check_output_file(out: str, flag: str = "--out") -> None:
     """An output file's path: not a directory, and no file where a folder must be (ConfigError)."""
-    from pathlib import Path
-
     path = Path(out)
     _no_file_above(path, flag)
     if path.is_dir():
@@ -351,8 +347,6 @@ def check_output_file(out: str, flag: str = "--out") -> None:
 
 def check_output_dir(out: str, flag: str = "--out") -> None:
     """An output folder's path: not a file, and no file where a folder must be (ConfigError)."""
-    from pathlib import Path
-
     path = Path(out)
     _no_file_above(path, flag)
     if path.exists() and not path.is_dir():
@@ -362,8 +356,6 @@ def check_output_dir(out: str, flag: str = "--out") -> None:
 def check_bag(bag: str, overwrite: bool) -> list:
     """The bag directory and its .run folder that --overwrite may replace (ConfigError if it
     may not): only what a previous run of ours wrote there (our scenario.yaml, run.json)."""
-    from pathlib import Path
-
     from uav_sim.ros.orchestrator import run_directory
 
     path = Path(bag)
@@ -393,8 +385,6 @@ def prepare_bag(bag: str, overwrite: bool) -> None:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from tqdm import tqdm
 
     from uav_sim.variants import load_variant
@@ -503,8 +493,6 @@ def _cmd_score(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from uav_sim.analysis import load_bag
     from uav_sim.bagio import BagError
     from uav_sim.report import write_report
@@ -622,8 +610,6 @@ def _cmd_graph(args: argparse.Namespace) -> int:
 
 
 def _cmd_bag(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from uav_sim.splitbag import recover
 
     try:
@@ -638,8 +624,6 @@ def _cmd_bag(args: argparse.Namespace) -> int:
 
 def _cmd_scenario(args: argparse.Namespace) -> int:
     """scenario new: generate, check by loading it back, then write (never overwrite silently)."""
-    from pathlib import Path
-
     import yaml
 
     from uav_sim.generate import new_scenario
