@@ -115,13 +115,13 @@ class RecorderNode(Node):
         if self.closed:
             return
         self.writer.write(topic, header_stamp_ns(data, topic), data)
-        tap = self.taps.get(topic)
-        if tap is not None:
-            tap(data)
         owner = self._owner_id.get(topic)
         if owner is not None and not self._from_owner(topic, data, owner):
             self.foreign[topic] = self.foreign.get(topic, 0) + 1
-            return
+            return  # recorded as evidence; neither counted nor drawn
+        tap = self.taps.get(topic)
+        if tap is not None:
+            tap(data)
         count = self.counts[topic] = self.counts[topic] + 1
         self._received += 1
         if topic in self._state_topics:
