@@ -105,3 +105,15 @@ def test_bad_bags_exit_2_without_traceback(bags, tmp_path, capsys):
         assert main(cmd) == 2
         err = capsys.readouterr().err
         assert len(err.strip().splitlines()) == 1 and str(cut) in err and "Traceback" not in err
+
+
+def test_report_refuses_an_output_it_cannot_make(bags, tmp_path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("mine")
+    for out, message in ((afile, "is a file; give a folder"), (afile / "inner", "is a file, so")):
+        assert main(["report", str(bags["ref_pd"]), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err
+    assert afile.read_text() == "mine"
+    assert main(["topic", "list", "--run", str(afile)]) == 2  # a file, not a run directory
+    assert "not a run directory" in capsys.readouterr().err
