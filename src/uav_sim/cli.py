@@ -69,10 +69,16 @@ def checked_graph_run(args: argparse.Namespace, variant: str) -> dict[str, Any]:
                "faults": fault_options(args, scenario), "loss_pct": loss_options(args, part),
                "rt_priority": rt_priority_option(args)}
     check_capacity(len(node_groups(scenario, args.mode, args.nodes_per_process, part)))
-    if args.delay and not getattr(args, "delay_noted", False):  # once, and only for a run that goes ahead
-        args.delay_noted = True
-        print(f"uav-formation: note: --delay {args.delay:g} ms is emulated in the nodes' receive path "
-              "(no kernel delay queue on this machine)", file=sys.stderr)
+    if not getattr(args, "noted", False):  # once a command (compare checks 5 variants), after every check
+        args.noted = True
+        if options["loss_pct"] is not None:
+            loss = options["loss_pct"]
+            print(f"uav-formation: note: --loss {loss} drops {loss} % of the UDP packets between UAV and leader "
+                  "processes (one network namespace each, nftables); UDP transport and subnet discovery forced",
+                  file=sys.stderr)
+        if args.delay:
+            print(f"uav-formation: note: --delay {args.delay:g} ms is emulated in the nodes' receive path "
+                  "(no kernel delay queue on this machine)", file=sys.stderr)
     return options
 
 
@@ -270,9 +276,6 @@ def loss_options(args: argparse.Namespace, part: set[str] | None) -> int | None:
     from uav_sim.ros.netns import check_support
 
     check_support()
-    print(f"uav-formation: note: --loss {loss} drops {loss} % of the UDP packets between UAV and leader "
-          "processes (one network namespace each, nftables); UDP transport and subnet discovery forced",
-          file=sys.stderr)
     return loss
 
 
@@ -308,7 +311,7 @@ def refuse_graph_options_inproc(args: argparse.Namespace) -> None:
     """Options that act on the ROS 2 graph are an error in --mode inproc, not ignored."""
     if args.mode != "inproc":
         return
-    given = [flag for attr, flag in GRAPH_ONLY.items() if getattr(args, attr, None) not in (None, False, 0, 0.0, [])]
+    given = [flag for attr, flag in GRAPH_ONLY.items() if getattr(args, attr, None)]  # unset: None, False, 0, []
     if given:
         raise ConfigError(given[0], "", "acts on the ROS 2 node graph: give --mode lockstep or realtime")
 
@@ -358,11 +361,9 @@ def check_bag(bag: str, overwrite: bool) -> list:
     may not): only what a previous run of ours wrote there (our scenario.yaml, run.json)."""
     from uav_sim.ros.orchestrator import run_directory
 
+    check_output_dir(bag, "--bag")
     path = Path(bag)
-    _no_file_above(path, "--bag")
     run_dir = run_directory(path)
-    if path.exists() and not path.is_dir():
-        raise ConfigError("--bag", "", f"{path} is a file, not a bag directory")
     if not path.exists() and not run_dir.exists():
         return []
     if not overwrite:

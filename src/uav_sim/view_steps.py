@@ -50,13 +50,15 @@ class StepAssembler:
         return self._ready(upto=None)
 
     def _ready(self, upto: int | None) -> list[tuple[int, dict[Hashable, Any]]]:
-        stale = self._stale_keys()
+        stale = None  # made once, and only for a step that lacks a key (most adds complete none or all)
         done = []
         for k in sorted(s for s in self._pending if upto is None or s <= upto):
             got = self._pending[k]
             if len(got) == len(self._needed):
                 done.append((k, self._pending.pop(k)))
                 continue
+            if stale is None:
+                stale = self._stale_keys()
             filled = {}
             for key in self._needed - got.keys():
                 value = self._absent_value(key, k, stale)
