@@ -32,11 +32,11 @@ demo: system-deps $(STAMP)
 	@echo "Report: runs/paper-line6/report/report.md"
 
 test: system-deps $(STAMP)
-	$(PY) -m ruff check src test benchmarks
+	$(PY) -m ruff check src test benchmarks notebooks
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 lint: $(STAMP)
-	$(PY) -m ruff check src test benchmarks
+	$(PY) -m ruff check src test benchmarks notebooks
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[ros,dev,bench]"
