@@ -117,6 +117,8 @@ def test_tuned_file_does_not_lose_more_elsewhere_than_it_gains():
     params = read_tuned(Path(CONFIG / "tuned" / "paper.yaml"))
     gain = evaluate([str(CONFIG / "paper.yaml")], None) - evaluate([str(CONFIG / "paper.yaml")], params)
     assert gain > 0
-    for other in ("thesis.yaml", "examples/cube8_yaw_pitch.yaml", "examples/grid9_pitch.yaml"):
+    others = ["thesis.yaml"] + sorted(f"examples/{p.name}" for p in (CONFIG / "examples").glob("*.yaml"))
+    assert len(others) >= 5  # every shipped scenario but the training one
+    for other in others:
         cfg = [str(CONFIG / other)]
         assert evaluate(cfg, None) - evaluate(cfg, params) > -gain, other
