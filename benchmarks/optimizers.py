@@ -203,14 +203,14 @@ def main() -> int:
             key = (r["opt"], r["fn"], r["dim"], r["seed"], r["shifted"])
             if r["budget"] == args.budget_factor * r["dim"]:
                 results[key] = r["best"]
-                overhead[r["opt"]].append(r["overhead"])
+                overhead[(r["opt"], r["dim"])].append(r["overhead"])
     todo = [] if args.report_only else [t for t in tasks if t[:5] not in results]
     done = sum(t[:5] in results for t in tasks)
     print(f"{done} of {len(tasks)} runs in the cache, {len(todo)} to run", file=sys.stderr)
     with mp.get_context("fork").Pool(args.workers) as pool:
         for task, best, nfev, ovh in tqdm(pool.imap_unordered(one, todo), total=len(todo), file=sys.stderr):
             results[task[:5]] = best
-            overhead[task[0]].append(ovh)
+            overhead[(task[0], task[2])].append(ovh)
             assert nfev <= task[5], f"{task[0]} overspent its budget"
             if cache:
                 with cache.open("a") as f:
@@ -300,8 +300,10 @@ def report(args, results, overhead, n_runs: int, n_tasks: int) -> str:
                                                                        else "") if ratios else "-")
         lines.append(f"| {dim} | " + " | ".join(cells) + " |")
     lines += ["", "## Optimiser overhead (ms per 1,000 evaluations, median over runs)", "",
-              "| " + " | ".join(opts) + " |", "|" + "---|" * len(opts),
-              "| " + " | ".join(f"{np.median(overhead[o]):.2f}" if overhead[o] else "-" for o in opts) + " |"]
+              "| D | " + " | ".join(opts) + " |", "|---|" + "---|" * len(opts)]
+    for dim in dims:
+        lines.append(f"| {dim} | " + " | ".join(f"{np.median(overhead[(o, dim)]):.2f}" if overhead[(o, dim)] else "-"
+                                                for o in opts) + " |")
     return "\n".join(lines)
 
 

@@ -75,3 +75,23 @@ def test_the_centre_bias_ratio_is_shifted_over_centred_error(tmp_path, monkeypat
     assert _main(monkeypatch, "--cache", str(cache), "--report-only", "--out", str(out)) == 0
     row = next(line for line in out.read_text().splitlines() if line.startswith("| 10 |"))
     assert row.split("|")[2].strip() == "1"  # the same errors shifted and centred
+
+
+def test_the_overhead_is_reported_per_dimension(tmp_path, monkeypatch):
+    cache = tmp_path / "runs.jsonl"
+    lines = []
+    for dim, overhead in ((10, 1.0), (30, 3.0)):
+        for opt in ("aasca-robust", "random", "de"):
+            for seed in range(6):
+                for shifted in (True, False) if opt in optimizers.CENTRE_BIAS else (True,):
+                    lines.append(json.dumps({"opt": opt, "fn": "sphere", "dim": dim, "seed": seed,
+                                             "shifted": shifted, "budget": 10 * dim, "best": 1.0 + seed,
+                                             "nfev": 10 * dim, "overhead": overhead * (2 if opt == "de" else 1)}))
+    cache.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "table.md"
+    assert _main(monkeypatch, "--cache", str(cache), "--report-only", "--out", str(out), "--dims", "10", "30") == 0
+    text = out.read_text()
+    section = text[text.index("## Optimiser overhead"):].splitlines()
+    rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
+            for line in section if line.startswith("| 10 |") or line.startswith("| 30 |")}
+    assert rows == {"10": ["1.00", "1.00", "2.00"], "30": ["3.00", "3.00", "6.00"]}
