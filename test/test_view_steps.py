@@ -64,3 +64,30 @@ def test_a_key_never_heard_is_waited_for():
     for k in range(0, 200, 10):
         assert feed(asm, "a", [k]) + feed(asm, "b", [k]) == []  # nothing to draw c from
     assert asm.pending == 20
+
+
+def test_a_resumed_keys_backlog_of_drawn_steps_leaves_nothing_pending():
+    """A paused UAV, once stale, is drawn where it was; when it resumes it publishes the
+    steps it missed at once. Those steps were drawn already: they must not wait again."""
+    asm = StepAssembler(KEYS, every=10, stale_steps=50)
+    for k in range(0, 100, 10):
+        feed(asm, "c", [k])
+    drawn = []
+    for k in range(0, 150, 10):
+        drawn += feed(asm, "a", [k]) + feed(asm, "b", [k])
+    assert [k for k, _ in drawn] == list(range(0, 100, 10))  # 100..140 wait for c (last heard at 90)
+    for k in range(150, 300, 10):  # c is stale once 150 is heard: every step is drawn from its 90
+        drawn += feed(asm, "a", [k]) + feed(asm, "b", [k])
+    assert [k for k, _ in drawn] == list(range(0, 300, 10))
+    assert feed(asm, "c", range(100, 300, 10)) == []  # the backlog, every step of it drawn already
+    assert asm.pending == 0
+
+
+def test_a_stale_key_heard_again_is_waited_for_at_the_steps_after():
+    asm = StepAssembler(KEYS, every=10, stale_steps=50)
+    feed(asm, "c", [0])
+    for k in range(0, 100, 10):
+        feed(asm, "a", [k]), feed(asm, "b", [k])
+    assert feed(asm, "c", [90]) == []  # c is back (90 was drawn from its value of 0)
+    assert feed(asm, "a", [100]) + feed(asm, "b", [100]) == []  # 100 now waits for c
+    assert feed(asm, "c", [100]) == [(100, {"a": ("a", 100), "b": ("b", 100), "c": ("c", 100)})]

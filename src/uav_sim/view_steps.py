@@ -27,6 +27,9 @@ class StepAssembler:
         self._gaps: dict[Hashable, list[tuple[int, int, Any]]] = defaultdict(list)  # (after, before, value)
         self._dropped: set[Hashable] = set()
         self._newest = -1
+        self._drawn: set[int] = set()  # a late value of a drawn step (a resumed UAV's backlog) starts no new one
+        # the stale keys, made once per (newest step, drops): a key leaves them only when heard again
+        self._stale_cache: tuple[tuple[int, int], set[Hashable]] | None = None
 
     @property
     def pending(self) -> int:
@@ -40,7 +43,11 @@ class StepAssembler:
             self._gaps[key].append((last[0], step, last[1]))  # it skipped the steps in between
         if last is None or step >= last[0]:
             self._last[key] = (step, value)
+            if self._stale_cache is not None and key in self._stale_cache[1]:
+                self._stale_cache = None  # heard again: maybe no longer stale
         self._newest = max(self._newest, step)
+        if step in self._drawn:
+            return []
         self._pending[step][key] = value
         return self._ready(upto=step)
 
@@ -50,15 +57,18 @@ class StepAssembler:
         return self._ready(upto=None)
 
     def _ready(self, upto: int | None) -> list[tuple[int, dict[Hashable, Any]]]:
-        stale = None  # made once, and only for a step that lacks a key (most adds complete none or all)
+        stale = None  # made only for a step that lacks a key (most adds complete none or all)
         done = []
         for k in sorted(s for s in self._pending if upto is None or s <= upto):
             got = self._pending[k]
-            if len(got) == len(self._needed):
+            missing = len(self._needed) - len(got)
+            if not missing:
                 done.append((k, self._pending.pop(k)))
                 continue
             if stale is None:
                 stale = self._stale_keys()
+            if missing > len(stale) + len(self._gaps):
+                continue  # more keys lack a value than could be filled: the step's values are still coming
             filled = {}
             for key in self._needed - got.keys():
                 value = self._absent_value(key, k, stale)
@@ -73,12 +83,17 @@ class StepAssembler:
                 self._gaps[key] = [g for g in self._gaps[key] if g[1] > first]
                 if not self._gaps[key]:
                     del self._gaps[key]
+        self._drawn.update(k for k, _ in done)
         return done
 
     def _stale_keys(self) -> set[Hashable]:
         if self._stale_steps is None:
             return self._dropped
-        return self._dropped | {key for key, (k, _) in self._last.items() if self._newest - k > self._stale_steps}
+        version = (self._newest, len(self._dropped))  # drops only grow
+        if self._stale_cache is None or self._stale_cache[0] != version:
+            silent = {key for key, (k, _) in self._last.items() if self._newest - k > self._stale_steps}
+            self._stale_cache = (version, self._dropped | silent)
+        return self._stale_cache[1]
 
     def _absent_value(self, key: Hashable, step: int, stale: set[Hashable]) -> Any:
         """The value to draw for a key that has none at `step`, or _MISSING to wait for it."""
