@@ -46,10 +46,9 @@ class StepAssembler:
             if self._stale_cache is not None and key in self._stale_cache[1]:
                 self._stale_cache = None  # heard again: maybe no longer stale
         self._newest = max(self._newest, step)
-        if step in self._drawn:
-            return []
-        self._pending[step][key] = value
-        return self._ready(upto=step)
+        if step not in self._drawn:
+            self._pending[step][key] = value
+        return self._ready(upto=step)  # also when drawn: its gap or freshness may complete another step
 
     def drop(self, keys: Iterable[Hashable]) -> list[tuple[int, dict[Hashable, Any]]]:
         """These keys' nodes left the mission: draw them where they were last seen from now on."""
