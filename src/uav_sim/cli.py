@@ -82,13 +82,12 @@ def checked_graph_run(args: argparse.Namespace, variant: str) -> dict[str, Any]:
     return options
 
 
-def run_distributed(args: argparse.Namespace, variant: str, bag: str,
-                    options: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Run one variant as a ROS 2 graph and score its bag (same record as run_inproc)."""
+def run_distributed(args: argparse.Namespace, variant: str, bag: str, o: dict[str, Any]) -> dict[str, Any]:
+    """Run one variant as a ROS 2 graph and score its bag (same record as run_inproc);
+    o: what checked_graph_run made of its options."""
     from uav_sim.bagio import score_bag
     from uav_sim.ros.orchestrator import run_mission
 
-    o = options if options is not None else checked_graph_run(args, variant)
     scenario, tuned_used, part, faults = o["scenario"], o["tuned_used"], o["part"], o["faults"]
     out = run_mission(scenario, args.mode, Path(bag), nodes_per_process=args.nodes_per_process,
                       domain=args.domain, discovery=args.discovery, executor=args.executor,
