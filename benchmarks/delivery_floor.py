@@ -11,8 +11,10 @@ message of the consensus topic's size: c(S), the seconds per message of a publis
 whose messages go to S subscriptions in other nodes (the first one's callback publishes
 the next message, as a lockstep node answers its inputs). A step of a mission then costs
 at least the sum of c(S_t) over the topics t published in a step, S_t being the
-subscriptions on t (uav_sim.plan). The same run steps each mission all in one process,
-so the two can be compared side by side.
+subscriptions on t (uav_sim.plan). The same run steps each mission all in one process
+with intra-process delivery off (every message through Fast DDS, what the floor bounds) and
+on (the default: the nodes hand their messages over directly, uav_sim.ros.intra_process,
+which the floor does not bound), so the three can be compared side by side.
 """
 
 from __future__ import annotations
@@ -123,7 +125,7 @@ def main() -> int:
     ap.add_argument("--graph-n", type=int, nargs="+", default=[6, 12, 24, 48])
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
-    from scale import _run, scenario_file
+    from scale import ALL_DDS, _run, scenario_file
     from uav_sim.variants import load_variant
 
     t0 = time.perf_counter()
@@ -139,14 +141,17 @@ def main() -> int:
                  "| S | " + " | ".join(str(f) for f in cost) + " |", "|---|" + "---|" * len(cost),
                  "| c(S) (us) | " + " | ".join(f"{c * 1e6:.1f}" for c in cost.values()) + " |", "",
                  "| N | topics published a step | subscriptions served a step | floor: sum of c(S) (ms) "
-                 "| measured, all in one process (ms per step) | measured / floor |", "|---|---|---|---|---|---|"]
+                 "| measured, all in one process, via DDS (ms per step) | measured / floor "
+                 "| measured, intra-process (ms per step) |", "|---|---|---|---|---|---|---|"]
         figures = {"us_per_message": {str(f): c * 1e6 for f, c in cost.items()}, "steps": {}}
         for n, s in missions.items():
             floor = sum(cost[f] for f in fanouts[n])
-            measured = _run(s, "lockstep", "all")["timing"]["stepping_wall_s"] / s.steps
+            measured = _run(s, "lockstep", ALL_DDS)["timing"]["stepping_wall_s"] / s.steps
+            intra = _run(s, "lockstep", "all")["timing"]["stepping_wall_s"] / s.steps
             lines.append(f"| {n} | {len(fanouts[n])} | {sum(fanouts[n])} | {floor * 1e3:.2f} | "
-                         f"{measured * 1e3:.2f} | {measured / floor:.2f}x |")
-            figures["steps"][str(n)] = {"floor_ms": floor * 1e3, "measured_ms": measured * 1e3}
+                         f"{measured * 1e3:.2f} | {measured / floor:.2f}x | {intra * 1e3:.2f} |")
+            figures["steps"][str(n)] = {"floor_ms": floor * 1e3, "measured_ms": measured * 1e3,
+                                        "intra_ms": intra * 1e3}
     lines += ["", f"{time.perf_counter() - t0:.0f} s in all. A 10 ms step is real time at dt = 0.01 s."]
     publish("\n".join(lines), args.out, figures)
     return 0

@@ -1,7 +1,7 @@
 """How the stack scales with the number of UAVs (issue 8): engine, lockstep and realtime graph, recorder.
 
-    python benchmarks/scale.py [--engine-n 6 24 96] [--graph-n 6 12 24 48] [--packs 1 8 all]
-        [--realtime-n 6 24] [--realtime-packs 1 all] [--recorder-n 48] [--out FILE]
+    python benchmarks/scale.py [--engine-n 6 24 96] [--graph-n 6 12 24 48] [--packs 1 8 all all-dds]
+        [--realtime-n 6 24] [--realtime-packs 1 all all-dds] [--recorder-n 48] [--out FILE]
 
 Formations of N > 6 come from `uav-formation scenario new --shape grid --graph random`
 (the random graph keeps the discrete consensus stable; trees and rings of 12 and more
@@ -9,10 +9,12 @@ UAVs are not, see FormationGraph.ren_spectral_radius); N = 6 is the paper scenar
 engine rows give the median stepping time of `--repeat` runs; the lockstep rows the
 clock's first-to-last /clock, next to the DDS floor measured in the same run (a bare
 rclpy ping-pong between two processes, benchmarks/pingpong.py): a lockstep step is at
-least one round trip. "all" packs every node of the mission into one process (Fast DDS
-then delivers in-process). Realtime rows run 100 Hz on the wall clock with both executors;
-the recorder rows count what it holds of a realtime mission. Figures for summary.py go to
-the JSON file next to --out.
+least one round trip. "all" packs every node of the mission into one process, where the
+nodes hand their messages to each other directly (uav_sim.ros.intra_process); "all-dds" is
+the same layout with that off, so every message goes through Fast DDS's in-process
+delivery. Realtime rows run 100 Hz on the wall clock with both executors; the recorder
+rows count what it holds of a realtime mission. Figures for summary.py go to the JSON
+file next to --out.
 """
 
 from __future__ import annotations
@@ -67,11 +69,21 @@ def process_cpu_s(reports: list[dict]) -> float:
     return sum((r.get("mission_cpu_s") or 0.0) / max(1, r.get("process_nodes", 1)) for r in reports)
 
 
+ALL_DDS = "all-dds"  # every node in one process, with intra-process delivery off (every message via Fast DDS)
+
+
+def _layout(per) -> tuple:
+    """(nodes_per_process, intra_process) of a --packs value."""
+    return ("all", "off") if per == ALL_DDS else (per, "on")
+
+
 def _run(s, mode: str, per, executor: str = "events") -> dict:
     from uav_sim.ros.orchestrator import run_mission
 
+    per, intra = _layout(per)
     with tempfile.TemporaryDirectory() as tmp:
-        return run_mission(s, mode, Path(tmp) / "bag", nodes_per_process=per, executor=executor)
+        return run_mission(s, mode, Path(tmp) / "bag", nodes_per_process=per, executor=executor,
+                           intra_process=intra)
 
 
 def graph_rows(ns: list[int], packs: list, folder: Path, floor_s: float) -> list[str]:
@@ -83,9 +95,9 @@ def graph_rows(ns: list[int], packs: list, folder: Path, floor_s: float) -> list
     for n in ns:
         s, _ = load_variant(scenario_file(n, folder), "ref_pd")
         for per in packs:
-            if per != "all" and per > n:
+            if per not in ("all", ALL_DDS) and per > n:
                 continue
-            n_proc = len(node_groups(s, "lockstep", per))
+            n_proc = len(node_groups(s, "lockstep", _layout(per)[0]))
             try:
                 out = _run(s, "lockstep", per)
             except Exception as exc:  # a row that cannot run says why, the others go on
@@ -198,17 +210,18 @@ def recorder_rows(n: int, packs: list, folder: Path) -> list[str]:
 
 
 def _pack(value: str):
-    return value if value == "all" else int(value)
+    return value if value in ("all", ALL_DDS) else int(value)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--engine-n", type=int, nargs="+", default=[6, 24, 96])
     ap.add_argument("--graph-n", type=int, nargs="+", default=[6, 12, 24, 48])
-    ap.add_argument("--packs", type=_pack, nargs="+", default=[1, 8, "all"],
-                    help="UAV nodes per process to compare (all: every node in one process)")
+    ap.add_argument("--packs", type=_pack, nargs="+", default=[1, 8, "all", ALL_DDS],
+                    help="UAV nodes per process to compare (all: every node in one process; all-dds: the same "
+                         "with intra-process delivery off)")
     ap.add_argument("--realtime-n", type=int, nargs="+", default=[6, 24])
-    ap.add_argument("--realtime-packs", type=_pack, nargs="+", default=[1, "all"])
+    ap.add_argument("--realtime-packs", type=_pack, nargs="+", default=[1, "all", ALL_DDS])
     ap.add_argument("--realtime-repeat", type=int, default=3, help="runs of each realtime configuration")
     ap.add_argument("--recorder-n", type=int, default=48)
     ap.add_argument("--recorder-packs", type=_pack, nargs="+", default=[8, "all"])

@@ -98,12 +98,16 @@ def floor_rows(floor: dict) -> list[str]:
     steps = floor.get("steps") or {}
     if not steps:
         return []
-    return ["", "Lockstep with every node in one process, against the least rclpy and Fast DDS charge for "
-            "the step's messages with callbacks that do nothing ([delivery_floor.md](delivery_floor.md), "
-            "measured side by side in one run):", "",
-            "| N | floor (ms a step) | measured (ms a step) | measured / floor |", "|---|---|---|---|",
-            *(f"| {n} | {v['floor_ms']:.2f} | {v['measured_ms']:.2f} | {v['measured_ms'] / v['floor_ms']:.1f}x |"
-              for n, v in sorted(steps.items(), key=lambda kv: int(kv[0])))]
+    def intra(v: dict) -> str:
+        return f"{v['intra_ms']:.2f}" if "intra_ms" in v else "not measured"
+    return ["", "Lockstep with every node in one process and every message through Fast DDS (intra-process "
+            "delivery off), against the least rclpy and Fast DDS charge for the step's messages with "
+            "callbacks that do nothing; and the default, intra-process delivery, which that floor does not "
+            "bound ([delivery_floor.md](delivery_floor.md), measured side by side in one run):", "",
+            "| N | floor (ms a step) | via DDS (ms a step) | via DDS / floor | intra-process (ms a step) |",
+            "|---|---|---|---|---|",
+            *(f"| {n} | {v['floor_ms']:.2f} | {v['measured_ms']:.2f} | {v['measured_ms'] / v['floor_ms']:.1f}x "
+              f"| {intra(v)} |" for n, v in sorted(steps.items(), key=lambda kv: int(kv[0])))]
 
 
 def main() -> int:

@@ -97,7 +97,7 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str, o: dict[st
                       transport=args.transport, split_s=args.bag_split, faults=faults,
                       node_timeout_s=args.node_timeout, delay_ms=args.delay,
                       respawn_after_s=args.respawn_after if args.respawn else None,
-                      loss_pct=o["loss_pct"], rt_priority=o["rt_priority"])
+                      loss_pct=o["loss_pct"], rt_priority=o["rt_priority"], intra_process=args.intra_process)
     timing = out["timing"]
     if part is not None and RECORDER_NODE not in part:  # the recorder's host scores the bag
         record = {"variant": variant, "mode": args.mode, "scenario": scenario.name, "part": sorted(part),
@@ -438,6 +438,10 @@ def graph_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--executor", choices=("single", "events"), default="events",
                    help="rclpy executor of the worker processes (default events: the EventsExecutor "
                         "keeps realtime periods steady; single: rclpy's SingleThreadedExecutor)")
+    p.add_argument("--intra-process", choices=("on", "off"), default="on",
+                   help="on (default): the nodes of one process hand their messages to each other directly, "
+                        "as rclcpp's intra-process communication does, and write to DDS only for readers in "
+                        "other processes; off: every message goes through Fast DDS")
     p.add_argument("--fault", action="append", metavar="SPEC",
                    help="inject a fault: kill:uav_4@6.0 (SIGKILL at mission time 6 s) or pause:uav_1@6.0+1.0 "
                         "(SIGSTOP for 1 s of wall time); repeatable")

@@ -34,6 +34,7 @@ from uav_msgs_py.topics import (
     uav_topic,
 )
 from uav_sim.plan import expected_subscribers, mission_plan
+from uav_sim.ros.intra_process import raw_publisher, raw_subscription
 from uav_sim.ros.node_params import mission_parameters, rejoin_schedule
 from uav_sim.ros.qos_profiles import profile_for
 
@@ -47,7 +48,7 @@ class ClockNode(Node):
         self.steps = self.scenario.steps
         self.dt_ns = convert.dt_ns(self.scenario.dt)
         self._expected = expected_subscribers(mission_plan(self.scenario, "lockstep"))[CLOCK]
-        self.pub = self.create_publisher(Clock, CLOCK, profile_for(CLOCK, self.steps))
+        self.pub = raw_publisher(self, Clock, CLOCK, profile_for(CLOCK, self.steps))
         watched = [uav_topic(i, "state") for i in range(self.scenario.n)] + [LEADER_REFERENCE]
         self.n_watched = len(watched)
         self.active = set(watched)  # the topics a step still waits for
@@ -70,12 +71,11 @@ class ClockNode(Node):
         self._watch_subs = []
         for topic in watched:
             msg_type = Odometry if topic.endswith("/state") else JointState
-            self._watch_subs.append(self.create_subscription(  # raw: only the stamp is read
-                msg_type, topic, lambda data, t=topic: self._on_step(t, data), profile_for(topic, self.steps),
-                raw=True))
+            self._watch_subs.append(raw_subscription(  # raw: only the stamp is read
+                self, msg_type, topic, lambda data, t=topic: self._on_step(t, data), profile_for(topic, self.steps)))
         self.recorded_k = -1
-        self._progress_sub = self.create_subscription(Clock, RECORDER_PROGRESS, self._on_progress,
-                                                      profile_for(RECORDER_PROGRESS, self.steps), raw=True)
+        self._progress_sub = raw_subscription(self, Clock, RECORDER_PROGRESS, self._on_progress,
+                                              profile_for(RECORDER_PROGRESS, self.steps))
         self.k = -1
         self.done = False
         self.started = False

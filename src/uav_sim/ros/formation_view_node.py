@@ -22,6 +22,7 @@ from uav_msgs_py.markers import FormationMarkersWriter
 from uav_msgs_py.topics import LEADER_REFERENCE, MARKER_EVERY, MARKERS, VIEW_NODE, WORLD_FRAME, uav_name, uav_topic
 from uav_sim.metrics import adjacent_pairs
 from uav_sim.plan import expected_subscribers, mission_plan
+from uav_sim.ros.intra_process import raw_publisher
 from uav_sim.ros.node_params import mission_parameters
 from uav_sim.ros.qos_profiles import profile_for
 from uav_sim.view_steps import StepAssembler
@@ -37,7 +38,7 @@ class FormationViewNode(Node):
         self.dt_ns = convert.dt_ns(s.dt)
         self.writer = FormationMarkersWriter(s.n, adjacent_pairs(s.formation), WORLD_FRAME,
                                              axis_length=float(max(0.5, np.abs(s.formation).max())))
-        self.pub = self.create_publisher(MarkerArray, MARKERS, profile_for(MARKERS, s.steps))
+        self.pub = raw_publisher(self, MarkerArray, MARKERS, profile_for(MARKERS, s.steps))
         self._expected = expected_subscribers(mission_plan(s, self.mode)).get(MARKERS, 0)
         #: topic -> handler of its serialized messages (the recorder calls them: attach_to)
         self.handlers: dict[str, Callable[[bytes], None]] = {}

@@ -28,6 +28,7 @@ from uav_msgs_py.topics import CLOCK, DIAGNOSTICS, DROPPED, diagnostics_phase, d
 from uav_msgs_py.validation import check_sender, check_step
 from uav_sim.latency import StepLog
 from uav_sim.plan import expected_subscribers, mission_plan
+from uav_sim.ros.intra_process import raw_publisher, raw_subscription
 from uav_sim.ros.node_params import mission_parameters, rejoin_schedule
 from uav_sim.ros.qos_profiles import profile_for
 
@@ -98,8 +99,8 @@ class MissionNode(Node):
         if self.receive_delay_s > 0:
             self.create_timer(0.002, self._release_delayed)
         if self.mode == "lockstep":
-            self._mission_subs.append(self.create_subscription(Clock, CLOCK, self._on_clock,
-                                                               profile_for(CLOCK, self.steps), raw=True))
+            self._mission_subs.append(raw_subscription(self, Clock, CLOCK, self._on_clock,
+                                                       profile_for(CLOCK, self.steps)))
             self.create_subscription(String, DROPPED, self._on_dropped, profile_for(DROPPED))
         from diagnostic_msgs.msg import DiagnosticArray
 
@@ -108,7 +109,7 @@ class MissionNode(Node):
 
     # --- endpoints --------------------------------------------------------------------------
     def output(self, msg_type: type, topic: str) -> Publisher:
-        pub = self.create_publisher(msg_type, topic, profile_for(topic, self.steps))
+        pub = raw_publisher(self, msg_type, topic, profile_for(topic, self.steps))
         self._mission_pubs[pub] = topic
         return pub
 
@@ -127,7 +128,7 @@ class MissionNode(Node):
         self._inbox[topic] = {}
         def callback(msg, t=topic):
             self._on_input(t, msg)
-        sub = self.create_subscription(msg_type, topic, callback, profile_for(topic, self.steps), raw=True)
+        sub = raw_subscription(self, msg_type, topic, callback, profile_for(topic, self.steps))
         self._mission_subs.append(sub)
         self._input_subs[topic] = sub
 

@@ -216,8 +216,9 @@ class Mission:
                  discovery_server: str | None = None, start_discovery_server: bool = False,
                  transport: str = "default", split_s: float = 2.0, faults: list | None = None,
                  node_timeout_s: float = 2.0, delay_ms: float = 0.0, respawn_after_s: float | None = None,
-                 loss_pct: int | None = None, rt_priority: int | None = None):
+                 loss_pct: int | None = None, rt_priority: int | None = None, intra_process: str = "on"):
         self.s, self.mode, self.bag = s, mode, bag
+        self.intra_process = intra_process  # on: a worker hands messages between its nodes over directly
         self.rt_priority = rt_priority  # SCHED_FIFO priority of the worker processes (None: the default policy)
         self.run_dir = run_directory(bag)
         self.nodes_per_process = nodes_per_process if nodes_per_process == ALL_IN_ONE else max(1, nodes_per_process)
@@ -293,7 +294,8 @@ class Mission:
                         ["--pause-at", str(f.step), "--pause-s", str(f.pause_s)]
             self._start_worker(nodes, extra)
         info = {"domain": self.domain, "mode": self.mode, "discovery": self.discovery, "bag": str(self.bag),
-                "executor": self.executor, "pids": {w.name: w.proc.pid for w in self.workers},
+                "executor": self.executor, "intra_process": self.intra_process,
+                "pids": {w.name: w.proc.pid for w in self.workers},
                 "nodes": {w.name: w.nodes for w in self.workers}, **self.extra_info}
         if self.part is not None:
             info["part"] = sorted(self.part)
@@ -310,7 +312,7 @@ class Mission:
         log = self.run_dir / "logs" / f"{nodes[0]}{suffix.replace(' ', '_')}.log"
         rt = ["--rt-priority", str(self.rt_priority)] if self.rt_priority else []
         cmd = [sys.executable, "-m", "uav_sim.ros.worker", "--nodes", ",".join(nodes), "--executor", self.executor,
-               *rt, *extra, "--ros-args", "--params-file", str(self._params)]
+               "--intra-process", self.intra_process, *rt, *extra, "--ros-args", "--params-file", str(self._params)]
         if self.net is not None:
             cmd = self.net.wrap(nodes[0], cmd)
         with open(log, "w") as log_file:

@@ -23,6 +23,7 @@ from uav_msgs_py import cdr, convert
 from uav_msgs_py.qos import qos_for
 from uav_msgs_py.topics import MARKERS, RECORDER_NODE, RECORDER_PROGRESS, expected_messages, recorded_through
 from uav_sim.plan import topic_types
+from uav_sim.ros.intra_process import raw_publisher, raw_subscription
 from uav_sim.ros.message_types import message_class
 from uav_sim.ros.node_params import mission_parameters
 from uav_sim.ros.qos_profiles import profile_for
@@ -95,9 +96,9 @@ class RecorderNode(Node):
             self.create_subscription(String, DROPPED, self._on_dropped, profile_for(DROPPED))
         self._record_subs = []
         for topic, type_name in self.topics.items():
-            self._record_subs.append(self.create_subscription(
-                message_class(type_name), topic, lambda data, t=topic: self._on_message(t, data),
-                profile_for(topic, self.scenario.steps), raw=True))
+            self._record_subs.append(raw_subscription(
+                self, message_class(type_name), topic, lambda data, t=topic: self._on_message(t, data),
+                profile_for(topic, self.scenario.steps)))
         self.closed = False
         # lockstep: tell the clock how far the bag is, so reliable history never overflows
         self.progress_pub = None
@@ -106,8 +107,8 @@ class RecorderNode(Node):
         if self.mode == "lockstep":
             from rosgraph_msgs.msg import Clock
 
-            self.progress_pub = self.create_publisher(Clock, RECORDER_PROGRESS,
-                                                      profile_for(RECORDER_PROGRESS, self.scenario.steps))
+            self.progress_pub = raw_publisher(self, Clock, RECORDER_PROGRESS,
+                                              profile_for(RECORDER_PROGRESS, self.scenario.steps))
             self.dt_ns = convert.dt_ns(self.scenario.dt)
         self._count_levels()
 

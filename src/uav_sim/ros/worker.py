@@ -121,12 +121,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pause-s", type=float, default=1.0, help="... for this long (the orchestrator resumes it)")
     ap.add_argument("--rejoin-state", help="respawn: JSON file with the vehicle's last recorded state")
     ap.add_argument("--rt-priority", type=int, help="run under SCHED_FIFO at this priority (the CLI checked it)")
+    ap.add_argument("--intra-process", choices=("on", "off"), default="on",
+                    help="hand messages between this process's nodes over directly (uav_sim.ros.intra_process)")
     args = ap.parse_args(own)
     if args.rt_priority:  # before rclpy.init: the DDS threads it starts inherit the policy
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
 
     rclpy.init(args=["worker", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    from uav_sim.ros import intra_process
     from uav_sim.ros.mission_node import MissionNode
+
+    if args.intra_process == "on":
+        intra_process.enable()
 
     nodes = []
     try:
@@ -170,8 +176,9 @@ def main(argv: list[str] | None = None) -> int:
     finished = Future()
 
     def tick_all(realtime: list, timer: Any) -> None:
-        for n in realtime:
-            n.tick()
+        with intra_process.held():  # every node steps with the values of the period before
+            for n in realtime:
+                n.tick()
         if all(n.done for n in realtime):
             timer.cancel()
 

@@ -1,0 +1,193 @@
+"""Intra-process delivery: serialized messages between the nodes of one process, without DDS.
+
+What rclcpp's intra-process communication does, for rclpy's raw (bytes) endpoints, which
+rclpy lacks. Every endpoint is still a real DDS publisher or subscription, so the ROS graph
+(node info, matching, the readiness check, the inspection commands) is unchanged and
+readers in other processes, `topic echo` included, get every message over DDS. What
+changes is the hand-over inside the process:
+
+- a publish hands the bytes to the same-process subscriptions of its topic directly, in
+  publish order, and writes to DDS only while a subscription of another process is
+  matched (Fast DDS's in-process delivery to every reader, and the executor's take and
+  dispatch of each, were 46 % of a step with every node in one process);
+- a message that does go to DDS also reaches the same-process subscriptions through DDS:
+  those copies are recognised and dropped, so each subscription hears a message once;
+  a message from another process (a node of another worker, an impostor) is delivered as
+  before.
+
+Deliveries run from a queue that the bus drains from its own zero-period timer: a node's
+callback never runs inside another node's callback (a publish from a callback only queues),
+and a long chain of deliveries (a lockstep mission runs as one) returns to the executor
+every DRAIN_BUDGET_S and goes on from the timer, so the process's other timers and its stop
+command still run. `hold()` keeps the deliveries queued until its block ends and drains them
+there: in realtime every node of a process steps with its neighbours' values of the period
+before, as with DDS.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter, defaultdict, deque
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+
+DRAIN_BUDGET_S = 0.01  # a drain this long returns to the executor (timers, stop) and resumes after
+_CHECK_EVERY = 32  # deliveries between two looks at the clock
+
+Callback = Callable[[bytes], None]
+
+
+class IntraProcess:
+    """The intra-process hand-over of one process (one per worker)."""
+
+    def __init__(self, budget_s: float = DRAIN_BUDGET_S):
+        self.budget_s = budget_s
+        self._readers: dict[str, list[Callback]] = defaultdict(list)  # topic -> same-process callbacks
+        self._echo: dict[str, Counter] = defaultdict(Counter)  # topic -> own bytes still due back from DDS
+        self._queue: deque[tuple[Callback, bytes]] = deque()
+        self._draining = False
+        self._held = 0
+        self._resume = None
+        self._armed = False  # the timer is due to drain
+        self.delivered = 0  # messages handed over in the process
+        self.written = 0  # messages written to DDS (for readers in other processes)
+        self.echoes_dropped = 0  # own messages that came back through DDS
+        self.resumes = 0  # drains that ran out of budget and went on from the executor
+
+    # --- endpoints --------------------------------------------------------------------------
+    def subscription(self, node: Node, msg_type: type, topic: str, callback: Callback, qos: QoSProfile) -> Any:
+        """A raw subscription: same-process messages directly, the others through DDS."""
+        self._readers[topic].append(callback)
+        echo = self._echo[topic]
+
+        def from_dds(data: bytes) -> None:
+            if echo and echo[data]:  # our own message, already handed over
+                echo[data] -= 1
+                if not echo[data]:
+                    del echo[data]
+                self.echoes_dropped += 1
+                return
+            callback(data)
+        self._timer_on(node)
+        return node.create_subscription(msg_type, topic, from_dds, qos, raw=True)
+
+    def publisher(self, node: Node, msg_type: type, topic: str, qos: QoSProfile) -> IntraProcessPublisher:
+        self._timer_on(node)
+        return IntraProcessPublisher(self, node.create_publisher(msg_type, topic, qos), topic)
+
+    def _timer_on(self, node: Node) -> None:
+        if self._resume is None:  # the drain timer (made cancelled: reset() arms it)
+            self._resume = node.create_timer(0.0, self._on_resume)
+            self._resume.cancel()
+
+    # --- delivery ---------------------------------------------------------------------------
+    def publish(self, pub: Any, topic: str, data: bytes) -> None:
+        readers = self._readers.get(topic)
+        local = len(readers) if readers else 0
+        if pub.get_subscription_count() > local:  # a reader in another process
+            if local:
+                self._echo[topic][data] += local
+            pub.publish(data)
+            self.written += 1
+        if local:
+            self._queue.extend((cb, data) for cb in readers)
+            if not self._draining and not self._held and not self._armed:
+                self._armed = True  # drained from the executor, once the publishing callback is over
+                self._resume.reset()
+
+    @contextmanager
+    def hold(self) -> Iterator[None]:
+        """Queue the deliveries of the block; hand them over when it ends."""
+        self._held += 1
+        try:
+            yield
+        finally:
+            self._held -= 1
+        if not self._held and not self._draining and self._queue:
+            self._drain()  # a safe point: the block's callbacks are over
+
+    def _drain(self) -> None:
+        queue = self._queue
+        self._draining = True
+        n = 0
+        try:
+            deadline = time.perf_counter() + self.budget_s
+            while queue:
+                callback, data = queue.popleft()
+                callback(data)
+                n += 1
+                if not n % _CHECK_EVERY and time.perf_counter() > deadline:
+                    break
+        finally:
+            self._draining = False
+            self.delivered += n
+        if queue and not self._armed:
+            self.resumes += 1
+            self._armed = True
+            self._resume.reset()
+
+    def _on_resume(self) -> None:
+        self._resume.cancel()
+        self._armed = False
+        if not self._draining and not self._held:
+            self._drain()
+
+
+class IntraProcessPublisher:
+    """A DDS publisher whose same-process readers get its bytes handed over."""
+
+    def __init__(self, bus: IntraProcess, pub: Any, topic: str):
+        self.bus, self.pub, self.topic = bus, pub, topic
+
+    def publish(self, data: bytes) -> None:
+        self.bus.publish(self.pub, self.topic, data)
+
+    def get_subscription_count(self) -> int:
+        return self.pub.get_subscription_count()
+
+
+_BUS: IntraProcess | None = None
+
+
+def enable(budget_s: float = DRAIN_BUDGET_S) -> IntraProcess:
+    """Turn intra-process delivery on for the nodes made after this call (the worker does)."""
+    global _BUS
+    _BUS = IntraProcess(budget_s)
+    return _BUS
+
+
+def disable() -> None:
+    global _BUS
+    _BUS = None
+
+
+def bus() -> IntraProcess | None:
+    return _BUS
+
+
+def raw_subscription(node: Node, msg_type: type, topic: str, callback: Callback, qos: QoSProfile) -> Any:
+    """A subscription to the serialized messages of `topic` (intra-process when enabled)."""
+    if _BUS is None:
+        return node.create_subscription(msg_type, topic, callback, qos, raw=True)
+    return _BUS.subscription(node, msg_type, topic, callback, qos)
+
+
+def raw_publisher(node: Node, msg_type: type, topic: str, qos: QoSProfile) -> Any:
+    """A publisher of serialized messages on `topic` (intra-process when enabled)."""
+    if _BUS is None:
+        return node.create_publisher(msg_type, topic, qos)
+    return _BUS.publisher(node, msg_type, topic, qos)
+
+
+@contextmanager
+def held() -> Iterator[None]:
+    """bus().hold() when intra-process delivery is on, else nothing."""
+    if _BUS is None:
+        yield
+        return
+    with _BUS.hold():
+        yield
