@@ -20,8 +20,9 @@ callback never runs inside another node's callback (a publish from a callback on
 and a long chain of deliveries (a lockstep mission runs as one) returns to the executor
 every DRAIN_BUDGET_S and goes on from the timer, so the process's other timers and its stop
 command still run. `hold()` keeps the deliveries queued until its block ends and drains them
-there: in realtime every node of a process steps with its neighbours' values of the period
-before, as with DDS.
+there: the realtime tick holds each node's step, so its messages are handed over as soon as
+that step is done (a node later in the tick then reads them as the newer value, and steps
+with the one before: MissionNode._inputs_for).
 """
 
 from __future__ import annotations

@@ -27,6 +27,7 @@ from uav_msgs_py import cdr, convert
 from uav_msgs_py.topics import CLOCK, DIAGNOSTICS, DROPPED, diagnostics_phase, diagnostics_step, expected_sender
 from uav_msgs_py.validation import check_sender, check_step
 from uav_sim.latency import StepLog
+from uav_sim.local_world import realtime_inputs
 from uav_sim.plan import expected_subscribers, mission_plan
 from uav_sim.ros.intra_process import raw_publisher, raw_subscription
 from uav_sim.ros.node_params import mission_parameters, rejoin_schedule
@@ -69,6 +70,7 @@ class MissionNode(Node):
         self._inbox: dict[str, dict[int, tuple]] = {}
         self._parked: dict[str, dict[int, tuple]] = {}  # lockstep: inputs of dropped nodes, kept aside
         self._latest: dict[str, tuple] = {}
+        self._before: dict[str, tuple] = {}  # realtime: the message the latest one replaced
         self._parsers: dict[str, Parser] = {}
         self._senders: dict[str, str] = {}
         self._sender_ids: dict[str, bytes] = {}  # the same, as header.frame_id bytes
@@ -187,6 +189,9 @@ class MissionNode(Node):
             (box if box is not None else self._parked[topic])[step] = payload
             self.advance()
         else:
+            old = self._latest.get(topic)
+            if old is not None and old[0] < step:
+                self._before[topic] = old
             self._latest[topic] = (step, payload)
             owner = self._senders[topic]
             if owner in self.dropped_sources and step >= self.k - STALE_STEPS:
@@ -213,6 +218,7 @@ class MissionNode(Node):
             if owner in mine:
                 self._parked[topic] = self._inbox.pop(topic, None) or {}
                 self._latest.pop(topic, None)
+                self._before.pop(topic, None)
         self.get_logger().warning(f"dropped {', '.join(sorted(mine))} at step {k} (the clock timed out on it)")
         self.on_sources_dropped(mine)
         self.advance()
@@ -349,16 +355,21 @@ class MissionNode(Node):
         self.k = 0
         self.step_wall.append(time.monotonic())
 
-    def tick(self) -> None:
-        """Step to the wall clock: a late tick runs the missed steps at once (counted), so
-        every node keeps mission time = wall time and no node drifts behind its neighbours.
-        A tick with no step due yet (an executor firing a late timer's missed calls in a
-        burst) does nothing: step k is never published before t0 + k dt."""
+    def due_step(self) -> int:
+        """realtime: the step the wall clock has reached (t0 + k dt <= now)."""
+        return min(self.steps, int((time.monotonic() - self._t0_mono) / self.scenario.dt + 1e-6))
+
+    def tick(self, target: int | None = None) -> None:
+        """Step to the wall clock (or to `target`, the step the process's tick read for all
+        its nodes): a late tick runs the missed steps at once (counted), so every node keeps
+        mission time = wall time and no node drifts behind its neighbours. A tick with no
+        step due yet (an executor firing a late timer's missed calls in a burst) does
+        nothing: step k is never published before t0 + k dt."""
         if self.done:
             return
         if self._delayed:
             self._release_delayed()
-        target = min(self.steps, int((time.monotonic() - self._t0_mono) / self.scenario.dt + 1e-6))
+        target = self.due_step() if target is None else min(self.steps, target)
         if self.rejoin_state is not None:
             # restarted: once the scheduled step has come and every input has been heard
             if target < self.rejoin_at[self.get_name()] or not all(t in self._latest for t in self._inbox):
@@ -374,7 +385,7 @@ class MissionNode(Node):
             k = self.k + 1
             self._check_fault(k)
             self._drop_stale(k)
-            self.compute(k, dict(self._latest))
+            self.compute(k, self._inputs_for(k))
             self._publishing_step = k
             self.publish_step(k)
             self._diagnostics(k)
@@ -382,6 +393,9 @@ class MissionNode(Node):
         self.step_wall.append(time.monotonic())
         if self.k >= self.steps:
             self.done = True
+
+    def _inputs_for(self, k: int) -> dict[str, tuple]:
+        return realtime_inputs(k, self._latest, self._before)
 
     def _diagnostics(self, k: int) -> None:
         """Every DIAGNOSTICS_EVERY steps (at the node's phase) and at the last: counts on

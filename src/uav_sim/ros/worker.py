@@ -176,9 +176,12 @@ def main(argv: list[str] | None = None) -> int:
     finished = Future()
 
     def tick_all(realtime: list, timer: Any) -> None:
-        with intra_process.held():  # every node steps with the values of the period before
-            for n in realtime:
-                n.tick()
+        # one step for the whole tick, read once: a node late in the tick steps with the others;
+        # its messages are handed over as soon as its step is done (intra-process delivery)
+        target = realtime[0].due_step()
+        for n in realtime:
+            with intra_process.held():
+                n.tick(target)
         if all(n.done for n in realtime):
             timer.cancel()
 
