@@ -66,7 +66,7 @@ def target_rows(scale: dict, qp: dict) -> list[str]:
         failed = _get(scale, *keys[:-1], "failed")
         return failed if failed else _get(scale, *keys)
 
-    for per, label in (("1", "one process per UAV"), ("all", "every node in one process")):
+    for per, label in (("1", "one process per UAV"), ("all", "every node in one process (the default)")):
         row(f"lockstep N = 6, {label}", ">= 10x real time", fig("lockstep", f"6/{per}", "rtf"),
             "{:.2f}x", lambda v: v >= 10)
         row(f"lockstep N = 6 per step / ping-pong floor, {label}", "<= 3x",

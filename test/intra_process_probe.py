@@ -90,7 +90,7 @@ def main() -> int:
         out["held_inside"] = len(got)
     out["held_after"] = len(got)
 
-    # 3: a reader in another participant: it gets everything over DDS, ours each message once
+    # 3: a reader in another participant: everything goes over DDS, to it and to ours, once
     ctx = Context()
     rclpy.init(context=ctx)
     other = rclpy.create_node("probe_other", context=ctx)
@@ -106,13 +106,14 @@ def main() -> int:
         out["remote_matched"] = wait_for(lambda: pub.get_subscription_count() == 2, spin)
         wait_for(lambda: foreign.get_subscription_count() == 2, spin)  # ours and the other's
         del got[:]
+        handed_over = bus.delivered
         for k in range(200, 300):
             pub.publish(cdr.encode_clock(k))
-        wait_for(lambda: len(remote) >= 100 and bus.echoes_dropped >= 100, spin)
+        wait_for(lambda: len(remote) >= 100 and len(got) >= 100, spin)
         for _ in range(20):
             spin()
         out["remote"] = {"remote": remote[:], "got": got[:], "written": bus.written,
-                         "echoes_dropped": bus.echoes_dropped}
+                         "handed_over": bus.delivered - handed_over}  # /t went by DDS; /u has no remote reader
         # 4: a publisher of another participant is heard as before
         del got[:]
         for k in range(1000, 1010):

@@ -50,13 +50,13 @@ def test_hold_queues_until_its_block_ends(probe):
     assert probe["held_after"] == 101
 
 
-def test_a_reader_in_another_participant_gets_everything_and_ours_hear_each_message_once(probe):
+def test_with_a_reader_in_another_participant_every_reader_hears_each_message_once_over_dds(probe):
     assert probe["remote_matched"]
     r = probe["remote"]
     assert r["remote"] == list(range(200, 300))
-    assert r["got"] == list(range(200, 300))  # the DDS copies of our own messages were dropped
+    assert r["got"] == list(range(200, 300))
     assert r["written"] == 100
-    assert r["echoes_dropped"] == 100
+    assert r["handed_over"] == 100  # only the 100 the callback published on /u, read in this process alone
 
 
 def test_a_publisher_in_another_participant_is_heard(probe):

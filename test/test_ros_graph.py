@@ -165,10 +165,11 @@ def test_nodes_packed_per_process_give_the_same_run(capsys, no_strays):
     assert ["uav_1", "uav_2", "uav_3"] in info["nodes"].values()
 
 
-def test_every_node_in_one_process_gives_the_same_run(capsys, no_strays):
-    """The default layout (auto, without faults or loss: all): in-process DDS delivery, the
-    same lockstep run, a whole bag."""
-    record = run_graph(capsys, "lockstep", LINE3, "ref_pd", no_strays)
+@pytest.mark.parametrize("intra", ["on", "off"])
+def test_every_node_in_one_process_gives_the_same_run(capsys, no_strays, intra):
+    """The default layout (auto, without faults or loss: all), with the nodes handing their
+    messages over directly (the default) or through Fast DDS: the same lockstep run, a whole bag."""
+    record = run_graph(capsys, "lockstep", LINE3, "ref_pd", no_strays, "--intra-process", intra)
     inproc = run_inproc(str(LINE3), "ref_pd", [], None)
     for key in METRIC_KEYS:
         assert record[key] == pytest.approx(inproc[key], abs=1e-12), key
@@ -177,6 +178,14 @@ def test_every_node_in_one_process_gives_the_same_run(capsys, no_strays):
     assert len(info["nodes"]) == 1
     assert set(next(iter(info["nodes"].values()))) == {"uav_1", "uav_2", "uav_3", "virtual_leader", "clock",
                                                        "recorder", "formation_view"}
+    reports = json.loads(no_strays.with_name("bag.run").joinpath("result.json").read_text())["reports"]
+    stats = reports[0]["process_intra"]
+    if intra == "off":
+        assert stats is None
+    else:  # every message handed over, none written to DDS: nobody outside the process listened
+        steps = load_variant(LINE3, "ref_pd")[0].steps
+        assert stats["delivered"] > 10 * steps
+        assert stats["written"] == 0
 
 
 def test_compare_over_the_graph_runs_every_variant(capsys, tmp_path):

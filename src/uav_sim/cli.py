@@ -440,9 +440,10 @@ def graph_options(p: argparse.ArgumentParser) -> None:
                    help="rclpy executor of the worker processes (default events: the EventsExecutor "
                         "keeps realtime periods steady; single: rclpy's SingleThreadedExecutor)")
     p.add_argument("--intra-process", choices=("on", "off"), default="on",
-                   help="on (default): the nodes of one process hand their messages to each other directly, "
-                        "as rclcpp's intra-process communication does, and write to DDS only for readers in "
-                        "other processes; off: every message goes through Fast DDS")
+                   help="on (default): with every node in one process, the nodes hand their messages to each "
+                        "other directly, as rclcpp's intra-process communication does, and a topic goes through "
+                        "DDS only while a reader in another process (topic echo) is matched; off: every message "
+                        "goes through Fast DDS (other layouts always do)")
     p.add_argument("--fault", action="append", metavar="SPEC",
                    help="inject a fault: kill:uav_4@6.0 (SIGKILL at mission time 6 s) or pause:uav_1@6.0+1.0 "
                         "(SIGSTOP for 1 s of wall time); repeatable")

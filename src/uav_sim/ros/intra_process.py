@@ -6,13 +6,16 @@ rclpy lacks. Every endpoint is still a real DDS publisher or subscription, so th
 readers in other processes, `topic echo` included, get every message over DDS. What
 changes is the hand-over inside the process:
 
-- a publish hands the bytes to the same-process subscriptions of its topic directly, in
-  publish order, and writes to DDS only while a subscription of another process is
-  matched (Fast DDS's in-process delivery to every reader, and the executor's take and
-  dispatch of each, were 46 % of a step with every node in one process);
-- a message that does go to DDS also reaches the same-process subscriptions through DDS:
-  those copies are recognised and dropped, so each subscription hears a message once;
-  a message from another process (a node of another worker, an impostor) is delivered as
+- while every subscription matched to a topic's publisher is in the same process, a
+  publish hands the bytes to them directly, in publish order, and writes nothing to DDS
+  (Fast DDS's in-process delivery to every reader, and the executor's take and dispatch of
+  each, were 46 % of a step with every node in one process);
+- while a subscription of another process is matched as well (another worker, `topic echo`),
+  the publish goes to DDS as without this module, which delivers it to every reader, ours
+  included: each reader hears a message once, by one path (so the orchestrator uses this
+  only with every node in one process: in any other layout the recorder's process reads
+  every topic from the others, and every publish goes to DDS anyway);
+- a message from another process (a node of another worker, an impostor) is delivered as
   before.
 
 Deliveries run from a queue that the bus drains from its own zero-period timer: a node's
@@ -28,7 +31,7 @@ with the one before: MissionNode._inputs_for).
 from __future__ import annotations
 
 import time
-from collections import Counter, defaultdict, deque
+from collections import defaultdict, deque
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -48,33 +51,21 @@ class IntraProcess:
     def __init__(self, budget_s: float = DRAIN_BUDGET_S):
         self.budget_s = budget_s
         self._readers: dict[str, list[Callback]] = defaultdict(list)  # topic -> same-process callbacks
-        self._echo: dict[str, Counter] = defaultdict(Counter)  # topic -> own bytes still due back from DDS
         self._queue: deque[tuple[Callback, bytes]] = deque()
         self._draining = False
         self._held = 0
         self._resume = None
         self._armed = False  # the timer is due to drain
         self.delivered = 0  # messages handed over in the process
-        self.written = 0  # messages written to DDS (for readers in other processes)
-        self.echoes_dropped = 0  # own messages that came back through DDS
+        self.written = 0  # messages written to DDS (a reader in another process was matched)
         self.resumes = 0  # drains that ran out of budget and went on from the executor
 
     # --- endpoints --------------------------------------------------------------------------
     def subscription(self, node: Node, msg_type: type, topic: str, callback: Callback, qos: QoSProfile) -> Any:
-        """A raw subscription: same-process messages directly, the others through DDS."""
+        """A raw subscription: same-process messages handed over, the others through DDS."""
         self._readers[topic].append(callback)
-        echo = self._echo[topic]
-
-        def from_dds(data: bytes) -> None:
-            if echo and echo[data]:  # our own message, already handed over
-                echo[data] -= 1
-                if not echo[data]:
-                    del echo[data]
-                self.echoes_dropped += 1
-                return
-            callback(data)
         self._timer_on(node)
-        return node.create_subscription(msg_type, topic, from_dds, qos, raw=True)
+        return node.create_subscription(msg_type, topic, callback, qos, raw=True)
 
     def publisher(self, node: Node, msg_type: type, topic: str, qos: QoSProfile) -> IntraProcessPublisher:
         self._timer_on(node)
@@ -85,16 +76,17 @@ class IntraProcess:
             self._resume = node.create_timer(0.0, self._on_resume)
             self._resume.cancel()
 
+    def stats(self) -> dict[str, int]:
+        """What the process handed over, wrote to DDS and dropped as its own (for reports)."""
+        return {"delivered": self.delivered, "written": self.written, "resumes": self.resumes}
+
     # --- delivery ---------------------------------------------------------------------------
     def publish(self, pub: Any, topic: str, data: bytes) -> None:
         readers = self._readers.get(topic)
-        local = len(readers) if readers else 0
-        if pub.get_subscription_count() > local:  # a reader in another process
-            if local:
-                self._echo[topic][data] += local
-            pub.publish(data)
+        if not readers or pub.get_subscription_count() > len(readers):  # a reader in another process
+            pub.publish(data)  # Fast DDS delivers to every reader, ours included
             self.written += 1
-        if local:
+        else:
             self._queue.extend((cb, data) for cb in readers)
             if not self._draining and not self._held and not self._armed:
                 self._armed = True  # drained from the executor, once the publishing callback is over

@@ -218,7 +218,7 @@ class Mission:
                  node_timeout_s: float = 2.0, delay_ms: float = 0.0, respawn_after_s: float | None = None,
                  loss_pct: int | None = None, rt_priority: int | None = None, intra_process: str = "on"):
         self.s, self.mode, self.bag = s, mode, bag
-        self.intra_process = intra_process  # on: a worker hands messages between its nodes over directly
+        self.intra_process = intra_process  # on: with every node in one process, they hand messages over directly
         self.rt_priority = rt_priority  # SCHED_FIFO priority of the worker processes (None: the default policy)
         self.run_dir = run_directory(bag)
         self.nodes_per_process = nodes_per_process if nodes_per_process == ALL_IN_ONE else max(1, nodes_per_process)
@@ -272,6 +272,10 @@ class Mission:
                                                {p.name for p in mission_plan(self.s, self.mode)})
         self._env, self._params = env, params
         groups = node_groups(self.s, self.mode, self.nodes_per_process, self.part)
+        if len(groups) > 1 or self.part is not None:
+            # every topic then has a reader in another process (the recorder's, at least), which
+            # makes a publish go to DDS anyway: nothing to hand over, only a check to pay for
+            self.intra_process = "off"
         if self.loss_pct is not None:
             from uav_sim.ros.netns import NamespaceNet
 

@@ -252,7 +252,9 @@ def main(argv: list[str] | None = None) -> int:
             r.close()
         mission_cpu = cpu_marks["done"] - cpu_marks["start"] if {"start", "done"} <= cpu_marks.keys() else None
         for n in nodes:
+            bus = intra_process.bus()
             emit("report", **n.report(), process_cpu_s=cpu_now(), mission_cpu_s=mission_cpu,
+                 process_intra=bus.stats() if bus is not None else None,
                  process_nodes=len(nodes), process_max_rss_mb=max_rss_mb(),
                  process_sched_fifo=os.sched_getscheduler(0) == os.SCHED_FIFO)
         executor.shutdown(timeout_sec=1.0)
