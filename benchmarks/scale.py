@@ -86,29 +86,37 @@ def _run(s, mode: str, per, executor: str = "events") -> dict:
                            intra_process=intra)
 
 
-def graph_rows(ns: list[int], packs: list, folder: Path, floor_s: float) -> list[str]:
+def graph_rows(ns: list[int], packs: list, folder: Path, floor_s: float, repeat: int = 1) -> list[str]:
+    """Lockstep rows; each configuration `repeat` times, the median run shown (a failed run ends
+    its configuration)."""
     from uav_sim.ros.orchestrator import node_groups
     from uav_sim.variants import load_variant
 
-    rows = ["| N | UAV nodes per process | processes | stepping (s) | real-time factor | ms per step "
-            "| per step / ping-pong floor | CPU ms per step (all processes) |", "|---|---|---|---|---|---|---|---|"]
+    rows = ["| N | UAV nodes per process | processes | runs | stepping (s, median run; range) | real-time factor "
+            "| ms per step | per step / ping-pong floor | CPU ms per step (all processes) |",
+            "|---|---|---|---|---|---|---|---|---|"]
     for n in ns:
         s, _ = load_variant(scenario_file(n, folder), "ref_pd")
         for per in packs:
             if per not in ("all", ALL_DDS) and per > n:
                 continue
             n_proc = len(node_groups(s, "lockstep", _layout(per)[0]))
+            runs = []
             try:
-                out = _run(s, "lockstep", per)
+                for _ in range(repeat):
+                    out = _run(s, "lockstep", per)
+                    runs.append((out["timing"]["stepping_wall_s"], process_cpu_s(out["reports"]) / s.steps))
             except Exception as exc:  # a row that cannot run says why, the others go on
-                rows.append(f"| {n} | {per} | {n_proc} | failed: {str(exc)[:80]} | | | | |")
+                rows.append(f"| {n} | {per} | {n_proc} | {len(runs)} of {repeat} | failed: {str(exc)[:80]} "
+                            "| | | | |")
                 FIGURES["lockstep"][f"{n}/{per}"] = {"failed": str(exc)[:80]}
                 continue
-            step_s = out["timing"]["stepping_wall_s"]
+            runs.sort()
+            step_s, cpu = runs[(len(runs) - 1) // 2]  # the median run (the lower one of an even count)
             per_step = step_s / s.steps
-            cpu = process_cpu_s(out["reports"]) / s.steps
-            rows.append(f"| {n} | {per} | {n_proc} | {step_s:.1f} | {s.duration / step_s:.2f}x | "
-                        f"{per_step * 1e3:.2f} | {per_step / floor_s:.1f}x | {cpu * 1e3:.2f} |")
+            rows.append(f"| {n} | {per} | {n_proc} | {len(runs)} | {step_s:.2f} ({runs[0][0]:.2f}-{runs[-1][0]:.2f}) "
+                        f"| {s.duration / step_s:.2f}x | {per_step * 1e3:.2f} | {per_step / floor_s:.1f}x "
+                        f"| {cpu * 1e3:.2f} |")
             FIGURES["lockstep"][f"{n}/{per}"] = {"rtf": s.duration / step_s, "ms_per_step": per_step * 1e3,
                                                  "floor_ratio": per_step / floor_s, "cpu_ms_per_step": cpu * 1e3}
     return rows
@@ -220,6 +228,7 @@ def main() -> int:
     ap.add_argument("--packs", type=_pack, nargs="+", default=[1, 8, "all", ALL_DDS],
                     help="UAV nodes per process to compare (all: every node in one process; all-dds: the same "
                          "with intra-process delivery off)")
+    ap.add_argument("--graph-repeat", type=int, default=3, help="runs of each lockstep configuration")
     ap.add_argument("--realtime-n", type=int, nargs="+", default=[6, 24])
     ap.add_argument("--realtime-packs", type=_pack, nargs="+", default=[1, "all", ALL_DDS])
     ap.add_argument("--realtime-repeat", type=int, default=3, help="runs of each realtime configuration")
@@ -236,7 +245,7 @@ def main() -> int:
         floor = statistics.median(round_trips(2000, "events"))
         FIGURES["pingpong_floor_us"] = floor * 1e6
         engine = engine_rows(args.engine_n, args.repeat, folder)
-        graph = graph_rows(args.graph_n, args.packs, folder, floor)
+        graph = graph_rows(args.graph_n, args.packs, folder, floor, args.graph_repeat)
         realtime = realtime_rows(args.realtime_n, args.realtime_packs, folder, args.realtime_repeat)
         recorder = recorder_rows(args.recorder_n, args.recorder_packs, folder)
     lines = [f"# Scale ({date.today().isoformat()})", "",
