@@ -77,7 +77,7 @@ class IntraProcess:
             self._resume.cancel()
 
     def stats(self) -> dict[str, int]:
-        """What the process handed over, wrote to DDS and dropped as its own (for reports)."""
+        """What the process handed over and wrote to DDS, and how often a drain resumed (for reports)."""
         return {"delivered": self.delivered, "written": self.written, "resumes": self.resumes}
 
     # --- delivery ---------------------------------------------------------------------------
@@ -151,11 +151,6 @@ def enable(budget_s: float = DRAIN_BUDGET_S) -> IntraProcess:
     global _BUS
     _BUS = IntraProcess(budget_s)
     return _BUS
-
-
-def disable() -> None:
-    global _BUS
-    _BUS = None
 
 
 def bus() -> IntraProcess | None:
