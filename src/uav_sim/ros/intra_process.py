@@ -25,7 +25,7 @@ every DRAIN_BUDGET_S and goes on from the timer, so the process's other timers a
 command still run. `hold()` keeps the deliveries queued until its block ends and drains them
 there: the realtime tick holds each node's step, so its messages are handed over as soon as
 that step is done (a node later in the tick then reads them as the newer value, and steps
-with the one before: MissionNode._inputs_for).
+with the one before: local_world.realtime_inputs).
 """
 
 from __future__ import annotations

@@ -385,7 +385,7 @@ class MissionNode(Node):
             k = self.k + 1
             self._check_fault(k)
             self._drop_stale(k)
-            self.compute(k, self._inputs_for(k))
+            self.compute(k, realtime_inputs(k, self._latest, self._before))
             self._publishing_step = k
             self.publish_step(k)
             self._diagnostics(k)
@@ -393,9 +393,6 @@ class MissionNode(Node):
         self.step_wall.append(time.monotonic())
         if self.k >= self.steps:
             self.done = True
-
-    def _inputs_for(self, k: int) -> dict[str, tuple]:
-        return realtime_inputs(k, self._latest, self._before)
 
     def _diagnostics(self, k: int) -> None:
         """Every DIAGNOSTICS_EVERY steps (at the node's phase) and at the last: counts on
