@@ -2,7 +2,8 @@
 
 The bag directory holds metadata.yaml, zstd-chunked `<bag>_<i>.mcap` files of `split_s`
 seconds of mission time each (uav_sim.splitbag: chunks reach the disk as they fill, so a
-SIGKILL loses at most the open chunk; `uav-formation bag recover` repairs such a bag),
+SIGKILL loses at most the open chunk and the last 32 KiB not yet handed to the writer
+process, uav_sim.bag_process; `uav-formation bag recover` repairs such a bag),
 with the message definitions and offered QoS of every topic, and scenario.yaml, the
 resolved scenario the mission ran, so a bag scores on its own. Log times are the
 messages' header stamps (mission time k dt), as `ros2 bag record --use-sim-time` would
@@ -22,12 +23,13 @@ from rosbags.typesys import Stores, get_typestore
 from uav_msgs_py import cdr, convert
 from uav_msgs_py.qos import qos_for
 from uav_msgs_py.topics import MARKERS, RECORDER_NODE, RECORDER_PROGRESS, expected_messages, recorded_through
+from uav_sim.bag_process import PipedBagWriter
 from uav_sim.plan import topic_types
 from uav_sim.ros.intra_process import raw_publisher, raw_subscription
 from uav_sim.ros.message_types import message_class
 from uav_sim.ros.node_params import mission_parameters
 from uav_sim.ros.qos_profiles import profile_for
-from uav_sim.splitbag import SPLIT_S, SplitBagWriter, Topic
+from uav_sim.splitbag import SPLIT_S, Topic
 
 SCENARIO_FILE = "scenario.yaml"
 _STAMP = struct.Struct("<iI")
@@ -67,13 +69,14 @@ class RecorderNode(Node):
         self.bag = Path(self.get_parameter("bag").value)
         self.topics = topic_types(self.scenario, self.mode)
         typestore = get_typestore(Stores.ROS2_JAZZY)
-        self.writer = SplitBagWriter(self.bag, float(self.get_parameter("split_s").value))
+        # the files are written by a child process (uav_sim.bag_process), on another core
+        self.writer = PipedBagWriter(self.bag, float(self.get_parameter("split_s").value))
         for topic, type_name in self.topics.items():
             msgdef, _ = typestore.generate_msgdef(type_name, ros_version=2)
             self.writer.add_topic(Topic(topic, type_name, msgdef, typestore.hash_rihs01(type_name),
                                         bag_qos(topic, self.scenario.steps)))
+        self.writer.open_first()  # every mission's stamps start at t = 0; makes the bag directory
         shutil.copyfile(scenario_file, self.bag / SCENARIO_FILE)
-        self.writer.open_first()  # every mission's stamps start at t = 0
         self.counts = {t: 0 for t in self.topics}
         # topics with one owner: messages from anyone else are recorded (evidence) but do not
         # count towards a complete bag
