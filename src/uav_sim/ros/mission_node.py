@@ -29,7 +29,7 @@ from uav_msgs_py.validation import check_sender, check_step
 from uav_sim.latency import StepLog
 from uav_sim.local_world import realtime_inputs
 from uav_sim.plan import expected_subscribers, mission_plan
-from uav_sim.ros.intra_process import raw_publisher, raw_subscription
+from uav_sim.ros.intra_process import held, raw_publisher, raw_subscription
 from uav_sim.ros.node_params import mission_parameters, rejoin_schedule
 from uav_sim.ros.qos_profiles import profile_for
 
@@ -359,28 +359,33 @@ class MissionNode(Node):
         """realtime: the step the wall clock has reached (t0 + k dt <= now)."""
         return min(self.steps, int((time.monotonic() - self._t0_mono) / self.scenario.dt + 1e-6))
 
-    def tick(self, target: int | None = None) -> None:
-        """Step to the wall clock (or to `target`, the step the process's tick read for all
-        its nodes): a late tick runs the missed steps at once (counted), so every node keeps
-        mission time = wall time and no node drifts behind its neighbours. A tick with no
-        step due yet (an executor firing a late timer's missed calls in a burst) does
-        nothing: step k is never published before t0 + k dt."""
+    def tick(self, target: int | None = None, due: int | None = None) -> None:
+        """Step to `target` (default: the step the wall clock has reached). `due` is the step
+        the process's tick read for all its nodes (default: target); the steps before it are
+        late, run in a catch-up (counted as missed periods), so every node keeps mission
+        time = wall time and no node drifts behind its neighbours. The worker runs a catch-up
+        one step at a time for every node (tick(s, due) for each missed s). A tick with no
+        step due yet (an executor firing a timer early) does nothing: step k is never
+        published before t0 + k dt."""
         if self.done:
             return
         if self._delayed:
             self._release_delayed()
         target = self.due_step() if target is None else min(self.steps, target)
+        due = target if due is None else min(self.steps, due)
         if self.rejoin_state is not None:
-            # restarted: once the scheduled step has come and every input has been heard
-            if target < self.rejoin_at[self.get_name()] or not all(t in self._latest for t in self._inbox):
+            # restarted: at the due step, once the scheduled step has come and every input has been heard
+            if target < due or target < self.rejoin_at[self.get_name()] or not all(t in self._latest
+                                                                                 for t in self._inbox):
                 return
             self._rejoin_now(target, dict(self._latest))
             self.step_wall.append(time.monotonic())
             return
         if target <= self.k:
-            self.spare_ticks += 1
+            if target == due:
+                self.spare_ticks += 1
             return
-        self.catch_up_steps += target - self.k - 1
+        self.catch_up_steps += max(0, min(target, due - 1) - self.k)
         while self.k < target:
             k = self.k + 1
             self._check_fault(k)
@@ -390,7 +395,8 @@ class MissionNode(Node):
             self.publish_step(k)
             self._diagnostics(k)
             self.k = k
-        self.step_wall.append(time.monotonic())
+        if self.k >= due:  # one period a tick, however many steps it ran (jitter statistics)
+            self.step_wall.append(time.monotonic())
         if self.k >= self.steps:
             self.done = True
 
@@ -449,3 +455,18 @@ class MissionNode(Node):
             out["missed_periods"] = int(getattr(self, "catch_up_steps", 0))
             out["spare_ticks"] = int(getattr(self, "spare_ticks", 0))
         return out
+
+
+def tick_process(nodes: list[MissionNode], due: int) -> None:
+    """One realtime timer tick of a process's mission nodes, the wall clock at step `due`
+    (read once for the whole tick: a node late in the tick steps with the others).
+
+    A late tick runs the missed steps one at a time, every node each step, so step s uses
+    the neighbours' step s-1 values as a tick on time does (not each node all of its missed
+    steps on values frozen at the tick's start). Each node's messages are handed over as
+    soon as its step is done (intra-process delivery: `held`)."""
+    first = min((n.k for n in nodes if not n.done and n.rejoin_state is None), default=due) + 1
+    for step in range(min(first, due), due + 1):
+        for n in nodes:
+            with held():
+                n.tick(step, due)

@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
 
     rclpy.init(args=["worker", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     from uav_sim.ros import intra_process
-    from uav_sim.ros.mission_node import MissionNode
+    from uav_sim.ros.mission_node import MissionNode, tick_process
 
     if args.intra_process == "on":
         intra_process.enable()
@@ -176,12 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     finished = Future()
 
     def tick_all(realtime: list, timer: Any) -> None:
-        # one step for the whole tick, read once: a node late in the tick steps with the others;
-        # its messages are handed over as soon as its step is done (intra-process delivery)
-        target = realtime[0].due_step()
-        for n in realtime:
-            with intra_process.held():
-                n.tick(target)
+        tick_process(realtime, realtime[0].due_step())  # the due step, read once for the whole tick
         if all(n.done for n in realtime):
             timer.cancel()
 
@@ -209,8 +204,9 @@ def main(argv: list[str] | None = None) -> int:
             if realtime:  # one timer ticks every node: one executor wake-up a period, not one a node; made
                 # before step 0 is published, as its phase is its creation time
                 shared = realtime[0].create_timer(realtime[0].scenario.dt, lambda: tick_all(realtime, shared))
-            for n in realtime:
-                n.start_realtime(control.start_at)
+            with intra_process.held():  # step 0 handed over once every node has started (no drain timer armed)
+                for n in realtime:
+                    n.start_realtime(control.start_at)
             for c in clocks:
                 c.start()
         if state["started"] and not state["done"] and mission + clocks and all(n.done for n in mission + clocks):
