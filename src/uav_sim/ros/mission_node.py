@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 from collections import defaultdict, deque
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -45,6 +46,11 @@ def parse_dropped(msg: Any) -> tuple[int, set[str]]:
 
 
 DIAGNOSTIC_OK, DIAGNOSTIC_WARN = ord(DiagnosticStatus.OK), ord(DiagnosticStatus.WARN)  # byte constants
+# topic -> (bytes, (step, sender, payload)) of the message decoded last: the intra-process
+# hand-over gives every reader of a publish the same bytes object, so its other readers in
+# this process reuse the decode (the identity check makes that exact; payload arrays are
+# shared, so readers copy them and never write to them). Messages from DDS are new objects.
+_DECODED: dict[str, tuple[bytes, tuple]] = {}
 STALE_STEPS = 50  # realtime: a neighbour silent this many steps (0.5 s at 100 Hz) is left out until it returns
 
 
@@ -128,8 +134,8 @@ class MissionNode(Node):
         self._senders[topic] = expected_sender(topic)
         self._sender_ids[topic] = expected_sender(topic).encode()
         self._inbox[topic] = {}
-        def callback(msg, t=topic):
-            self._on_input(t, msg)
+        # a C-level partial, not a closure: one Python frame less a message
+        callback = partial(self._on_input if self.receive_delay_s > 0 else self._handle_input, topic)
         sub = raw_subscription(self, msg_type, topic, callback, profile_for(topic, self.steps))
         self._mission_subs.append(sub)
         self._input_subs[topic] = sub
@@ -142,20 +148,20 @@ class MissionNode(Node):
         return all(sub.get_publisher_count() >= 1 for sub in self._mission_subs)
 
     # --- inputs -----------------------------------------------------------------------------
-    def newest_possible_step(self) -> int:
+    def newest_possible_step(self, now_ns: int | None = None) -> int:
         """The latest step a neighbour can have published: lockstep, one past our clock; realtime,
-        the wall-clock step plus two (timer jitter, clocks of other hosts)."""
+        the wall-clock step (at now_ns, default now) plus two (timer jitter, clocks of other hosts)."""
         if self.mode == "lockstep":
             if self.rejoin_state is not None:  # restarted: the clock holds everyone at our rejoin step
                 return max(self.clock_k + 1, self.rejoin_at[self.get_name()])
             return self.clock_k + 1
         if self.t0_wall is None:
             return 2
-        return int((time.time() - self.t0_wall) / self.scenario.dt) + 2
+        return ((time.time_ns() if now_ns is None else now_ns) - self._t0_wall_ns) // self.dt_ns + 2
 
-    def _us_after_due(self, step: int) -> int:
-        """realtime: microseconds from the wall time step was due (t0 + k dt) to now."""
-        return (time.time_ns() - self._t0_wall_ns - step * self.dt_ns) // 1000
+    def _us_after_due(self, step: int, now_ns: int | None = None) -> int:
+        """realtime: microseconds from the wall time step was due (t0 + k dt) to now_ns (default now)."""
+        return ((time.time_ns() if now_ns is None else now_ns) - self._t0_wall_ns - step * self.dt_ns) // 1000
 
     def _on_input(self, topic: str, msg: Any) -> None:
         if self.receive_delay_s > 0:  # held back, then handled as if it had just arrived
@@ -170,20 +176,26 @@ class MissionNode(Node):
             self._handle_input(topic, msg)
 
     def _handle_input(self, topic: str, data: bytes) -> None:
-        try:
-            step = cdr.stamp_ns(data) // self.dt_ns
-            sender, payload = self._parsers[topic](data)
-        except cdr.CdrError:
-            reason = "wrong_size"  # truncated or malformed bytes
+        memo = _DECODED.get(topic)
+        if memo is not None and memo[0] is data:  # the same message, handed to another reader of this process
+            step, sender, payload = memo[1]
         else:
-            reason = (check_sender(sender, self._sender_ids[topic]) or check_step(step, self.newest_possible_step())
-                      or (payload if isinstance(payload, str) else None))
+            try:
+                step = cdr.stamp_ns(data) // self.dt_ns
+                sender, payload = self._parsers[topic](data)
+            except cdr.CdrError:
+                self.rejected[topic]["wrong_size"] += 1  # truncated or malformed bytes
+                return
+            _DECODED[topic] = (data, (step, sender, payload))
+        now_ns = time.time_ns()  # one clock read for the step check and the arrival log
+        reason = (check_sender(sender, self._sender_ids[topic]) or check_step(step, self.newest_possible_step(now_ns))
+                  or (payload if isinstance(payload, str) else None))
         if reason is not None:  # dropped before it can touch the algorithms, and counted
             self.rejected[topic][reason] += 1
             return
         self.received[topic] += 1
         if self.t0_wall is not None:  # realtime: how old the value is when it arrives
-            self.received_us.mark(topic, step, self._us_after_due(step))
+            self.received_us.mark(topic, step, self._us_after_due(step, now_ns))
         if self.mode == "lockstep":
             box = self._inbox.get(topic)
             (box if box is not None else self._parked[topic])[step] = payload
