@@ -29,6 +29,7 @@ import signal
 import struct
 import subprocess
 import sys
+import tempfile
 from dataclasses import asdict
 from pathlib import Path
 from typing import BinaryIO
@@ -74,8 +75,9 @@ class PipedBagWriter:
         """Start the child and wait until it has opened the bag's first file."""
         if self._proc is not None or self.closed:
             return
+        self._errors = tempfile.TemporaryFile()  # noqa: SIM115 - kept open for the child; a file, not a pipe, so nothing it says can block it
         self._proc = subprocess.Popen([sys.executable, "-m", "uav_sim.bag_process"], stdin=subprocess.PIPE,
-                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                                      stdout=subprocess.PIPE, stderr=self._errors)
         self._fd = self._proc.stdin.fileno()
         with contextlib.suppress(OSError):  # a smaller pipe-max-size: the default capacity then
             fcntl.fcntl(self._fd, _F_SETPIPE_SZ, PIPE_BYTES)
@@ -138,7 +140,8 @@ class PipedBagWriter:
             self._proc.wait(timeout=5)
         except subprocess.TimeoutExpired:
             return "it does not answer"
-        err = self._proc.stderr.read().decode(errors="replace").strip().splitlines()
+        self._errors.seek(0)
+        err = self._errors.read().decode(errors="replace").strip().splitlines()
         return err[-1][:300] if err else f"exit code {self._proc.returncode}"
 
 

@@ -497,6 +497,7 @@ class Mission:
             if w.proc.poll() is None:
                 w.send("STOP")
         deadline = time.monotonic() + STOP_TIMEOUT_S
+        killed = []
         for w in self.workers:
             remaining = max(0.1, deadline - time.monotonic())
             try:
@@ -504,7 +505,10 @@ class Mission:
             except subprocess.TimeoutExpired:
                 _kill_group(w.proc, signal.SIGKILL)
                 w.proc.wait()
-        # collect the reports still queued
+                killed.append(w)
+        # collect the reports still queued, and any error a worker had while stopping (a bag
+        # its recorder could not finish) or a worker that did not stop in time
+        errors = []
         while True:
             try:
                 worker, event = self.events.get_nowait()
@@ -512,6 +516,11 @@ class Mission:
                 break
             if event.get("event") == "report":
                 worker.reports.append(event)
+            elif event.get("event") == "error":
+                errors.append(f"worker {worker.name} failed while stopping: {event.get('message')} (log: {worker.log})")
+        errors += [f"worker {w.name} did not stop within {STOP_TIMEOUT_S:.0f} s (killed)" for w in killed]
+        if errors:
+            raise MissionError("; ".join(errors))
 
     def terminate(self) -> None:
         """Clean-up on failure or interrupt: SIGTERM (recorders close their bag), then SIGKILL."""

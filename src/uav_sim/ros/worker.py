@@ -245,7 +245,11 @@ def main(argv: list[str] | None = None) -> int:
         code = 1
     finally:
         for r in recorders:
-            r.close()
+            try:
+                r.close()
+            except Exception as exc:  # the bag could not be finished: say so, and still report
+                emit("error", message=f"bag not finished: {exc}")
+                code = 1
         mission_cpu = cpu_marks["done"] - cpu_marks["start"] if {"start", "done"} <= cpu_marks.keys() else None
         for n in nodes:
             bus = intra_process.bus()
