@@ -65,8 +65,15 @@ def engine_rows(ns: list[int], repeat: int, folder: Path) -> list[str]:
 
 
 def process_cpu_s(reports: list[dict]) -> float:
-    """CPU seconds of every worker process during the mission (each node reports its process's)."""
-    return sum((r.get("mission_cpu_s") or 0.0) / max(1, r.get("process_nodes", 1)) for r in reports)
+    """CPU seconds of every worker process during the mission (each node reports its process's),
+    and of the recorder's bag writer process (uav_sim.bag_process, until the bag was finished)."""
+    return sum((r.get("mission_cpu_s") or 0.0) / max(1, r.get("process_nodes", 1)) + writer_cpu_s([r])
+               for r in reports)
+
+
+def writer_cpu_s(reports: list[dict]) -> float:
+    """CPU seconds of the recorders' bag writer processes."""
+    return sum(r.get("bag_writer_cpu_s") or 0.0 for r in reports if r.get("role") == "recorder")
 
 
 ALL_DDS = "all-dds"  # every node in one process, with intra-process delivery off (every message via Fast DDS)
@@ -130,8 +137,8 @@ def realtime_rows(ns: list[int], packs: list, folder: Path, repeat: int) -> list
     rows = ["| N | executor | UAV nodes per process | runs | missed periods (median run; range) "
             "| period p99 (ms, median / worst node) | latency p50 / p99 (ms, median node; worst node's p99) "
             "| message age min / p50 / p99 (ms: arrival - the step's due time t0 + k dt) "
-            "| CPU per UAV node (cores) | RSS per process (MB) | recorded |",
-            "|---|---|---|---|---|---|---|---|---|---|---|"]
+            "| CPU per UAV node (cores) | bag writer process CPU (cores) | RSS per process (MB) | recorded |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for n in ns:
         s, _ = load_variant(scenario_file(n, folder), "ref_pd")
         for executor in EXECUTORS:
@@ -144,7 +151,7 @@ def realtime_rows(ns: list[int], packs: list, folder: Path, repeat: int) -> list
                         failed = str(exc)[:90]
                 key = f"{n}/{executor}/{per}"
                 if not runs:
-                    rows.append(f"| {n} | {executor} | {per} | 0 of {repeat} | failed: {failed} | | | | | | |")
+                    rows.append(f"| {n} | {executor} | {per} | 0 of {repeat} | failed: {failed} | | | | | | | |")
                     FIGURES["realtime"][key] = {"failed": failed}
                     continue
                 runs.sort(key=lambda r: r["missed_pct"])
@@ -162,7 +169,8 @@ def realtime_rows(ns: list[int], packs: list, folder: Path, repeat: int) -> list
                     f"| {med['period_med']:.1f} / {med['period_worst']:.1f} "
                     f"| {med['lat']['p50']:.2f} / {med['lat']['p99']:.2f} ({med['lat_worst']:.2f}) "
                     f"| {med['age_min']:.2f} / {med['age']['p50']:.2f} / {med['age']['p99']:.2f} "
-                    f"| {med['cpu']:.2f} | {med['rss']:.0f} | {min(r['recorded'] for r in runs):.1f} % |")
+                    f"| {med['cpu']:.3f} | {med['writer_cpu']:.2f} | {med['rss']:.0f} "
+                    f"| {min(r['recorded'] for r in runs):.1f} % |")
     return rows
 
 
@@ -184,6 +192,7 @@ def _realtime_figures(out: dict, s) -> dict:
             "age_min": min(x["min"] for x in ages),
             "cpu": statistics.median((r.get("mission_cpu_s") or 0) / max(1, r.get("process_nodes", 1)) / wall
                                      for r in reps if r.get("role") == "uav"),
+            "writer_cpu": writer_cpu_s(out["reports"]) / wall,
             "rss": statistics.median(r.get("process_max_rss_mb", float("nan")) for r in out["reports"]),
             "recorded": recorded(out, s)}
 

@@ -53,6 +53,7 @@ def test_a_closed_bag_holds_every_message_in_its_split_files(tmp_path):
         w.write("/b", t, memoryview(clock_bytes(t)))  # the hand-over may pass either
     w.close()
     w.close()  # idempotent
+    assert w.cpu_s is not None and w.cpu_s > 0  # what the writer process spent, for the benchmarks
     assert (bag / METADATA).is_file()
     assert sorted(p.name for p in bag.glob("*.mcap")) == ["bag_0.mcap", "bag_1.mcap", "bag_2.mcap"]
     assert read_back(bag) == {"/a": times, "/b": times}

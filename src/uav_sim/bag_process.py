@@ -10,7 +10,8 @@ writes the bag exactly as SplitBagWriter does in-process.
 
 The child ends in one of two ways:
 - a close frame (the recorder's close()): it finishes the bag (indexes, summary,
-  metadata.yaml), says "closed" and exits 0;
+  metadata.yaml), says "closed" with the CPU seconds it used after opening the bag, and
+  exits 0;
 - the end of the pipe without a close frame (the recorder's process was killed): it
   exits without finishing, so the bag is what a crash of the recorder leaves (every
   complete chunk on disk, no metadata) and `uav-formation bag recover` repairs it.
@@ -30,6 +31,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import time
 from dataclasses import asdict
 from pathlib import Path
 from typing import BinaryIO
@@ -64,6 +66,7 @@ class PipedBagWriter:
         self._parts: list[bytes] = []
         self._size = 0
         self.closed = False
+        self.cpu_s: float | None = None  # the child's CPU time from its first file to the finished bag
 
     def add_topic(self, topic: Topic) -> None:
         if self._proc is not None:
@@ -115,7 +118,7 @@ class PipedBagWriter:
         self._parts.append(_HEAD.pack(_CLOSE, 0, 0))
         self.flush()
         self._proc.stdin.close()
-        self._expect("closed", CLOSE_TIMEOUT_S)
+        self.cpu_s = float(self._expect("closed", CLOSE_TIMEOUT_S) or 0.0)
         self._proc.wait(timeout=CLOSE_TIMEOUT_S)
 
     def _send(self, blob: bytes) -> None:
@@ -126,14 +129,17 @@ class PipedBagWriter:
         except BrokenPipeError:
             raise BagProcessError(f"the bag writer process ended early: {self._reason()}") from None
 
-    def _expect(self, word: str, timeout: float) -> None:
+    def _expect(self, word: str, timeout: float) -> str:
+        """Wait for the child's line `word [rest]`; returns the rest."""
         out = self._proc.stdout
         ready, _, _ = select.select([out], [], [], timeout)
         line = out.readline().decode(errors="replace").strip() if ready else ""
-        if line != word:
+        said, _, rest = line.partition(" ")
+        if said != word:
             if not ready:
                 self._proc.kill()
             raise BagProcessError(f"the bag writer process did not say '{word}': {line or self._reason()}")
+        return rest
 
     def _reason(self) -> str:
         try:
@@ -164,6 +170,7 @@ def serve(stream: BinaryIO, say: BinaryIO) -> int:
     writer.open_first()
     say.write(b"ready\n")
     say.flush()
+    cpu0 = time.process_time()
     size = _HEAD.size
     while True:
         frame = _read_exactly(stream, size)
@@ -172,7 +179,7 @@ def serve(stream: BinaryIO, say: BinaryIO) -> int:
         index, t_ns, length = _HEAD.unpack(frame)
         if index == _CLOSE:
             writer.close()
-            say.write(b"closed\n")
+            say.write(f"closed {time.process_time() - cpu0:.3f}\n".encode())
             say.flush()
             return 0
         data = _read_exactly(stream, length)

@@ -217,4 +217,5 @@ class RecorderNode(Node):
 
     def report(self) -> dict[str, Any]:
         return {"node": self.get_name(), "role": self.role, "bag": str(self.bag), "recorded": dict(self.counts),
-                "foreign": dict(self.foreign), "dropped": sorted(self.dropped)}
+                "foreign": dict(self.foreign), "dropped": sorted(self.dropped),
+                "bag_writer_cpu_s": self.writer.cpu_s}  # the writer process's, not in process_cpu_s
