@@ -46,11 +46,12 @@ def parse_dropped(msg: Any) -> tuple[int, set[str]]:
 
 
 DIAGNOSTIC_OK, DIAGNOSTIC_WARN = ord(DiagnosticStatus.OK), ord(DiagnosticStatus.WARN)  # byte constants
-# topic -> (bytes, (step, sender, payload)) of the message decoded last: the intra-process
-# hand-over gives every reader of a publish the same bytes object, so its other readers in
-# this process reuse the decode (the identity check makes that exact; payload arrays are
-# shared, so readers copy them and never write to them). Messages from DDS are new objects.
-_DECODED: dict[str, tuple[bytes, tuple]] = {}
+# (topic, parser) -> (bytes, (step, sender, payload)) of the message decoded last: the
+# intra-process hand-over gives every reader of a publish the same bytes object, so its other
+# readers in this process that parse it the same way reuse the decode (the identity check
+# makes that exact; payload arrays are shared, so readers copy them and never write to them).
+# Messages from DDS are new objects.
+_DECODED: dict[tuple[str, str], tuple[bytes, tuple]] = {}
 STALE_STEPS = 50  # realtime: a neighbour silent this many steps (0.5 s at 100 Hz) is left out until it returns
 
 
@@ -78,6 +79,7 @@ class MissionNode(Node):
         self._latest: dict[str, tuple] = {}
         self._before: dict[str, tuple] = {}  # realtime: the message the latest one replaced
         self._parsers: dict[str, Parser] = {}
+        self._decode_keys: dict[str, tuple[str, str]] = {}
         self._senders: dict[str, str] = {}
         self._sender_ids: dict[str, bytes] = {}  # the same, as header.frame_id bytes
         self._input_subs: dict[str, Any] = {}
@@ -131,6 +133,7 @@ class MissionNode(Node):
     def input(self, msg_type: type, topic: str, parser: Parser) -> None:
         """Subscribe to `topic` as serialized bytes (cdr decodes them, no rclpy message objects)."""
         self._parsers[topic] = parser
+        self._decode_keys[topic] = (topic, parser.__qualname__)  # readers that parse alike share decodes
         self._senders[topic] = expected_sender(topic)
         self._sender_ids[topic] = expected_sender(topic).encode()
         self._inbox[topic] = {}
@@ -176,7 +179,8 @@ class MissionNode(Node):
             self._handle_input(topic, msg)
 
     def _handle_input(self, topic: str, data: bytes) -> None:
-        memo = _DECODED.get(topic)
+        key = self._decode_keys[topic]
+        memo = _DECODED.get(key)
         if memo is not None and memo[0] is data:  # the same message, handed to another reader of this process
             step, sender, payload = memo[1]
         else:
@@ -186,7 +190,7 @@ class MissionNode(Node):
             except cdr.CdrError:
                 self.rejected[topic]["wrong_size"] += 1  # truncated or malformed bytes
                 return
-            _DECODED[topic] = (data, (step, sender, payload))
+            _DECODED[key] = (data, (step, sender, payload))
         now_ns = time.time_ns()  # one clock read for the step check and the arrival log
         reason = (check_sender(sender, self._sender_ids[topic]) or check_step(step, self.newest_possible_step(now_ns))
                   or (payload if isinstance(payload, str) else None))
