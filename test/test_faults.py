@@ -314,18 +314,19 @@ def test_a_respawned_uav_rejoins_from_its_neighbours_and_the_formation_recovers(
 
 def test_a_respawned_uav_rejoins_a_realtime_mission(tmp_path):
     """In realtime the new process rejoins when it is up (4.7-5.0 s after the kill on a busy
-    2-core machine), from the state it was killed in: the formation has moved on meanwhile,
-    and with 0.49 m/s^2 of horizontal authority it takes seconds to catch up, so the mission
-    runs 20 s instead of 12 (a rejoin 4.7 s late left 2.5 m to go at 12 s, 0.007 m at 20 s)."""
+    2-core machine; 7.4-7.6 s when the machine ran 2.5x slower), from the state it was killed
+    in: the formation has moved on meanwhile, and with 0.49 m/s^2 of horizontal authority it
+    takes seconds to catch up, so the mission runs 30 s instead of 12 (a rejoin 4.7 s late
+    left 2.5 m to go at 12 s, 0.007 m at 20 s; one 7.6 s late 1.1 m at 20 s)."""
     try:
         code, record, err = _run(["--config", str(PAPER), "--mode", "realtime", "--bag", str(tmp_path / "bag"),
-                                  "--fault", "kill:uav_4@4.0", "--respawn", "--set", "duration=20"])
+                                  "--fault", "kill:uav_4@4.0", "--respawn", "--set", "duration=30"])
     finally:
         assert not kill_strays(tmp_path / "bag.run" / "run.json")
     assert code == 0, err[-600:]
     back = record["respawned"]["uav_4"]
     assert back["state_from_step"] == 399, back
-    assert 500 <= back["rejoin_step"] <= 1200, back  # no sooner than 1 s after the kill, and up within 8 s
+    assert 500 <= back["rejoin_step"] <= 1600, back  # no sooner than 1 s after the kill, and up within 12 s
     assert back["final_task_error_m"] < 0.5 and record["recorded_pct"] == 100.0, back  # it flew back
     reports = {r["node"]: r for r in json.loads((tmp_path / "bag.run" / "result.json").read_text())["reports"]}
     for name in ("uav_5", "uav_6"):

@@ -212,6 +212,9 @@ def test_compare_over_the_graph_runs_every_variant(capsys, tmp_path):
 def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays, per_process):
     record = run_graph(capsys, "realtime", PAPER, "ref_pd", no_strays, "--nodes-per-process", per_process)
     inproc = run_inproc(str(PAPER), "ref_pd", [], None)
+    if record["missed_periods_pct"] > 5.0:  # late steps fly on older values: the runs part ways
+        pytest.skip(f"this machine missed {record['missed_periods_pct']:.1f} % of the 100 Hz periods "
+                    f"(--nodes-per-process {per_process}): too slow to compare realtime with the engine")
     assert record["J_total"] == pytest.approx(inproc["J_total"], rel=0.10)
     assert score_bag(no_strays)["J_total"] == record["J_total"]
     assert record["accel_violation_s"] <= 0.05
