@@ -138,7 +138,7 @@ class MissionNode(Node):
         self._sender_ids[topic] = expected_sender(topic).encode()
         self._inbox[topic] = {}
         # a C-level partial, not a closure: one Python frame less a message
-        callback = partial(self._on_input if self.receive_delay_s > 0 else self._handle_input, topic)
+        callback = partial(self._delay_input if self.receive_delay_s > 0 else self._handle_input, topic)
         sub = raw_subscription(self, msg_type, topic, callback, profile_for(topic, self.steps))
         self._mission_subs.append(sub)
         self._input_subs[topic] = sub
@@ -166,11 +166,9 @@ class MissionNode(Node):
         """realtime: microseconds from the wall time step was due (t0 + k dt) to now_ns (default now)."""
         return ((time.time_ns() if now_ns is None else now_ns) - self._t0_wall_ns - step * self.dt_ns) // 1000
 
-    def _on_input(self, topic: str, msg: Any) -> None:
-        if self.receive_delay_s > 0:  # held back, then handled as if it had just arrived
-            self._delayed.append((time.monotonic() + self.receive_delay_s, topic, msg))
-            return
-        self._handle_input(topic, msg)
+    def _delay_input(self, topic: str, msg: Any) -> None:
+        """--delay: held back, then handled as if it had just arrived (_release_delayed)."""
+        self._delayed.append((time.monotonic() + self.receive_delay_s, topic, msg))
 
     def _release_delayed(self) -> None:
         now = time.monotonic()
