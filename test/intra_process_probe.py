@@ -128,7 +128,9 @@ def main() -> int:
         other.destroy_node()
         rclpy.shutdown(context=ctx)
 
-    # 5: a chain of 500 hand-overs on a zero budget goes back to the executor and on
+    # 5: a chain of 500 hand-overs on a zero budget goes back to the executor and on (once the
+    # bus has seen the other reader go: the worker refreshes the matched counts every REFRESH_S)
+    out["remote_gone"] = wait_for(lambda: pub.get_subscription_count() == 1, spin)
     del got[:]
     resumes = bus.resumes
     pub.publish(cdr.encode_clock(5000))

@@ -64,6 +64,7 @@ def test_a_publisher_in_another_participant_is_heard(probe):
 
 
 def test_a_long_chain_returns_to_the_executor_and_completes(probe):
+    assert probe["remote_gone"]
     chain = probe["chain"]
     assert chain["got"] == list(range(5000, 5500))
     assert chain["resumes"] > 0  # zero budget: back to the executor every 32 hand-overs

@@ -12,7 +12,10 @@ changes is the hand-over inside the process:
   each, were 46 % of a step with every node in one process);
 - while a subscription of another process is matched as well (another worker, `topic echo`),
   the publish goes to DDS as without this module, which delivers it to every reader, ours
-  included: each reader hears a message once, by one path (so the orchestrator uses this
+  included: each reader hears a message once, by one path. The matched counts are read
+  when asked (`get_subscription_count`, the readiness check) and every REFRESH_S by the
+  worker, not at each publish, so a reader that matches in mid-mission hears the messages
+  from at most REFRESH_S later (so the orchestrator uses this
   only with every node in one process: in any other layout the recorder's process reads
   every topic from the others, and every publish goes to DDS anyway);
 - a message from another process (a node of another worker, an impostor) is delivered as
@@ -40,6 +43,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 DRAIN_BUDGET_S = 0.01  # a drain this long returns to the executor (timers, stop) and resumes after
+REFRESH_S = 0.1  # how often the worker reads the publishers' matched counts again (refresh)
 _CHECK_EVERY = 32  # deliveries between two looks at the clock
 
 Callback = Callable[[bytes], None]
@@ -51,9 +55,12 @@ class IntraProcess:
     def __init__(self, budget_s: float = DRAIN_BUDGET_S):
         self.budget_s = budget_s
         self._readers: dict[str, list[Callback]] = defaultdict(list)  # topic -> same-process callbacks
-        self._queue: deque[tuple[Callback, bytes]] = deque()
+        self._publishers: list[IntraProcessPublisher] = []
+        self._hooks: list[Callable[[], None]] = []
+        self._queue: deque[tuple[list[Callback], bytes]] = deque()  # (the topic's readers, a message)
         self._draining = False
         self._held = 0
+        self._batched = 0
         self._resume = None
         self._armed = False  # the timer is due to drain
         self.delivered = 0  # messages handed over in the process
@@ -61,15 +68,19 @@ class IntraProcess:
         self.resumes = 0  # drains that ran out of budget and went on from the executor
 
     # --- endpoints --------------------------------------------------------------------------
-    def subscription(self, node: Node, msg_type: type, topic: str, callback: Callback, qos: QoSProfile) -> Any:
-        """A raw subscription: same-process messages handed over, the others through DDS."""
-        self._readers[topic].append(callback)
+    def subscription(self, node: Node, msg_type: type, topic: str, callback: Callback, qos: QoSProfile,
+                     local: Callback | None = None) -> Any:
+        """A raw subscription: same-process messages handed to `local` (default: callback),
+        the others to callback through DDS."""
+        self._readers[topic].append(callback if local is None else local)
         self._timer_on(node)
         return node.create_subscription(msg_type, topic, callback, qos, raw=True)
 
     def publisher(self, node: Node, msg_type: type, topic: str, qos: QoSProfile) -> IntraProcessPublisher:
         self._timer_on(node)
-        return IntraProcessPublisher(self, node.create_publisher(msg_type, topic, qos), topic)
+        pub = IntraProcessPublisher(self, node.create_publisher(msg_type, topic, qos), self._readers[topic])
+        self._publishers.append(pub)
+        return pub
 
     def _timer_on(self, node: Node) -> None:
         if self._resume is None:  # the drain timer (made cancelled: reset() arms it)
@@ -81,16 +92,43 @@ class IntraProcess:
         return {"delivered": self.delivered, "written": self.written, "resumes": self.resumes}
 
     # --- delivery ---------------------------------------------------------------------------
-    def publish(self, pub: Any, topic: str, data: bytes) -> None:
-        readers = self._readers.get(topic)
-        if not readers or pub.get_subscription_count() > len(readers):  # a reader in another process
-            pub.publish(data)  # Fast DDS delivers to every reader, ours included
+    def publish(self, pub: IntraProcessPublisher, data: bytes) -> None:
+        readers = pub.readers
+        if not readers or pub.matched > len(readers):  # a reader in another process
+            pub.pub.publish(data)  # Fast DDS delivers to every reader, ours included
             self.written += 1
         else:
-            self._queue.extend((cb, data) for cb in readers)
+            self._queue.append((readers, data))
             if not self._draining and not self._held and not self._armed:
                 self._armed = True  # drained from the executor, once the publishing callback is over
                 self._resume.reset()
+
+    def refresh(self) -> None:
+        """Read every publisher's matched-subscription count again (the worker does, every
+        REFRESH_S: a reader of another process that matches later, `topic echo`, gets the
+        messages from then on over DDS)."""
+        for pub in self._publishers:
+            pub.refresh()
+
+    def after_drain(self, hook: Callable[[], None]) -> None:
+        """Call `hook` whenever a drain has handed its queue over (or run out of budget), but
+        inside batch(): once, when it ends."""
+        self._hooks.append(hook)
+
+    @contextmanager
+    def batch(self) -> Iterator[None]:
+        """The drains of the block (a realtime tick's, one a node) run the after_drain hooks
+        once, at its end."""
+        self._batched += 1
+        try:
+            yield
+        finally:
+            self._batched -= 1
+        if not self._batched and not self._draining:
+            for hook in self._hooks:
+                hook()
+            if self._queue and not self._held:
+                self._drain()
 
     @contextmanager
     def hold(self) -> Iterator[None]:
@@ -109,11 +147,21 @@ class IntraProcess:
         n = 0
         try:
             deadline = time.perf_counter() + self.budget_s
+            check_at = _CHECK_EVERY
             while queue:
-                callback, data = queue.popleft()
-                callback(data)
-                n += 1
-                if not n % _CHECK_EVERY and time.perf_counter() > deadline:
+                while queue:
+                    readers, data = queue.popleft()
+                    for callback in readers:
+                        callback(data)
+                    n += len(readers)
+                    if n >= check_at:
+                        check_at = n + _CHECK_EVERY
+                        if time.perf_counter() > deadline:
+                            break
+                if not self._batched:
+                    for hook in self._hooks:  # they may publish: then the loop goes on
+                        hook()
+                if time.perf_counter() > deadline:
                     break
         finally:
             self._draining = False
@@ -133,15 +181,24 @@ class IntraProcess:
 class IntraProcessPublisher:
     """A DDS publisher whose same-process readers get its bytes handed over."""
 
-    def __init__(self, bus: IntraProcess, pub: Any, topic: str):
-        self.bus, self.pub, self.topic = bus, pub, topic
+    __slots__ = ("bus", "pub", "readers", "matched")
+
+    def __init__(self, bus: IntraProcess, pub: Any, readers: list[Callback]):
+        self.bus, self.pub = bus, pub
+        self.readers = readers  # the bus's list for the topic: readers made later are in it too
+        # subscriptions matched in DDS, read when asked and every REFRESH_S, not at every
+        # publish (rclpy's call was 4 % of a realtime step's CPU)
+        self.matched = 0
 
     def publish(self, data: bytes) -> None:
-        self.bus.publish(self.pub, self.topic, data)
+        self.bus.publish(self, data)
+
+    def refresh(self) -> None:
+        self.matched = self.pub.get_subscription_count()
 
     def get_subscription_count(self) -> int:
-        return self.pub.get_subscription_count()
-
+        self.refresh()
+        return self.matched
 
 _BUS: IntraProcess | None = None
 
@@ -157,11 +214,13 @@ def bus() -> IntraProcess | None:
     return _BUS
 
 
-def raw_subscription(node: Node, msg_type: type, topic: str, callback: Callback, qos: QoSProfile) -> Any:
-    """A subscription to the serialized messages of `topic` (intra-process when enabled)."""
+def raw_subscription(node: Node, msg_type: type, topic: str, callback: Callback, qos: QoSProfile,
+                     local: Callback | None = None) -> Any:
+    """A subscription to the serialized messages of `topic` (intra-process when enabled: then
+    the same-process ones go to `local`, if given, e.g. a list's append, and callback hears DDS)."""
     if _BUS is None:
         return node.create_subscription(msg_type, topic, callback, qos, raw=True)
-    return _BUS.subscription(node, msg_type, topic, callback, qos)
+    return _BUS.subscription(node, msg_type, topic, callback, qos, local)
 
 
 def raw_publisher(node: Node, msg_type: type, topic: str, qos: QoSProfile) -> Any:
@@ -169,6 +228,16 @@ def raw_publisher(node: Node, msg_type: type, topic: str, qos: QoSProfile) -> An
     if _BUS is None:
         return node.create_publisher(msg_type, topic, qos)
     return _BUS.publisher(node, msg_type, topic, qos)
+
+
+@contextmanager
+def batched() -> Iterator[None]:
+    """bus().batch() when intra-process delivery is on, else nothing."""
+    if _BUS is None:
+        yield
+        return
+    with _BUS.batch():
+        yield
 
 
 @contextmanager

@@ -185,6 +185,10 @@ def main(argv: list[str] | None = None) -> int:
         if control.stop:
             finished.set_result(True)
             return
+        bus = intra_process.bus()
+        if bus is not None and time.monotonic() >= state.get("refresh_at", 0.0):
+            state["refresh_at"] = time.monotonic() + intra_process.REFRESH_S
+            bus.refresh()  # a reader of another process matched since (topic echo) gets DDS from now on
         if not state["ready"] and all(n.matched() for n in nodes):
             state["ready"] = True
             emit("ready", nodes=[n.get_name() for n in nodes])
