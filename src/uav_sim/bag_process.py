@@ -42,6 +42,7 @@ FLUSH_BYTES = 32 * 1024  # what the recorder buffers before a write to the pipe
 PIPE_BYTES = 1 << 20  # the pipe's capacity (Linux F_SETPIPE_SZ): a slow disk blocks the sender later
 _HEAD = struct.Struct("<HqI")  # topic index, log time (ns), length of the serialized message
 _CLOSE = 0xFFFF
+_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec (little-endian CDR)
 _F_SETPIPE_SZ = 1031
 START_TIMEOUT_S = 30.0
 CLOSE_TIMEOUT_S = 120.0
@@ -98,6 +99,25 @@ class PipedBagWriter:
         self._parts.append(data)
         self._size += len(data) + _HEAD.size
         if self._size >= FLUSH_BYTES:
+            self.flush()
+
+    def write_stamped(self, topic: str, messages: list[bytes], stamp_at: int) -> None:
+        """write() each of `messages` at the log time of its CDR header stamp, which starts at
+        byte `stamp_at` (the recorder's batches of same-process messages: one call, not one a
+        message)."""
+        if self.closed or not messages:
+            return
+        if self._proc is None:
+            self.open_first()
+        index, head, stamp, parts = self._index[topic], _HEAD.pack, _STAMP.unpack_from, self._parts
+        size = self._size
+        for data in messages:
+            sec, nsec = stamp(data, stamp_at)
+            parts.append(head(index, sec * 1_000_000_000 + nsec, len(data)))
+            parts.append(data)
+            size += len(data) + _HEAD.size
+        self._size = size
+        if size >= FLUSH_BYTES:
             self.flush()
 
     def flush(self) -> None:

@@ -30,7 +30,7 @@ from uav_msgs_py.validation import check_sender, check_step
 from uav_sim.latency import StepLog
 from uav_sim.local_world import realtime_inputs
 from uav_sim.plan import expected_subscribers, mission_plan
-from uav_sim.ros.intra_process import held, raw_publisher, raw_subscription
+from uav_sim.ros.intra_process import batched, held, raw_publisher, raw_subscription
 from uav_sim.ros.node_params import mission_parameters, rejoin_schedule
 from uav_sim.ros.qos_profiles import profile_for
 
@@ -46,7 +46,7 @@ def parse_dropped(msg: Any) -> tuple[int, set[str]]:
 
 
 DIAGNOSTIC_OK, DIAGNOSTIC_WARN = ord(DiagnosticStatus.OK), ord(DiagnosticStatus.WARN)  # byte constants
-# (topic, parser) -> (bytes, (step, sender, payload)) of the message decoded last: the
+# (topic, parser) -> (bytes, (step, payload, reason or None)) of the message decoded last: the
 # intra-process hand-over gives every reader of a publish the same bytes object, so its other
 # readers in this process that parse it the same way reuse the decode (the identity check
 # makes that exact; payload arrays are shared, so readers copy them and never write to them).
@@ -78,6 +78,7 @@ class MissionNode(Node):
         self._parked: dict[str, dict[int, tuple]] = {}  # lockstep: inputs of dropped nodes, kept aside
         self._latest: dict[str, tuple] = {}
         self._before: dict[str, tuple] = {}  # realtime: the message the latest one replaced
+        self._stale_check_at = 0  # realtime: no input can be STALE_STEPS old before this step
         self._parsers: dict[str, Parser] = {}
         self._decode_keys: dict[str, tuple[str, str]] = {}
         self._senders: dict[str, str] = {}
@@ -180,7 +181,7 @@ class MissionNode(Node):
         key = self._decode_keys[topic]
         memo = _DECODED.get(key)
         if memo is not None and memo[0] is data:  # the same message, handed to another reader of this process
-            step, sender, payload = memo[1]
+            step, payload, reason = memo[1]
         else:
             try:
                 step = cdr.stamp_ns(data) // self.dt_ns
@@ -188,10 +189,12 @@ class MissionNode(Node):
             except cdr.CdrError:
                 self.rejected[topic]["wrong_size"] += 1  # truncated or malformed bytes
                 return
-            _DECODED[key] = (data, (step, sender, payload))
+            # what does not depend on the reader (every reader of a topic expects its owner)
+            reason = check_sender(sender, self._sender_ids[topic]) or (payload if isinstance(payload, str) else None)
+            _DECODED[key] = (data, (step, payload, reason))
         now_ns = time.time_ns()  # one clock read for the step check and the arrival log
-        reason = (check_sender(sender, self._sender_ids[topic]) or check_step(step, self.newest_possible_step(now_ns))
-                  or (payload if isinstance(payload, str) else None))
+        if reason is None:
+            reason = check_step(step, self.newest_possible_step(now_ns))
         if reason is not None:  # dropped before it can touch the algorithms, and counted
             self.rejected[topic][reason] += 1
             return
@@ -204,11 +207,15 @@ class MissionNode(Node):
             self.advance()
         else:
             old = self._latest.get(topic)
-            if old is not None and old[0] < step:
-                self._before[topic] = old
+            if old is not None:
+                if old[0] < step:
+                    self._before[topic] = old
+                elif step < old[0]:
+                    self._stale_check_at = 0  # an older message than the one it replaces: look again
             self._latest[topic] = (step, payload)
             owner = self._senders[topic]
             if owner in self.dropped_sources and step >= self.k - STALE_STEPS:
+                self._stale_check_at = 0
                 del self.dropped_sources[owner]  # it is back: take it into the sums again
                 self.source_events.append((step, owner, "restored"))
                 self.get_logger().warning(f"{owner} publishes again: back in the consensus")
@@ -266,13 +273,25 @@ class MissionNode(Node):
         self.on_sources_restored(back)
 
     def _drop_stale(self, k: int) -> None:
-        """Realtime: leave out the neighbours whose newest message is STALE_STEPS old."""
+        """Realtime: leave out the neighbours whose newest message is STALE_STEPS old.
+
+        None can go stale before the step after the oldest newest message is STALE_STEPS old,
+        so the inputs are looked at again only from then (_stale_check_at; an input's newest
+        step can only fall when an older message arrives after a newer one, or when a dropped
+        neighbour returns, and both look again at once)."""
+        if k < self._stale_check_at:
+            return
         stale = set()
+        oldest = k
         for topic, owner in self._senders.items():
             latest = self._latest.get(topic)
             newest = latest[0] if latest else 0
-            if owner not in self.dropped_sources and k - newest > STALE_STEPS:
-                stale.add(owner)
+            if owner not in self.dropped_sources:
+                if k - newest > STALE_STEPS:
+                    stale.add(owner)
+                else:
+                    oldest = min(oldest, newest)
+        self._stale_check_at = oldest + STALE_STEPS + 1
         if stale:
             for owner in sorted(stale):
                 self.dropped_sources[owner] = k
@@ -480,7 +499,8 @@ def tick_process(nodes: list[MissionNode], due: int) -> None:
     steps on values frozen at the tick's start). Each node's messages are handed over as
     soon as its step is done (intra-process delivery: `held`)."""
     first = min((n.k for n in nodes if not n.done and n.rejoin_state is None), default=due) + 1
-    for step in range(min(first, due), due + 1):
-        for n in nodes:
-            with held():
-                n.tick(step, due)
+    with batched():  # the recorder takes the tick's messages once, at its end
+        for step in range(min(first, due), due + 1):
+            for n in nodes:
+                with held():
+                    n.tick(step, due)

@@ -25,6 +25,7 @@ from uav_msgs_py.qos import qos_for
 from uav_msgs_py.topics import MARKERS, RECORDER_NODE, RECORDER_PROGRESS, expected_messages, recorded_through
 from uav_sim.bag_process import PipedBagWriter
 from uav_sim.plan import topic_types
+from uav_sim.ros import intra_process
 from uav_sim.ros.intra_process import raw_publisher, raw_subscription
 from uav_sim.ros.message_types import message_class
 from uav_sim.ros.node_params import mission_parameters
@@ -98,10 +99,18 @@ class RecorderNode(Node):
 
             self.create_subscription(String, DROPPED, self._on_dropped, profile_for(DROPPED))
         self._record_subs = []
+        # same-process messages (intra-process delivery) wait in a list per topic, appended to
+        # without a Python call, and are recorded in batches after each drain (_take_local)
+        self._local: list[tuple[str, list[bytes]]] = []
         for topic, type_name in self.topics.items():
+            batch: list[bytes] = []
+            self._local.append((topic, batch))
             self._record_subs.append(raw_subscription(
                 self, message_class(type_name), topic, lambda data, t=topic: self._on_message(t, data),
-                profile_for(topic, self.scenario.steps)))
+                profile_for(topic, self.scenario.steps), local=batch.append))
+        bus = intra_process.bus()
+        if bus is not None:
+            bus.after_drain(self._take_local)
         self.closed = False
         # lockstep: tell the clock how far the bag is, so reliable history never overflows
         self.progress_pub = None
@@ -116,6 +125,7 @@ class RecorderNode(Node):
         self._count_levels()
 
     def _on_message(self, topic: str, data: bytes) -> None:
+        """A message from DDS: anyone may have sent it, so its frame_id must name the owner."""
         if self.closed:
             return
         self.writer.write(topic, header_stamp_ns(data, topic), data)
@@ -126,6 +136,32 @@ class RecorderNode(Node):
         tap = self.taps.get(topic)
         if tap is not None:
             tap(data)
+        self._count(topic, data)
+
+    def _take_local(self) -> None:
+        """Record the messages handed over in this process since the last call.
+
+        They come from this process's nodes, each publishing its own topics with its name as
+        frame_id (cdr writers), so the owner check of DDS messages is not needed."""
+        if self.closed:
+            return
+        for topic, batch in self._local:
+            if not batch:
+                continue
+            self.writer.write_stamped(topic, batch, 8 if topic == MARKERS else 4)
+            tap = self.taps.get(topic)
+            if tap is not None:
+                for data in batch:
+                    tap(data)
+            if self.progress_pub is not None or topic in self._state_topics:
+                for data in batch:  # lockstep progress, a UAV's newest state
+                    self._count(topic, data)
+            else:
+                self.counts[topic] += len(batch)
+                self._received += len(batch)
+            batch.clear()
+
+    def _count(self, topic: str, data: bytes) -> None:
         count = self.counts[topic] = self.counts[topic] + 1
         self._received += 1
         if topic in self._state_topics:
@@ -172,6 +208,7 @@ class RecorderNode(Node):
 
     def newest_state(self, topic: str) -> tuple[int, list[float]] | None:
         """(step, 12-vector) of the newest recorded state message on a UAV's state topic."""
+        self._take_local()
         data = self.last_state.get(topic)
         if data is None:
             return None
@@ -199,6 +236,7 @@ class RecorderNode(Node):
 
     def complete(self) -> bool:
         """Every topic holds every message of a whole mission (but those of dropped nodes)."""
+        self._take_local()
         from uav_msgs_py.topics import DIAGNOSTICS
 
         steps = self.scenario.steps
@@ -212,10 +250,12 @@ class RecorderNode(Node):
     def close(self) -> None:
         """Finish the bag (idempotent): chunk index, summary, metadata.yaml."""
         if not self.closed:
+            self._take_local()
             self.closed = True
             self.writer.close()
 
     def report(self) -> dict[str, Any]:
+        self._take_local()
         return {"node": self.get_name(), "role": self.role, "bag": str(self.bag), "recorded": dict(self.counts),
                 "foreign": dict(self.foreign), "dropped": sorted(self.dropped),
                 "bag_writer_cpu_s": self.writer.cpu_s}  # the writer process's, not in process_cpu_s
