@@ -47,6 +47,7 @@ REFRESH_S = 0.1  # how often the worker reads the publishers' matched counts aga
 _CHECK_EVERY = 32  # deliveries between two looks at the clock
 
 Callback = Callable[[bytes], None]
+SHARED: Any = object()  # raw_subscription(local=SHARED): its messages reach it through another's reader
 
 
 class IntraProcess:
@@ -54,7 +55,8 @@ class IntraProcess:
 
     def __init__(self, budget_s: float = DRAIN_BUDGET_S):
         self.budget_s = budget_s
-        self._readers: dict[str, list[Callback]] = defaultdict(list)  # topic -> same-process callbacks
+        self._topics: dict[str, TopicReaders] = defaultdict(TopicReaders)  # topic -> its same-process readers
+        self.shared: dict[Any, Any] = {}  # objects this process's endpoints share (mission_node's input fan-outs)
         self._publishers: list[IntraProcessPublisher] = []
         self._hooks: list[Callable[[], None]] = []
         self._queue: deque[tuple[list[Callback], bytes]] = deque()  # (the topic's readers, a message)
@@ -70,15 +72,19 @@ class IntraProcess:
     # --- endpoints --------------------------------------------------------------------------
     def subscription(self, node: Node, msg_type: type, topic: str, callback: Callback, qos: QoSProfile,
                      local: Callback | None = None) -> Any:
-        """A raw subscription: same-process messages handed to `local` (default: callback),
-        the others to callback through DDS."""
-        self._readers[topic].append(callback if local is None else local)
+        """A raw subscription: same-process messages handed to `local` (default: callback;
+        SHARED: to a reader another subscription registered for it), the others to callback
+        through DDS."""
+        readers = self._topics[topic]
+        readers.subscriptions += 1
+        if local is not SHARED:
+            readers.callbacks.append(callback if local is None else local)
         self._timer_on(node)
         return node.create_subscription(msg_type, topic, callback, qos, raw=True)
 
     def publisher(self, node: Node, msg_type: type, topic: str, qos: QoSProfile) -> IntraProcessPublisher:
         self._timer_on(node)
-        pub = IntraProcessPublisher(self, node.create_publisher(msg_type, topic, qos), self._readers[topic])
+        pub = IntraProcessPublisher(self, node.create_publisher(msg_type, topic, qos), self._topics[topic])
         self._publishers.append(pub)
         return pub
 
@@ -94,11 +100,11 @@ class IntraProcess:
     # --- delivery ---------------------------------------------------------------------------
     def publish(self, pub: IntraProcessPublisher, data: bytes) -> None:
         readers = pub.readers
-        if not readers or pub.matched > len(readers):  # a reader in another process
+        if not readers.callbacks or pub.matched > readers.subscriptions:  # a reader in another process
             pub.pub.publish(data)  # Fast DDS delivers to every reader, ours included
             self.written += 1
         else:
-            self._queue.append((readers, data))
+            self._queue.append((readers.callbacks, data))
             if not self._draining and not self._held and not self._armed:
                 self._armed = True  # drained from the executor, once the publishing callback is over
                 self._resume.reset()
@@ -178,14 +184,24 @@ class IntraProcess:
             self._drain()
 
 
+class TopicReaders:
+    """The same-process subscriptions of a topic and the callbacks that hand its messages to them."""
+
+    __slots__ = ("callbacks", "subscriptions")
+
+    def __init__(self) -> None:
+        self.callbacks: list[Callback] = []
+        self.subscriptions = 0  # DDS subscriptions in this process (a callback may serve several)
+
+
 class IntraProcessPublisher:
     """A DDS publisher whose same-process readers get its bytes handed over."""
 
     __slots__ = ("bus", "pub", "readers", "matched")
 
-    def __init__(self, bus: IntraProcess, pub: Any, readers: list[Callback]):
+    def __init__(self, bus: IntraProcess, pub: Any, readers: TopicReaders):
         self.bus, self.pub = bus, pub
-        self.readers = readers  # the bus's list for the topic: readers made later are in it too
+        self.readers = readers  # the bus's, for the topic: readers made later are in it too
         # subscriptions matched in DDS, read when asked and every REFRESH_S, not at every
         # publish (rclpy's call was 4 % of a realtime step's CPU)
         self.matched = 0

@@ -30,6 +30,7 @@ from uav_msgs_py.validation import check_sender, check_step
 from uav_sim.latency import StepLog
 from uav_sim.local_world import realtime_inputs
 from uav_sim.plan import expected_subscribers, mission_plan
+from uav_sim.ros import intra_process
 from uav_sim.ros.intra_process import batched, held, raw_publisher, raw_subscription
 from uav_sim.ros.node_params import mission_parameters, rejoin_schedule
 from uav_sim.ros.qos_profiles import profile_for
@@ -46,12 +47,38 @@ def parse_dropped(msg: Any) -> tuple[int, set[str]]:
 
 
 DIAGNOSTIC_OK, DIAGNOSTIC_WARN = ord(DiagnosticStatus.OK), ord(DiagnosticStatus.WARN)  # byte constants
-# (topic, parser) -> (bytes, (step, payload, reason or None)) of the message decoded last: the
-# intra-process hand-over gives every reader of a publish the same bytes object, so its other
-# readers in this process that parse it the same way reuse the decode (the identity check
-# makes that exact; payload arrays are shared, so readers copy them and never write to them).
-# Messages from DDS are new objects.
-_DECODED: dict[tuple[str, str], tuple[bytes, tuple]] = {}
+
+
+class InputFanout:
+    """The mission nodes of this process that read a topic and parse it alike: the bus hands
+    each message to this one reader, which decodes it and checks what does not depend on
+    the reader (sender, payload) once, and gives it to every node (MissionNode._accept).
+    Payload arrays are shared: nodes copy them and never write to them."""
+
+    __slots__ = ("topic", "parse", "sender_id", "dt_ns", "nodes")
+
+    def __init__(self, topic: str, parse: Parser, sender_id: bytes, dt_ns: int):
+        self.topic, self.parse, self.sender_id, self.dt_ns = topic, parse, sender_id, dt_ns
+        self.nodes: list[MissionNode] = []
+
+    def __call__(self, data: bytes) -> None:
+        verdict = decode_input(data, self.parse, self.sender_id, self.dt_ns)
+        now_ns = time.time_ns()  # handed to every node at once: one arrival time
+        topic = self.topic
+        for node in self.nodes:
+            node._accept(topic, verdict, now_ns)
+
+
+def decode_input(data: bytes, parse: Parser, sender_id: bytes, dt_ns: int) -> tuple[int, Any, str | None]:
+    """(step, payload, reason to reject it or None) of a serialized input, before the step check."""
+    try:
+        step = cdr.stamp_ns(data) // dt_ns
+        sender, payload = parse(data)
+    except cdr.CdrError:
+        return -1, None, "wrong_size"  # truncated or malformed bytes
+    return step, payload, check_sender(sender, sender_id) or (payload if isinstance(payload, str) else None)
+
+
 STALE_STEPS = 50  # realtime: a neighbour silent this many steps (0.5 s at 100 Hz) is left out until it returns
 
 
@@ -80,7 +107,6 @@ class MissionNode(Node):
         self._before: dict[str, tuple] = {}  # realtime: the message the latest one replaced
         self._stale_check_at = 0  # realtime: no input can be STALE_STEPS old before this step
         self._parsers: dict[str, Parser] = {}
-        self._decode_keys: dict[str, tuple[str, str]] = {}
         self._senders: dict[str, str] = {}
         self._sender_ids: dict[str, bytes] = {}  # the same, as header.frame_id bytes
         self._input_subs: dict[str, Any] = {}
@@ -132,15 +158,26 @@ class MissionNode(Node):
         self.sent[topic] += 1
 
     def input(self, msg_type: type, topic: str, parser: Parser) -> None:
-        """Subscribe to `topic` as serialized bytes (cdr decodes them, no rclpy message objects)."""
+        """Subscribe to `topic` as serialized bytes (cdr decodes them, no rclpy message objects).
+        With intra-process delivery, the nodes of the process that parse it alike share one
+        reader of its same-process messages (InputFanout)."""
         self._parsers[topic] = parser
-        self._decode_keys[topic] = (topic, parser.__qualname__)  # readers that parse alike share decodes
         self._senders[topic] = expected_sender(topic)
         self._sender_ids[topic] = expected_sender(topic).encode()
         self._inbox[topic] = {}
         # a C-level partial, not a closure: one Python frame less a message
         callback = partial(self._delay_input if self.receive_delay_s > 0 else self._handle_input, topic)
-        sub = raw_subscription(self, msg_type, topic, callback, profile_for(topic, self.steps))
+        local = None
+        bus = intra_process.bus()
+        if bus is not None and self.receive_delay_s == 0:  # --delay: each node holds its own messages back
+            key = (InputFanout, topic, parser.__qualname__)
+            fanout = bus.shared.get(key)
+            if fanout is None:
+                fanout = local = bus.shared[key] = InputFanout(topic, parser, self._sender_ids[topic], self.dt_ns)
+            else:
+                local = intra_process.SHARED
+            fanout.nodes.append(self)
+        sub = raw_subscription(self, msg_type, topic, callback, profile_for(topic, self.steps), local=local)
         self._mission_subs.append(sub)
         self._input_subs[topic] = sub
 
@@ -178,21 +215,13 @@ class MissionNode(Node):
             self._handle_input(topic, msg)
 
     def _handle_input(self, topic: str, data: bytes) -> None:
-        key = self._decode_keys[topic]
-        memo = _DECODED.get(key)
-        if memo is not None and memo[0] is data:  # the same message, handed to another reader of this process
-            step, payload, reason = memo[1]
-        else:
-            try:
-                step = cdr.stamp_ns(data) // self.dt_ns
-                sender, payload = self._parsers[topic](data)
-            except cdr.CdrError:
-                self.rejected[topic]["wrong_size"] += 1  # truncated or malformed bytes
-                return
-            # what does not depend on the reader (every reader of a topic expects its owner)
-            reason = check_sender(sender, self._sender_ids[topic]) or (payload if isinstance(payload, str) else None)
-            _DECODED[key] = (data, (step, payload, reason))
-        now_ns = time.time_ns()  # one clock read for the step check and the arrival log
+        """A message from DDS (or any message, without intra-process delivery)."""
+        self._accept(topic, decode_input(data, self._parsers[topic], self._sender_ids[topic], self.dt_ns),
+                     time.time_ns())
+
+    def _accept(self, topic: str, verdict: tuple[int, Any, str | None], now_ns: int) -> None:
+        """An input decoded (decode_input) and heard at now_ns: checked, counted, kept."""
+        step, payload, reason = verdict
         if reason is None:
             reason = check_step(step, self.newest_possible_step(now_ns))
         if reason is not None:  # dropped before it can touch the algorithms, and counted
