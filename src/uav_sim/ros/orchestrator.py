@@ -59,6 +59,7 @@ class Worker:
     respawn_of: str | None = None  # --respawn: the killed node this process restarts
     reports: list[dict] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
+    reported: bool = False  # it sent every report and closed its bag (its tear-down is all that is left)
 
     def send(self, line: str) -> None:
         with contextlib.suppress(BrokenPipeError, OSError, ValueError):
@@ -244,6 +245,7 @@ class Mission:
         self.events: queue.Queue = queue.Queue()
         self.extra_info = extra_info or {}
         self.timing: dict[str, float] = {}
+        self.killed_in_teardown: list[str] = []  # workers killed after every report was in (stop)
 
     # --- set-up -----------------------------------------------------------------------------
     def prepare(self) -> Path:
@@ -516,9 +518,15 @@ class Mission:
                 break
             if event.get("event") == "report":
                 worker.reports.append(event)
+            elif event.get("event") == "reported":
+                worker.reported = True
             elif event.get("event") == "error":
                 errors.append(f"worker {worker.name} failed while stopping: {event.get('message')} (log: {worker.log})")
-        errors += [f"worker {w.name} did not stop within {STOP_TIMEOUT_S:.0f} s (killed)" for w in killed]
+        # one that had sent every report and closed its bag hung in rclpy's or Fast DDS's
+        # tear-down (it exits by itself TEARDOWN_S after its reports): nothing is lost
+        self.killed_in_teardown = [w.name for w in killed if w.reported]
+        errors += [f"worker {w.name} did not stop within {STOP_TIMEOUT_S:.0f} s (killed)" for w in killed
+                   if not w.reported]
         if errors:
             raise MissionError("; ".join(errors))
 
@@ -545,6 +553,8 @@ class Mission:
         if clock and clock.get("stepping_wall_s"):
             self.timing["stepping_wall_s"] = clock["stepping_wall_s"]
         out = {"reports": reports, "timing": dict(self.timing), "faults": list(self.fault_log)}
+        if self.killed_in_teardown:
+            out["killed_in_teardown"] = self.killed_in_teardown
         if pooled:
             out["latency_ms"] = pooled
         if self.net is not None:

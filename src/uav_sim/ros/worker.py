@@ -109,6 +109,9 @@ def _pause_self(seconds: float) -> None:
     os.kill(os.getpid(), signal.SIGSTOP)
 
 
+TEARDOWN_S = 5.0  # after its reports, a worker's tear-down gets this long before the process ends anyway
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
@@ -261,6 +264,11 @@ def main(argv: list[str] | None = None) -> int:
                  process_intra=bus.stats() if bus is not None else None,
                  process_nodes=len(nodes), process_max_rss_mb=max_rss_mb(),
                  process_sched_fifo=os.sched_getscheduler(0) == os.SCHED_FIFO)
+        emit("reported")  # every report is out and the bag is closed: the tear-down cannot lose anything
+        # a tear-down in rclpy or Fast DDS that hangs (seen once in CI, 15 s) ends the process
+        watchdog = threading.Timer(TEARDOWN_S, os._exit, args=(code,))
+        watchdog.daemon = True
+        watchdog.start()
         executor.shutdown(timeout_sec=1.0)
         for n in nodes:
             n.destroy_node()
