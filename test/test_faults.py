@@ -415,3 +415,35 @@ def test_delay_is_emulated_on_receipt_and_said_so(tmp_path):
     assert all(record[k] == single[k] for k in METRIC_KEYS)  # lockstep: later, not different
     s = load_scenario(LINE3)
     assert record["delay_ms"] == 20 and record["wall_s"] >= s.steps * 0.020  # one delayed hop per step at least
+
+
+HANG_TEARDOWN = textwrap.dedent("""
+    # test hook, loaded by every Python process of the run: the workers' rclpy tear-down hangs
+    import sys
+    if "--nodes" in sys.argv:
+        import time
+        import rclpy
+        rclpy.try_shutdown = lambda *a, **k: time.sleep(600)
+""")
+
+
+def test_a_worker_whose_teardown_hangs_after_its_reports_ends_itself_and_the_mission_succeeds(tmp_path):
+    from domain_coordinator import domain_id
+
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(HANG_TEARDOWN)
+    bag = tmp_path / "bag"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(hook), os.environ.get("PYTHONPATH", "")])}
+    with domain_id() as domain:
+        t0 = time.monotonic()
+        r = subprocess.run([*CLI, "run", "--config", str(LINE3), "--mode", "lockstep", "--bag", str(bag),
+                            "--domain", str(domain), "--json"], capture_output=True, text=True, timeout=300, env=env,
+                           start_new_session=True)
+        stopped_s = time.monotonic() - t0
+        assert not kill_strays(bag.with_name("bag.run") / "run.json")
+    assert r.returncode == 0, r.stderr[-1000:]
+    record = json.loads(r.stdout)
+    assert record["recorded_pct"] == 100.0
+    assert "killed_in_teardown" not in record  # it ended itself (TEARDOWN_S) before the orchestrator's 15 s
+    assert stopped_s < 120

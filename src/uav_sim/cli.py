@@ -122,6 +122,8 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str, o: dict[st
         record["missed_periods_pct"] = 100.0 * missed / planned if planned else None
         lat = out.get("latency_ms") or {}
         record["latency_p50_ms"], record["latency_p99_ms"] = lat.get("p50"), lat.get("p99")
+    if out.get("killed_in_teardown"):  # every report and the bag were in: nothing was lost
+        record["killed_in_teardown"] = out["killed_in_teardown"]
     if args.delay:
         record["delay_ms"] = args.delay
         record["delay_emulated"] = "receive path"
