@@ -12,14 +12,19 @@ changes is the hand-over inside the process:
   each, were 46 % of a step with every node in one process);
 - while a subscription of another process is matched as well (another worker, `topic echo`),
   the publish goes to DDS as without this module, which delivers it to every reader, ours
-  included: each reader hears a message once, by one path. The matched counts are read
-  when asked (`get_subscription_count`, the readiness check) and every REFRESH_S by the
-  worker, not at each publish, so a reader that matches in mid-mission hears the messages
-  from at most REFRESH_S later (so the orchestrator uses this
+  included: each reader hears a message once, by one path (so the orchestrator uses this
   only with every node in one process: in any other layout the recorder's process reads
-  every topic from the others, and every publish goes to DDS anyway);
+  every topic from the others, and every publish goes to DDS anyway). The matched counts
+  are read when asked (`get_subscription_count`, the readiness check) and every REFRESH_S
+  by the worker, not at each publish: a reader that matches in mid-mission hears the
+  messages from at most REFRESH_S later;
 - a message from another process (a node of another worker, an impostor) is delivered as
   before.
+
+A subscription's same-process messages can go to another callback than its DDS ones
+(`local`: the recorder's is a list's append, written in batches from an `after_drain`
+hook), and several subscriptions of a topic can share one (`SHARED`: the mission nodes'
+InputFanout decodes a message once for all of them).
 
 Deliveries run from a queue that the bus drains from its own zero-period timer: a node's
 callback never runs inside another node's callback (a publish from a callback only queues),

@@ -525,8 +525,8 @@ class Mission:
         # one that had sent every report and closed its bag hung in rclpy's or Fast DDS's
         # tear-down (it exits by itself TEARDOWN_S after its reports): nothing is lost
         self.killed_in_teardown = [w.name for w in killed if w.reported]
-        errors += [f"worker {w.name} did not stop within {STOP_TIMEOUT_S:.0f} s (killed)" for w in killed
-                   if not w.reported]
+        errors += [f"worker {w.name} did not stop within {STOP_TIMEOUT_S:.0f} s (killed; its stacks: {w.log})"
+                   for w in killed if not w.reported]
         if errors:
             raise MissionError("; ".join(errors))
 

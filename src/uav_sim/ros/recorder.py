@@ -2,8 +2,9 @@
 
 The bag directory holds metadata.yaml, zstd-chunked `<bag>_<i>.mcap` files of `split_s`
 seconds of mission time each (uav_sim.splitbag: chunks reach the disk as they fill, so a
-SIGKILL loses at most the open chunk and the last 32 KiB not yet handed to the writer
-process, uav_sim.bag_process; `uav-formation bag recover` repairs such a bag),
+SIGKILL loses at most the open chunk, the last 32 KiB not yet handed to the writer
+process, uav_sim.bag_process, and the same-process messages of the drain or realtime
+tick in progress, taken in batches; `uav-formation bag recover` repairs such a bag),
 with the message definitions and offered QoS of every topic, and scenario.yaml, the
 resolved scenario the mission ran, so a bag scores on its own. Log times are the
 messages' header stamps (mission time k dt), as `ros2 bag record --use-sim-time` would

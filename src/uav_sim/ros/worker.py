@@ -15,6 +15,7 @@ and SIGTERM act like STOP, so a recorder always closes its bag.
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import gc
 import json
 import os
@@ -91,6 +92,9 @@ class Control:
                 self.start_at = float(parts[1]) if len(parts) > 1 else time.time()
             elif parts[0] == "STOP":
                 self.stop = True
+                # a stop that hangs leaves every thread's stack in this worker's log, before
+                # the orchestrator kills it (it waits STOP_TIMEOUT_S = 15 s)
+                faulthandler.dump_traceback_later(STOP_STACKS_AFTER_S, exit=False)
             elif parts[0] == "LOST":
                 self.lost |= set(parts[1:])
             elif parts[0] == "REJOINED":
@@ -109,6 +113,7 @@ def _pause_self(seconds: float) -> None:
     os.kill(os.getpid(), signal.SIGSTOP)
 
 
+STOP_STACKS_AFTER_S = 10.0  # a stop not over by then writes the stacks to stderr (the log)
 TEARDOWN_S = 5.0  # after its reports, a worker's tear-down gets this long before the process ends anyway
 
 
