@@ -46,6 +46,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/graph_speed.py --out benchmarks/results/graph_speed.md
 	$(PY) benchmarks/scale.py --out benchmarks/results/scale.md
 	$(PY) benchmarks/delivery_floor.py --out benchmarks/results/delivery_floor.md
+	$(PY) benchmarks/executor_wakeup.py --out benchmarks/results/executor_wakeup.md
 	$(PY) benchmarks/summary.py --out benchmarks/results/BENCHMARKS.md
 
 # The optimiser benchmark of issue 5 (about ten core-hours at the full protocol; finished runs are
