@@ -41,7 +41,7 @@ from __future__ import annotations
 import time
 from collections import defaultdict, deque
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from typing import Any
 
 from rclpy.node import Node
@@ -251,21 +251,11 @@ def raw_publisher(node: Node, msg_type: type, topic: str, qos: QoSProfile) -> An
     return _BUS.publisher(node, msg_type, topic, qos)
 
 
-@contextmanager
-def batched() -> Iterator[None]:
+def batched() -> AbstractContextManager:
     """bus().batch() when intra-process delivery is on, else nothing."""
-    if _BUS is None:
-        yield
-        return
-    with _BUS.batch():
-        yield
+    return nullcontext() if _BUS is None else _BUS.batch()
 
 
-@contextmanager
-def held() -> Iterator[None]:
+def held() -> AbstractContextManager:
     """bus().hold() when intra-process delivery is on, else nothing."""
-    if _BUS is None:
-        yield
-        return
-    with _BUS.hold():
-        yield
+    return nullcontext() if _BUS is None else _BUS.hold()

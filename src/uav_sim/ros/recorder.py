@@ -46,6 +46,11 @@ def bag_qos(topic: str, steps: int | None = None) -> list[dict[str, Any]]:
              "liveliness": "automatic", "liveliness_lease_duration": dict(_ZERO), "reliability": q.reliability}]
 
 
+def stamp_offset(topic: str) -> int:
+    """Byte offset of the header stamp in a serialized project message of `topic` (header_stamp_ns)."""
+    return 8 if topic == MARKERS else 4
+
+
 def header_stamp_ns(data: bytes | memoryview, topic: str = "") -> int:
     """Stamp of a serialized project message: every type starts with a builtin Time (the
     marker array with its first marker's header, after the sequence length).
@@ -53,7 +58,7 @@ def header_stamp_ns(data: bytes | memoryview, topic: str = "") -> int:
     CDR: 4-byte encapsulation header, then int32 sec, uint32 nanosec (little endian for
     the 0x0001 encapsulation every Fast DDS on x86/arm writes).
     """
-    offset = 8 if topic == MARKERS else 4
+    offset = stamp_offset(topic)
     if len(data) < offset + 8:
         return 0
     sec, nsec = _STAMP.unpack_from(data, offset)
@@ -149,7 +154,7 @@ class RecorderNode(Node):
         for topic, batch in self._local:
             if not batch:
                 continue
-            self.writer.write_stamped(topic, batch, 8 if topic == MARKERS else 4)
+            self.writer.write_stamped(topic, batch, stamp_offset(topic))
             tap = self.taps.get(topic)
             if tap is not None:
                 for data in batch:
