@@ -93,6 +93,20 @@ def target_rows(scale: dict, qp: dict) -> list[str]:
     return rows
 
 
+def cpu_bound_note(scale: dict, cores: int | None) -> list[str]:
+    """What the CPU of the one-process-per-UAV lockstep run allows on this many cores: its
+    processes' CPU a step, spread perfectly over the cores, is the shortest step it can take."""
+    row = _get(scale, "lockstep", "6/1")
+    if not row or "cpu_ms_per_step" not in row or not cores:
+        return []
+    cpu, dt_ms = row["cpu_ms_per_step"], row["ms_per_step"] * row["rtf"]
+    least = cpu / cores
+    return ["", f"One process per UAV is bound by CPU here: at lockstep N = 6 its processes used {cpu:.2f} ms of "
+            f"CPU a step, so on {cores} cores a step takes at least {least:.2f} ms, at most {dt_ms / least:.1f}x "
+            f"real time (measured {row['rtf']:.2f}x). 10x needs at most {cores * dt_ms / 10:.1f} ms of CPU a step "
+            "([scale.md](scale.md), CPU ms per step)."]
+
+
 def floor_rows(floor: dict) -> list[str]:
     """Lockstep all in one process against the in-process message floor (delivery_floor.py)."""
     steps = floor.get("steps") or {}
@@ -126,7 +140,7 @@ def main() -> int:
              "[qp_solvers.md](qp_solvers.md); [engine_speed.md](engine_speed.md) and "
              "[graph_speed.md](graph_speed.md) have the per-variant and per-node detail.", "",
              "| figure | target | measured | met |", "|---|---|---|---|", *target_rows(scale, qp),
-             *floor_rows(floor)]
+             *cpu_bound_note(scale, os.cpu_count()), *floor_rows(floor)]
     publish("\n".join(lines), args.out)
     return 0
 
