@@ -91,3 +91,23 @@ def test_a_stale_key_heard_again_is_waited_for_at_the_steps_after():
     assert feed(asm, "c", [90]) == []  # c is back (90 was drawn from its value of 0)
     assert feed(asm, "a", [100]) + feed(asm, "b", [100]) == []  # 100 now waits for c
     assert feed(asm, "c", [100]) == [(100, {"a": ("a", 100), "b": ("b", 100), "c": ("c", 100)})]
+
+
+def test_a_silent_keys_gap_outlives_a_moment_with_no_step_pending():
+    """The recorder's stream of the other UAVs can lag a respawned one's by more than the
+    staleness (a CI run: uav_4's 710 came in before anyone's 640). Its first value then
+    completes its own step, with nothing else pending; the steps the others are still to
+    bring must be drawn from where it was, not wait for it."""
+    asm = StepAssembler(KEYS, every=10, stale_steps=50)
+    for k in range(0, 400, 10):
+        feed(asm, "a", [k]), feed(asm, "b", [k]), feed(asm, "c", [k])
+    drawn = []
+    for k in range(400, 640, 10):  # c silent after 390
+        drawn += feed(asm, "a", [k]) + feed(asm, "b", [k])
+    drawn += feed(asm, "c", [710])  # c is back, ahead of a's and b's 640..700
+    assert asm.pending == 0
+    for k in range(640, 720, 10):
+        drawn += feed(asm, "a", [k]) + feed(asm, "b", [k])
+    assert sorted(k for k, _ in drawn) == list(range(400, 720, 10))
+    assert all(v["c"] == ("c", 390) for k, v in drawn if k < 710)
+    assert asm.pending == 0

@@ -76,14 +76,23 @@ class StepAssembler:
                 filled[key] = value
             else:
                 done.append((k, {**filled, **self._pending.pop(k)}))
-        if self._gaps:  # a gap that ends before every pending step fills none of them any more
-            first = min(self._pending, default=self._newest + 1)
+        if self._gaps:  # a gap that ends before every step still to draw fills none of them any more
+            first = min(min(self._pending, default=self._newest + 1), self._next_possible_step())
             for key in list(self._gaps):
                 self._gaps[key] = [g for g in self._gaps[key] if g[1] > first]
                 if not self._gaps[key]:
                     del self._gaps[key]
         self._drawn.update(k for k, _ in done)
         return done
+
+    def _next_possible_step(self) -> int:
+        """The oldest step that can still become pending: each key's values arrive in order, so
+        every key adds only steps after its newest, but other keys' values of earlier steps can
+        still be on their way (a respawned UAV's first value may overtake them)."""
+        lasts = [self._last.get(key) for key in self._needed]
+        if None in lasts:
+            return -1  # a key never heard can bring any step
+        return min(k for k, _ in lasts) + 1
 
     def _stale_keys(self) -> set[Hashable]:
         if self._stale_steps is None:
