@@ -77,7 +77,7 @@ class StepAssembler:
             else:
                 done.append((k, {**filled, **self._pending.pop(k)}))
         if self._gaps:  # a gap that ends before every step still to draw fills none of them any more
-            first = min(min(self._pending, default=self._newest + 1), self._next_possible_step())
+            first = min((self._next_possible_step(), *self._pending))  # the former is <= newest + 1
             for key in list(self._gaps):
                 self._gaps[key] = [g for g in self._gaps[key] if g[1] > first]
                 if not self._gaps[key]:
