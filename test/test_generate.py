@@ -44,21 +44,19 @@ def test_the_roll_is_stretched_for_large_formations_but_still_90_degrees():
     assert duration == pytest.approx(14.0)
 
 
-def test_where_the_plain_law_diverges_the_own_rate_weight_is_switched_on_and_it_flies(tmp_path, capsys):
+def test_where_the_plain_law_diverges_auto_stabilises_it_and_it_flies(tmp_path, capsys):
     """A 24-UAV line joined as a ring: the paper's discrete law diverges (spectral radius
-    1.045, J 9e20 in process); the generated scenario sets consensus.rate_self_weight 1
-    and flies."""
+    1.045, J 9e20 in process); the file leaves the weight to `auto`, which stabilises it."""
     from uav_sim.cli import run_inproc
 
     code, out = _write(tmp_path, "--n", "24", "--shape", "line", "--graph", "ring")
-    assert code == 0 and "rate_self_weight 1" in capsys.readouterr().out
+    assert code == 0 and "rate_self_weight auto" in capsys.readouterr().out
+    assert "rate_self_weight" not in out.read_text()
     s = load_scenario(out)
-    assert s.rate_self_weight == 1.0 and s.graph.ren_spectral_radius(s.kappa, s.dt) > 1.0
-    assert s.graph.ren_spectral_radius(s.kappa, s.dt, 1.0) < 1.0
+    assert s.stability.auto and s.rate_self_weight > 0.0
+    assert s.graph.ren_spectral_radius(s.kappa, s.dt) > 1.0 > s.stability.spectral_radius
     flying = run_inproc(str(out), "ref_pd", [], None)
-    plain = run_inproc(str(out), "ref_pd", ["consensus.rate_self_weight=0"], None)
     assert flying["separation_ok"] and flying["final_task_error_m"] < 2.0, flying
-    assert not plain["final_task_error_m"] < 50.0
 
 
 def test_seeds_reproduce_and_differ():

@@ -117,23 +117,11 @@ class FormationGraph:
         return list(zip(i.tolist(), j.tolist(), strict=True))
 
     def ren_spectral_radius(self, kappa: float, dt: float, rate_self_weight: float = 0.0) -> float:
-        """Spectral radius of one step of the discrete Ren law (uav_consensus.consensus.ren_step)
-        about consensus; below 1 the estimates converge, above 1 they diverge.
+        """Spectral radius of one step of the discrete Ren law: below 1 the estimates converge
+        (uav_consensus.stability, where the step matrix and its argument live)."""
+        from uav_consensus.stability import spectral_radius
 
-        Per axis, with P = D^-1 A (D = diag(eta_i), A the UAV links) and the leader at rest:
-        xi'(k) = P xi'(k-1) - kappa (I - P) xi(k-1),  xi(k) = xi(k-1) + dt xi'(k). The
-        neighbours' rates are fed forward one step old with unit gain, so eigenvalues of P
-        near -1 (long paths and rings: bipartite graphs) leave no room for kappa.
-        rate_self_weight > 0 puts the agent's own rate into that average (the switch
-        consensus.rate_self_weight, uav_consensus.consensus.ren_step_self_weighted).
-        """
-        a = self.adjacency
-        n = a.shape[0]
-        eye = np.eye(n)
-        p = a / self.eta()[:, None]
-        ff = (rate_self_weight * eye + a) / (self.eta() + rate_self_weight)[:, None]  # rate feed-forward
-        step = np.block([[eye - kappa * dt * (eye - p), dt * ff], [-kappa * (eye - p), ff]])
-        return float(np.abs(np.linalg.eigvals(step)).max())
+        return spectral_radius(self, kappa, dt, rate_self_weight)
 
     def consensus_csr(self) -> Csr:
         """Neighbour lists for reference consensus: UAV neighbours and the VL (index n)."""

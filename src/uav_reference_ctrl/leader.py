@@ -14,8 +14,16 @@ import numpy as np
 from numba import njit
 
 from uav_reference_ctrl.accel_model import affine_model, extreme_points_into
-from uav_reference_ctrl.qp import STATUS_INACTIVE, CorrectionQP  # osqp itself loads on first use
-from uav_sim.vehicle import accel_limits
+from uav_reference_ctrl.governor import BrakingGovernor
+from uav_reference_ctrl.limits import accel_limits, shrink
+from uav_reference_ctrl.qp import (  # osqp itself loads on first use
+    STATUS_INACTIVE,
+    STATUS_SLOWED,
+    STATUS_UNCERTIFIED,
+    CorrectionQP,
+)
+
+GOVERNORS = ("brake", "qp1")
 
 
 @dataclass(frozen=True)
@@ -33,6 +41,7 @@ class ReferenceCtrlSettings:
     drag_at_point: bool = True
     limit_margin: float = 0.3  # fraction of the authority kept free for tracking (see shrink)
     trigger_margin: float = 0.05  # m/s^2: solve the QP only this close to a limit
+    governor: str = "brake"  # brake: QP kept where a braking plan is certified; qp1: the paper's QP alone
 
 
 @dataclass
@@ -41,18 +50,6 @@ class LeaderOutput:
     u_r: np.ndarray
     c_a: np.ndarray
     status: int
-
-
-@njit(cache=True)
-def shrink(lo: float, hi: float, fraction: float) -> tuple[float, float]:
-    """Keep `fraction` of the authority in each direction free for the UAVs' own tracking.
-
-    Both ends move towards c = clip(0, lo, hi) (zero acceleration, or the feasible value
-    nearest to it): lo + f (c - lo), hi - f (hi - c). Relative to zero, so an asymmetric
-    interval such as [-g, f_max/m - g] keeps its scarce upward authority in proportion.
-    """
-    c = min(max(0.0, lo), hi)
-    return lo + fraction * (c - lo), hi - fraction * (hi - c)
 
 
 @njit(cache=True)
@@ -134,6 +131,22 @@ def distinct_rows(pts: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray
     return n
 
 
+@njit(cache=True)
+def distinct_points(pts: np.ndarray, out: np.ndarray) -> int:
+    """Copy the distinct rows of pts into out (first occurrence order); returns their count."""
+    n = 0
+    for p in range(pts.shape[0]):
+        seen = False
+        for q in range(n):
+            if out[q, 0] == pts[p, 0] and out[q, 1] == pts[p, 1] and out[q, 2] == pts[p, 2]:
+                seen = True
+                break
+        if not seen:
+            out[n, 0], out[n, 1], out[n, 2] = pts[p, 0], pts[p, 1], pts[p, 2]
+            n += 1
+    return n
+
+
 class VirtualLeader:
     """State (xi_c, xi_c', integral) and one step of the reference controller."""
 
@@ -163,6 +176,8 @@ class VirtualLeader:
         self._ddxi_c = np.empty(6)
         self.qp_solves = 0
         self.qp_infeasible = 0
+        self._governor: BrakingGovernor | None = None  # made at the first step, which knows dt
+        self._distinct = np.empty((m, 3))
 
     def prepare(self) -> None:
         """Set OSQP up now (a node does this before its first, timed, step)."""
@@ -185,8 +200,24 @@ class VirtualLeader:
         pd_command(xi_r, dxi_r, ddxi_r, self.xi, self.dxi, self.integral, s.kp, s.kd, s.ki, u_r)
         c_a, status = self._correction(u_r, zeta)
         np.add(u_r, c_a, out=ddxi_c)
+        if s.governor == "brake":
+            status = self._govern(dt, u_r, c_a, status)
         integrate(self.xi, self.dxi, self.integral, xi_r, ddxi_c, dt)
         return LeaderOutput(ddxi_c, u_r, c_a, status)
+
+    def _govern(self, dt: float, u_r: np.ndarray, c_a: np.ndarray, status: int) -> int:
+        """Keep xi_c'' where a braking plan is certified (uav_reference_ctrl.governor)."""
+        gov = self._governor
+        if gov is None:
+            s = self.settings
+            gov = self._governor = BrakingGovernor(self.p, dt, s.rotate_offsets, s.drag_at_point, s.limit_margin)
+        m = distinct_points(self._pts, self._distinct)
+        u, slowed = gov.filter(self.xi, self.dxi, self._ddxi_c, self._distinct[:m])
+        self._ddxi_c[:] = u
+        np.subtract(u, u_r, out=c_a)
+        if not gov.certified:
+            return STATUS_UNCERTIFIED
+        return STATUS_SLOWED if slowed else status
 
     def _correction(self, u_r: np.ndarray, zeta: np.ndarray) -> tuple[np.ndarray, int]:
         s = self.settings

@@ -21,6 +21,14 @@ STATUS_INACTIVE = 0  # nothing near a limit: c_a = 0 without a solve
 STATUS_SOLVED = 1
 STATUS_RELAXED = 2  # infeasible: slack solution, flagged
 STATUS_FAILED = 3  # solver gave up on both problems: c_a = 0, flagged
+STATUS_SLOWED = 4  # governor: the candidate was scaled back towards the certified braking plan
+STATUS_UNCERTIFIED = 5  # governor: no certified braking plan from this state (flagged, like RELAXED)
+FAILED_STATUSES = (STATUS_RELAXED, STATUS_FAILED, STATUS_UNCERTIFIED)
+
+
+def governor_failed(status: np.ndarray | int) -> np.ndarray | bool:
+    """True where a step's correction broke the limits or had no certified way to stop."""
+    return np.isin(status, FAILED_STATUSES)
 
 
 def _dense_csc(rows: int, cols: int) -> sp.csc_matrix:

@@ -8,9 +8,9 @@ centre (fewest hops to everyone), `ring` joins the UAVs in order around the shap
 leader at UAV 1, `random` adds to the spanning tree each pair closer than 2 spacings with
 probability 1/2 and links the leader to a random UAV (both from --seed).
 
-Where the paper's discrete consensus law diverges on the graph (long paths and rings, see
-FormationGraph.ren_spectral_radius), the scenario switches on consensus.rate_self_weight 1,
-which makes it converge.
+The file leaves consensus.rate_self_weight out: its default, auto, stabilises the paper's
+discrete law where it diverges (long paths and rings, uav_consensus.stability), as it does
+for a hand-written file.
 
 The manoeuvre is the paper's (translate and climb, roll by 90 degrees and back to rest,
 stop climbing), with the roll stretched in time by sqrt(R / 2 m) for a formation of radius
@@ -128,9 +128,6 @@ def new_scenario(n: int, shape: str, spacing: float, graph_kind: str, seed: int,
     pts = formation(n, shape, spacing)
     edges, leader = graph(pts, graph_kind, spacing, np.random.default_rng(seed))
     accel, duration = manoeuvre(float(np.linalg.norm(pts, axis=1).max()))
-    doc_consensus = {}
-    if stable_self_weight(n, edges, leader) > 0.0:
-        doc_consensus = {"consensus": {"rate_self_weight": 1.0}}
     return {
         "name": name or f"{shape}{n}-{graph_kind}",
         "vehicle": vehicle,
@@ -139,16 +136,4 @@ def new_scenario(n: int, shape: str, spacing: float, graph_kind: str, seed: int,
         "formation": [[round(float(x), 6) for x in p] for p in pts],
         "graph": {"edges": [[a + 1, b + 1] for a, b in edges], "leader": [i + 1 for i in leader]},
         "reference": {"start": [0, 0, 0, 0, 0, 0], "accel": [[round(a, 6), round(b, 6), v] for a, b, v in accel]},
-        **doc_consensus,
     }
-
-
-def stable_self_weight(n: int, edges: list, leader: list[int], kappa: float = 5.0, dt: float = 0.01) -> float:
-    """0 when the paper's discrete law is stable on the graph; else 1, the own-rate weight in the
-    feed-forward that makes it stable (consensus.rate_self_weight), if it does."""
-    from uav_consensus.graph import FormationGraph
-
-    g = FormationGraph.from_edges(n, [tuple(e) for e in edges], list(leader))
-    if g.ren_spectral_radius(kappa, dt) < 1.0:
-        return 0.0
-    return 1.0 if g.ren_spectral_radius(kappa, dt, 1.0) < 1.0 else 0.0

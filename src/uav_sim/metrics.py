@@ -15,7 +15,7 @@ from numba import njit
 from uav_consensus.frames import frame_positions
 from uav_consensus.maxdist import global_zeta
 from uav_reference_ctrl.accel_model import affine_model, extreme_points
-from uav_reference_ctrl.qp import STATUS_RELAXED
+from uav_reference_ctrl.qp import governor_failed
 from uav_sim.vehicle import accel_limits
 
 if TYPE_CHECKING:
@@ -155,7 +155,7 @@ def score(t: np.ndarray, pos: np.ndarray, r_d: np.ndarray, xi_r: np.ndarray,
         "final_task_error_m": float(task_err[-1]),
         "accel_violation_s": float(violating.sum() * dt),
         "max_accel_excess": float(max(excess.max(), 0.0)),
-        "qp_infeasible_steps": int(np.sum(qp_status >= STATUS_RELAXED)),
+        "qp_infeasible_steps": int(np.sum(governor_failed(qp_status))),
         "qp_active_steps": int(np.sum(qp_status > 0)),
     }
 

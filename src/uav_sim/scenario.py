@@ -4,17 +4,18 @@ Schema (keys marked * are required; the rest have the defaults shown in config/R
 
   name*, vehicle* (preset name or mapping), duration*, dt*, formation* (n x 3),
   graph*: {edges*, leader*}, reference*: {start*, accel*},
-  sim: {substeps}, consensus: {law, kappa, rate_self_weight},
+  sim: {substeps}, consensus: {law, kappa, rate_self_weight (number or auto), allow_unstable},
   reference_ctrl: {enabled, kp, kd, ki, weights, extreme_points, rotate_offsets, include_origin,
-                   drag_at_point, limit_margin, trigger_margin},
-  scoring: {whole_tol, recovery_tol, separation_floor, disturbance_onset, adjacent_pairs}
+                   drag_at_point, limit_margin, trigger_margin, governor},
+  scoring: {whole_tol, recovery_tol, separation_floor, disturbance_onset, adjacent_pairs},
+  health: {max_error_m, max_spread_m}
 """
 
 from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -22,8 +23,9 @@ import numpy as np
 import yaml
 
 from uav_consensus.graph import FormationGraph, GraphError
+from uav_consensus.stability import ConsensusStability, assess, auto_self_weight
 from uav_reference_ctrl.accel_model import EXTREME_POINT_MODES
-from uav_reference_ctrl.leader import ReferenceCtrlSettings
+from uav_reference_ctrl.leader import GOVERNORS, ReferenceCtrlSettings
 from uav_reference_ctrl.trajectory import AccelSegment, ReferenceTrajectory
 from uav_sim.vehicle import VehicleParams
 
@@ -51,6 +53,14 @@ class ScoringSettings:
 
 
 @dataclass(frozen=True)
+class HealthSettings:
+    """Bounds of the health checks (uav_sim.health); None: derived from the formation."""
+
+    max_error_m: float | None = None  # formation error max_i |r_i - r_i^d|
+    max_spread_m: float | None = None  # spread of the UAVs' frame estimates
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     source: str
@@ -66,6 +76,9 @@ class Scenario:
     ref_ctrl: ReferenceCtrlSettings
     scoring: ScoringSettings
     rate_self_weight: float = 0.0  # consensus.rate_self_weight: own rate in the feed-forward (0: the paper)
+    stability: ConsensusStability | None = field(default=None, compare=False)  # the load-time check
+    allow_unstable: bool = False  # consensus.allow_unstable: a diverging law was accepted on purpose
+    health: HealthSettings = HealthSettings()  # health: bounds of the run's health checks
 
     @property
     def n(self) -> int:
@@ -358,6 +371,7 @@ def _ref_ctrl(r: _Reader) -> ReferenceCtrlSettings:
         drag_at_point=c.boolean("drag_at_point", d.drag_at_point),
         limit_margin=c.number("limit_margin", d.limit_margin, nonneg=True),
         trigger_margin=c.number("trigger_margin", d.trigger_margin, nonneg=True),
+        governor=c.string("governor", d.governor, GOVERNORS),
     )
     if out.limit_margin >= 1:
         c.fail("must be < 1 (fraction of the limit interval)", "limit_margin")
@@ -390,8 +404,52 @@ def _scoring(r: _Reader, n: int) -> ScoringSettings:
     return out
 
 
-def parse_scenario(data: Any, source: str, scenario_dir: Path | None = None) -> Scenario:
-    """Validate a scenario mapping (already read from YAML)."""
+def _health(r: _Reader) -> HealthSettings:
+    h = r.sub("health")
+    out = HealthSettings(max_error_m=h.number("max_error_m", None, positive=True),
+                         max_spread_m=h.number("max_spread_m", None, positive=True))
+    h.finish()
+    return out
+
+
+def _consensus(r: _Reader, graph: FormationGraph, dt: float,
+               allow_unstable: bool) -> tuple[str, float, ConsensusStability, bool]:
+    """consensus: {law, kappa, rate_self_weight, allow_unstable}, checked for stability.
+
+    rate_self_weight `auto` (the default) keeps the paper's law where it converges well and
+    stabilises it elsewhere (uav_consensus.stability). An explicit setting that diverges is
+    refused unless allow_unstable (the key, or --allow-unstable), for the ablation.
+    """
+    cons = r.sub("consensus")
+    law = cons.string("law", "ren", CONSENSUS_LAWS)
+    kappa = cons.number("kappa", 5.0, positive=True)
+    raw_w = cons.raw("rate_self_weight", "auto")
+    weight = None if raw_w == "auto" else _number(cons, "rate_self_weight", raw_w, nonneg=True)
+    allow_unstable = cons.boolean("allow_unstable", False) or allow_unstable
+    cons.finish()
+    if kappa * dt >= 1.0:
+        raise ConfigError(r.source, "consensus.kappa", f"kappa * dt = {kappa * dt:.3g} must be < 1 for a stable step")
+    stability = assess(graph, law, kappa, dt, weight)
+    if not stability.stable and not allow_unstable:
+        if weight is None:
+            fix = "no own-rate weight stabilises this graph: add links or lower kappa"
+        else:
+            w, rho = auto_self_weight(graph, kappa, dt)
+            fix = f"use rate_self_weight: auto ({w:.3g}, spectral radius {rho:.4f})" if rho < 1.0 \
+                else "add links or lower kappa"
+        raise ConfigError(r.source, "consensus.rate_self_weight" if weight is not None else "consensus",
+                          f"the discrete consensus diverges on this graph: spectral radius "
+                          f"{stability.spectral_radius:.4f} >= 1 at kappa {kappa:g}, dt {dt:g}; "
+                          f"{fix}, or give --allow-unstable")
+    return law, kappa, stability, allow_unstable
+
+
+def parse_scenario(data: Any, source: str, scenario_dir: Path | None = None, *,
+                   allow_unstable: bool = False) -> Scenario:
+    """Validate a scenario mapping (already read from YAML).
+
+    allow_unstable: accept a consensus setting that diverges (as consensus.allow_unstable).
+    """
     scenario_dir = scenario_dir or Path(".")
     r = _Reader(source, data)
     name = r.string("name")
@@ -414,19 +472,15 @@ def parse_scenario(data: Any, source: str, scenario_dir: Path | None = None) -> 
     sim = r.sub("sim")
     substeps = sim.integer("substeps", 4)
     sim.finish()
-    cons = r.sub("consensus")
-    law = cons.string("law", "ren", CONSENSUS_LAWS)
-    kappa = cons.number("kappa", 5.0, positive=True)
-    self_w = cons.number("rate_self_weight", 0.0, nonneg=True)
-    cons.finish()
-    if kappa * dt >= 1.0:
-        raise ConfigError(source, "consensus.kappa", f"kappa * dt = {kappa * dt:.3g} must be < 1 for a stable step")
+    law, kappa, stability, unstable_ok = _consensus(r, graph, dt, allow_unstable)
     ref_ctrl = _ref_ctrl(r)
     scoring = _scoring(r, formation.shape[0])
+    health = _health(r)
     r.raw("tuned", None)  # resolved by load_scenario
     r.finish()
     return Scenario(name, source, vehicle, duration, dt, formation, graph, reference,
-                    substeps, law, kappa, ref_ctrl, scoring, self_w)
+                    substeps, law, kappa, ref_ctrl, scoring, stability.weight, stability, unstable_ok,
+                    health=health)
 
 
 def set_path(data: dict, dotted: str, value: Any, source: str = "--set") -> None:
@@ -472,17 +526,17 @@ def load_raw(path: str | Path) -> dict:
 
 
 def load_scenario(path: str | Path, overrides: list[str] | None = None,
-                  extra: dict[str, Any] | None = None) -> Scenario:
+                  extra: dict[str, Any] | None = None, *, allow_unstable: bool = False) -> Scenario:
     """Read, override (`extra` first, then `--set` strings) and validate a scenario file."""
     path = Path(path)
     data = load_raw(path)
     if extra:
-        parse_scenario(data, str(path), path.parent)  # the file as written must be valid too
+        parse_scenario(data, str(path), path.parent, allow_unstable=allow_unstable)  # valid as written too
         merge_overrides(data, extra, str(path))
     for text in overrides or []:
         key, value = parse_override(text)
         set_path(data, key, value)
-    return parse_scenario(data, str(path), path.parent)
+    return parse_scenario(data, str(path), path.parent, allow_unstable=allow_unstable)
 
 
 def _plain(v: Any) -> Any:
@@ -520,16 +574,18 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         "reference": {"start": _plain(s.reference.start),
                       "accel": [[seg.t_from, seg.t_to, _plain(seg.accel)] for seg in s.reference.segments]},
         "sim": {"substeps": s.substeps},
-        "consensus": {"law": s.law, "kappa": s.kappa, "rate_self_weight": s.rate_self_weight},
+        "consensus": {"law": s.law, "kappa": s.kappa, "rate_self_weight": s.rate_self_weight,
+                      "allow_unstable": s.allow_unstable},
         "reference_ctrl": {"enabled": rc.enabled, "kp": _plain(rc.kp), "kd": _plain(rc.kd), "ki": _plain(rc.ki),
                            "weights": _plain(rc.weights), "extreme_points": rc.extreme_points,
                            "rotate_offsets": rc.rotate_offsets, "include_origin": rc.include_origin,
                            "drag_at_point": rc.drag_at_point, "limit_margin": rc.limit_margin,
-                           "trigger_margin": rc.trigger_margin},
+                           "trigger_margin": rc.trigger_margin, "governor": rc.governor},
         "scoring": {"whole_tol": sc.whole_tol, "recovery_tol": sc.recovery_tol,
                     "separation_floor": sc.separation_floor, "disturbance_onset": sc.disturbance_onset,
                     "adjacent_pairs": None if sc.adjacent_pairs is None
                     else [[i + 1, j + 1] for i, j in sc.adjacent_pairs]},
+        "health": {"max_error_m": s.health.max_error_m, "max_spread_m": s.health.max_spread_m},
     }
 
 

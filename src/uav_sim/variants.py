@@ -47,7 +47,7 @@ def read_tuned(path: Path) -> dict[str, Any]:
 
 
 def load_variant(config: str | Path, variant: str, overrides: list[str] | None = None,
-                 tuned: str | None = None) -> tuple[Scenario, Path | None]:
+                 tuned: str | None = None, *, allow_unstable: bool = False) -> tuple[Scenario, Path | None]:
     """Scenario for one variant; returns it and the tuned file used (proposed only)."""
     if variant not in VARIANTS:
         raise ConfigError("--variant", "", f"unknown variant {variant!r} (expected one of: {', '.join(VARIANTS)})")
@@ -59,4 +59,4 @@ def load_variant(config: str | Path, variant: str, overrides: list[str] | None =
         if used is not None:
             extra.update(read_tuned(used))
             extra.update(_OVERRIDES[variant])
-    return load_scenario(config, overrides, extra), used
+    return load_scenario(config, overrides, extra, allow_unstable=allow_unstable), used

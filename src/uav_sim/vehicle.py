@@ -15,12 +15,32 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-# Index layout of the packed parameter vector the kernels read.
-P_MASS, P_G, P_KX, P_KY, P_KZ, P_QUAD = 0, 1, 2, 3, 4, 5
-P_THMAX, P_PHMAX, P_FMAX = 6, 7, 8
-P_K1Z, P_K2Z, P_K1A, P_K2A = 9, 10, 11, 12
-P_K1X, P_K2X, P_K1Y, P_K2Y, P_VFF, P_AFF = 13, 14, 15, 16, 17, 18
-N_PARAMS = 19
+# The packed parameter vector's layout and the acceleration limits live with the reference
+# controller, which needs them too and must not import the simulator.
+from uav_reference_ctrl.limits import (  # noqa: F401  (re-exported: the vehicle's layout)
+    N_PARAMS,
+    P_AFF,
+    P_FMAX,
+    P_G,
+    P_K1A,
+    P_K1X,
+    P_K1Y,
+    P_K1Z,
+    P_K2A,
+    P_K2X,
+    P_K2Y,
+    P_K2Z,
+    P_KX,
+    P_KY,
+    P_KZ,
+    P_MASS,
+    P_PHMAX,
+    P_QUAD,
+    P_THMAX,
+    P_VFF,
+    accel_limits,
+)
+from uav_reference_ctrl.limits import drag as _drag
 
 STATE_DIM = 12
 INPUT_DIM = 4
@@ -64,11 +84,6 @@ class VehicleParams:
 
     def hover_thrust(self) -> float:
         return self.mass * self.gravity
-
-
-@njit(cache=True)
-def _drag(k: float, v: float, quadratic: bool) -> float:
-    return k * abs(v) * v if quadratic else k * v
 
 
 @njit(cache=True)
@@ -170,29 +185,6 @@ def step_vehicles(states: np.ndarray, r_d: np.ndarray, v_d: np.ndarray, a_d: np.
     for i in range(states.shape[0]):
         control_inputs(states[i], r_d[i], v_d[i], a_d[i], p, u_out[i], cmd_out[i])
         rk4_step(states[i], u_out[i], p, dt, substeps)
-
-
-@njit(cache=True)
-def accel_limits(v: np.ndarray, p: np.ndarray, a_pos: np.ndarray, a_neg: np.ndarray) -> None:
-    """Acceleration limits at velocities v (m, 3) (paper eqs. 38-43, DESIGN.md section 4).
-
-    The drag term shifts both bounds of an axis the same way (drag opposes motion whatever
-    the thrust), so a_neg_x = -g tan(theta_max) - D_x/m; at rest a_neg = -a_pos horizontally.
-    """
-    m, g = p[P_MASS], p[P_G]
-    quad = p[P_QUAD] > 0.5
-    ax = g * np.tan(p[P_THMAX])
-    ay = g * np.tan(p[P_PHMAX]) / np.cos(p[P_THMAX])
-    for i in range(v.shape[0]):
-        dx = _drag(p[P_KX], v[i, 0], quad) / m
-        dy = _drag(p[P_KY], v[i, 1], quad) / m
-        dz = _drag(p[P_KZ], v[i, 2], quad) / m
-        a_pos[i, 0] = ax - dx
-        a_neg[i, 0] = -ax - dx
-        a_pos[i, 1] = ay - dy
-        a_neg[i, 1] = -ay - dy
-        a_pos[i, 2] = p[P_FMAX] / m - dz - g
-        a_neg[i, 2] = -dz - g
 
 
 def limits_at(v: np.ndarray, params: VehicleParams) -> tuple[np.ndarray, np.ndarray]:
