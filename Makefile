@@ -6,7 +6,7 @@ CLI    := $(VENV)/bin/uav-formation
 STAMP  := $(VENV)/.installed-stamp
 PYTEST_ARGS ?=
 
-.PHONY: setup system-deps demo test lint bench bench-optimizers bench-tuners bench-faults bench-delay lock clean
+.PHONY: setup system-deps demo test lint bench bench-optimizers bench-tuners bench-faults bench-robustness bench-delay lock clean
 
 setup: system-deps $(STAMP)
 
@@ -42,6 +42,7 @@ bench: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[ros,dev,bench]"
 	$(PY) benchmarks/engine_speed.py --out benchmarks/results/engine_speed.md
 	$(PY) benchmarks/qp_solvers.py --out benchmarks/results/qp_solvers.md
+	$(PY) benchmarks/governor.py --out benchmarks/results/governor.md
 	$(PY) benchmarks/message_codec.py --out benchmarks/results/message_codec.md
 	$(PY) benchmarks/graph_speed.py --out benchmarks/results/graph_speed.md
 	$(PY) benchmarks/scale.py --out benchmarks/results/scale.md
@@ -49,7 +50,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/executor_wakeup.py --out benchmarks/results/executor_wakeup.md
 	$(PY) benchmarks/summary.py --out benchmarks/results/BENCHMARKS.md
 
-# The optimiser benchmark of issue 5 (about ten core-hours at the full protocol; finished runs are
+# The optimiser benchmark (about ten core-hours at the full protocol; finished runs are
 # cached, so it resumes where it stopped).
 bench-optimizers: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[ros,dev,bench]"
@@ -58,6 +59,10 @@ bench-optimizers: $(STAMP)
 
 bench-faults: system-deps $(STAMP)
 	$(PY) benchmarks/faults.py --repeat 3 --out benchmarks/results/faults.md
+
+# Every variant on 300 drawn scenarios, in-process (about 1 CPU-second per run, 1500 runs).
+bench-robustness: $(STAMP)
+	$(PY) benchmarks/robustness.py --seed 1 --count 300 --out benchmarks/results/robustness.md
 
 bench-delay: $(STAMP)
 	$(PY) benchmarks/delay_margin.py --out benchmarks/results/delay_margin.md

@@ -18,9 +18,10 @@ to the authority at rest times (1 - limit_margin) on each axis (docs/DESIGN.md).
 Each step (filter):
 1. the candidate u = u_r + c_a of the one-step QP is kept when a braking plan from the
    state it leads to passes for some length in BRAKE_TIMES_S;
-2. otherwise u = u_b + lambda (u - u_b), with u_b the certified plan's next input, for the
-   largest lambda in [0, 1] a bisection finds with a passing plan; lambda = 0 is the
-   certified plan itself, so a step always exists.
+2. otherwise u = u_0 + lambda (u - u_0) for the largest lambda in [0, 1] a bisection finds
+   with a passing plan, from u_0 = the QP's translation with the certified plan's rotation
+   when that passes, else u_0 = u_b, the certified plan's next input. lambda = 0 with u_b
+   is the certified plan itself, so a step always exists.
 Recursive feasibility follows: the certified plan's tail is itself certified. It holds
 while the extreme points stay those it was certified for; when the max-distance consensus
 reports a larger box, the plan is checked again, and a state it no longer covers is
@@ -36,8 +37,9 @@ from uav_consensus.frames import cross3
 from uav_reference_ctrl.limits import P_FMAX, P_G, P_KX, P_KY, P_KZ, P_MASS, P_PHMAX, P_QUAD, P_THMAX, drag, shrink
 
 BRAKE_TIMES_S = (0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2)  # braking-plan lengths tried, shortest first
-BISECTION_STEPS = 5  # lambda to 1/32 of the candidate's step
-BISECTION_TRIES = 2  # plan lengths tried for each bisection point (nearest to the plan in use)
+BISECTION_STEPS = 4  # lambda to 1/16 of the candidate's step
+CANDIDATE_TRIES = 3  # plan lengths tried for the QP's input (nearest to the plan in use)
+BISECTION_TRIES = 2  # plan lengths tried for each bisection point
 CHECK_TOL = 1e-9  # m/s^2: round-off allowance of a plan's limit checks
 
 
@@ -85,6 +87,46 @@ def step_within_limits(xi: np.ndarray, dxi: np.ndarray, u: np.ndarray, pts: np.n
 
 
 @njit(cache=True)
+def _window(p: np.ndarray, c: int, v: float, margin: float) -> tuple[float, float]:
+    """Shrunk limits of axis c at velocity v (uav_reference_ctrl.limits.accel_limits)."""
+    m, g = p[P_MASS], p[P_G]
+    d = drag(p[P_KX + c], v, p[P_QUAD] > 0.5) / m
+    if c == 0:
+        a = g * np.tan(p[P_THMAX])
+    elif c == 1:
+        a = g * np.tan(p[P_PHMAX]) / np.cos(p[P_THMAX])
+    else:
+        return shrink(-d - g, p[P_FMAX] / m - g - d, margin)
+    return shrink(-a - d, a - d, margin)
+
+
+@njit(cache=True)
+def rest_of_plan_within_limits(dxi: np.ndarray, u: np.ndarray, radius: float, p: np.ndarray,
+                               margin: float) -> bool:
+    """A bound that clears the rest of a braking plan at once, whatever the attitude.
+
+    Along the plan delta'' = u (constant) and the rates shrink linearly to 0, so bounds at
+    this step hold for every later one: |omega| <= sum |delta'_k| (W has unit columns),
+    |W' delta'| <= |alpha'| |(beta', gamma')| + |beta' gamma'|, and every point (|d| <=
+    radius) needs at most B = (sum |u_k| + |W' delta'|) radius + |omega|^2 radius on each
+    axis, at a velocity within |omega| radius of r' (constant: no translational input).
+    The shrunk limits fall with the velocity, so checking [-B, B] against the interval at
+    both ends of that range covers all of it.
+    """
+    da, db, dg = abs(dxi[3]), abs(dxi[4]), abs(dxi[5])
+    w = da + db + dg
+    wdot = da * np.sqrt(db * db + dg * dg) + db * dg
+    bound = (abs(u[3]) + abs(u[4]) + abs(u[5]) + wdot + w * w) * radius
+    spread = w * radius
+    for c in range(3):
+        lo = _window(p, c, dxi[c] - spread, margin)[0]
+        hi = _window(p, c, dxi[c] + spread, margin)[1]
+        if lo > -bound or hi < bound:
+            return False
+    return True
+
+
+@njit(cache=True)
 def advance(xi: np.ndarray, dxi: np.ndarray, u: np.ndarray, dt: float) -> None:
     """Exact update for u held over dt (the virtual leader's own integration)."""
     for c in range(6):
@@ -105,18 +147,27 @@ def braking_input(dxi: np.ndarray, remaining: int, dt: float, out: np.ndarray) -
 @njit(cache=True)
 def plan_passes(xi0: np.ndarray, dxi0: np.ndarray, u0: np.ndarray, steps: int, dt: float, pts: np.ndarray,
                 p: np.ndarray, rotate: bool, drag_at_point: bool, margin: float) -> bool:
-    """u0 for one step, then a braking plan of `steps` steps, then cruise: all within limits?"""
+    """u0 for one step, then a braking plan of `steps` steps, then cruise: all within limits?
+
+    Each step of the plan is checked exactly, until rest_of_plan_within_limits clears the
+    remainder at once (soon, when the rates are small).
+    """
     xi, dxi, u = xi0.copy(), dxi0.copy(), u0.copy()
     if not step_within_limits(xi, dxi, u, pts, p, rotate, drag_at_point, margin):
         return False
     advance(xi, dxi, u, dt)
+    radius = 0.0
+    for q in range(pts.shape[0]):
+        radius = max(radius, np.sqrt(pts[q, 0] ** 2 + pts[q, 1] ** 2 + pts[q, 2] ** 2))
     for r in range(steps, 0, -1):
         braking_input(dxi, r, dt, u)
+        if rest_of_plan_within_limits(dxi, u, radius, p, margin):
+            return True
         if not step_within_limits(xi, dxi, u, pts, p, rotate, drag_at_point, margin):
             return False
         advance(xi, dxi, u, dt)
     braking_input(dxi, 0, dt, u)
-    return step_within_limits(xi, dxi, u, pts, p, rotate, drag_at_point, margin)
+    return step_within_limits(xi, dxi, u, pts, p, rotate, drag_at_point, margin)  # cruise
 
 
 class BrakingGovernor:
@@ -169,7 +220,7 @@ class BrakingGovernor:
         """
         self._check_points(xi, dxi, pts)
         hint = max(self.remaining - 1, 1)
-        steps = self._plan_for(xi, dxi, u_cand, pts, hint, len(self.ladder))
+        steps = self._plan_for(xi, dxi, u_cand, pts, hint, CANDIDATE_TRIES)
         if steps >= 0:
             self.remaining, self.certified = steps, True
             self._u[:] = u_cand
@@ -179,18 +230,32 @@ class BrakingGovernor:
             self._u[:] = u_cand
             return self._u, False
         braking_input(dxi, self.remaining, self.dt, self._u_b)
-        best, best_steps = 0.0, max(self.remaining - 1, 0)
+        base, base_steps = self._u_b, max(self.remaining - 1, 0)
+        keep_translation = self._u_b.copy()
+        keep_translation[:3] = u_cand[:3]  # first try: the QP's translation, the plan's rotation
+        steps = self._plan_for(xi, dxi, keep_translation, pts, hint, BISECTION_TRIES)
+        if steps >= 0:
+            base, base_steps = keep_translation, steps
+        self._line_search(xi, dxi, base, base_steps, u_cand, pts)
+        self.slowed_steps += 1
+        return self._u, True
+
+    def _line_search(self, xi: np.ndarray, dxi: np.ndarray, base: np.ndarray, base_steps: int,
+                     target: np.ndarray, pts: np.ndarray) -> None:
+        """self._u = base + lambda (target - base) for the largest lambda a bisection certifies.
+
+        base is certified (with a plan of base_steps); so lambda = 0 always is.
+        """
+        best, best_steps = 0.0, base_steps
         lo, hi = 0.0, 1.0
         trial = np.empty(6)
         for _ in range(BISECTION_STEPS):
             mid = 0.5 * (lo + hi)
-            trial[:] = self._u_b + mid * (u_cand - self._u_b)
-            steps = self._plan_for(xi, dxi, trial, pts, best_steps or hint, BISECTION_TRIES)
+            trial[:] = base + mid * (target - base)
+            steps = self._plan_for(xi, dxi, trial, pts, max(best_steps, 1), BISECTION_TRIES)
             if steps >= 0:
                 lo, best, best_steps = mid, mid, steps
             else:
                 hi = mid
-        self._u[:] = self._u_b + best * (u_cand - self._u_b)
+        self._u[:] = base + best * (target - base)
         self.remaining = best_steps
-        self.slowed_steps += 1
-        return self._u, True
