@@ -47,7 +47,7 @@ def run_case(mode: str, extra: list[str], workdir: Path) -> tuple[dict | None, f
     r = subprocess.run([sys.executable, "-m", "uav_sim.cli", "run", "--config", str(PAPER), "--mode", mode,
                         "--bag", str(bag), "--json", *extra], capture_output=True, text=True, timeout=600)
     wall = time.perf_counter() - t0
-    if r.returncode != 0:
+    if r.returncode not in (0, 1) or not r.stdout.strip():  # 1 with a record: an unhealthy run, still scored
         return None, wall, (r.stderr.strip().splitlines() or ["?"])[-1]
     rec = json.loads(r.stdout.strip().splitlines()[-1])
     respawned = rec.get("respawned") or {}

@@ -121,3 +121,38 @@ def test_the_default_is_auto_and_a_stable_explicit_weight_is_kept():
     assert s.stability.plain_spectral_radius > 1.0
     kept = parse_scenario(_grid9(rate_self_weight=0.5), "grid9.yaml")
     assert kept.rate_self_weight == 0.5 and not kept.stability.auto and kept.stability.stable
+
+
+def test_the_cli_refuses_an_unstable_setting_and_flies_it_with_allow_unstable(tmp_path, capsys):
+    import yaml
+
+    from uav_sim.cli import main
+
+    path = tmp_path / "grid9.yaml"
+    path.write_text(yaml.safe_dump(_grid9(rate_self_weight=0)))
+    assert main(["run", "--config", str(path), "--json"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "spectral radius 1.0156" in err[0]
+    assert main(["check", str(path)]) == 2
+    capsys.readouterr()
+    assert main(["check", str(path), "--allow-unstable", "--json"]) == 1  # it would diverge: said, exit 1
+    out = capsys.readouterr()
+    assert '"spectral_radius": 1.0156' in out.out and "the consensus diverges" in out.err
+
+
+def test_check_prints_what_a_user_needs_before_flying(capsys):
+    import json
+    from pathlib import Path
+
+    from uav_sim.cli import main
+
+    paper = Path(__file__).resolve().parents[1] / "config" / "paper.yaml"
+    assert main(["check", str(paper), "--json"]) == 0
+    f = json.loads(capsys.readouterr().out)
+    assert f["spectral_radius"] == pytest.approx(0.98339, abs=1e-5) and f["rate_self_weight"] == 0.0
+    assert f["authority_up"][0] == pytest.approx(9.8 * np.tan(0.05)) and f["authority_down"][2] == 9.8
+    # the paper's roll asks the outermost UAVs for several times the horizontal authority
+    assert f["demand_ratio"][1] > 5 and f["demand_over_s"] > 1.0
+    assert f["governor"] == "brake" and f["corrected_steps"] > 0 and f["failed_steps"] == 0
+    assert main(["check", str(paper), "--variant", "no_ref"]) == 0
+    assert "off in this variant" in capsys.readouterr().out

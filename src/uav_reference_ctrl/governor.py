@@ -40,6 +40,7 @@ BRAKE_TIMES_S = (0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2)  # braking-plan lengths tri
 BISECTION_STEPS = 4  # lambda to 1/16 of the candidate's step
 CANDIDATE_TRIES = 3  # plan lengths tried for the QP's input (nearest to the plan in use)
 BISECTION_TRIES = 2  # plan lengths tried for each bisection point
+WORK_BUDGET = 2000  # point checks a step may spend on plans; then the best input found so far
 CHECK_TOL = 1e-9  # m/s^2: round-off allowance of a plan's limit checks
 
 
@@ -101,6 +102,28 @@ def _window(p: np.ndarray, c: int, v: float, margin: float) -> tuple[float, floa
 
 
 @njit(cache=True)
+def cruise_keeps_reserve(v: np.ndarray, p: np.ndarray, margin: float) -> bool:
+    """At constant velocity v (no rotation), does drag leave `margin` of the authority at rest
+    free in both directions on every axis, for the UAVs' own tracking?
+
+    The proportional shrink keeps zero acceleration feasible up to the speed at which drag
+    takes all of the authority; the UAVs then have nothing left to catch up with. This is
+    the speed limit the braking plans end on.
+    """
+    m, g = p[P_MASS], p[P_G]
+    quad = p[P_QUAD] > 0.5
+    for c in range(3):
+        d = drag(p[P_KX + c], v[c], quad) / m
+        if c == 2:
+            up, down = p[P_FMAX] / m - g, g
+        else:
+            up = down = g * np.tan(p[P_THMAX]) if c == 0 else g * np.tan(p[P_PHMAX]) / np.cos(p[P_THMAX])
+        if not (d <= (1.0 - margin) * up + CHECK_TOL and -d <= (1.0 - margin) * down + CHECK_TOL):
+            return False
+    return True
+
+
+@njit(cache=True)
 def rest_of_plan_within_limits(dxi: np.ndarray, u: np.ndarray, radius: float, p: np.ndarray,
                                margin: float) -> bool:
     """A bound that clears the rest of a braking plan at once, whatever the attitude.
@@ -118,6 +141,8 @@ def rest_of_plan_within_limits(dxi: np.ndarray, u: np.ndarray, radius: float, p:
     wdot = da * np.sqrt(db * db + dg * dg) + db * dg
     bound = (abs(u[3]) + abs(u[4]) + abs(u[5]) + wdot + w * w) * radius
     spread = w * radius
+    if not cruise_keeps_reserve(dxi[:3], p, margin):  # the plan ends cruising at r'
+        return False
     for c in range(3):
         lo = _window(p, c, dxi[c] - spread, margin)[0]
         hi = _window(p, c, dxi[c] + spread, margin)[1]
@@ -146,12 +171,16 @@ def braking_input(dxi: np.ndarray, remaining: int, dt: float, out: np.ndarray) -
 
 @njit(cache=True)
 def plan_passes(xi0: np.ndarray, dxi0: np.ndarray, u0: np.ndarray, steps: int, dt: float, pts: np.ndarray,
-                p: np.ndarray, rotate: bool, drag_at_point: bool, margin: float) -> bool:
+                p: np.ndarray, rotate: bool, drag_at_point: bool, margin: float,
+                work: np.ndarray | None = None, budget: int = 0) -> bool:
     """u0 for one step, then a braking plan of `steps` steps, then cruise: all within limits?
 
     Each step of the plan is checked exactly, until rest_of_plan_within_limits clears the
-    remainder at once (soon, when the rates are small).
+    remainder at once (soon, when the rates are small). work[0], when given, counts the
+    point checks done; past `budget` the plan counts as failed (the governor's time bound).
     """
+    if work is not None:
+        work[0] += pts.shape[0]
     xi, dxi, u = xi0.copy(), dxi0.copy(), u0.copy()
     if not step_within_limits(xi, dxi, u, pts, p, rotate, drag_at_point, margin):
         return False
@@ -163,11 +192,123 @@ def plan_passes(xi0: np.ndarray, dxi0: np.ndarray, u0: np.ndarray, steps: int, d
         braking_input(dxi, r, dt, u)
         if rest_of_plan_within_limits(dxi, u, radius, p, margin):
             return True
+        if work is not None:
+            work[0] += pts.shape[0]
+            if work[0] > budget:
+                return False
         if not step_within_limits(xi, dxi, u, pts, p, rotate, drag_at_point, margin):
             return False
         advance(xi, dxi, u, dt)
     braking_input(dxi, 0, dt, u)
-    return step_within_limits(xi, dxi, u, pts, p, rotate, drag_at_point, margin)  # cruise
+    return (step_within_limits(xi, dxi, u, pts, p, rotate, drag_at_point, margin)  # cruise
+            and cruise_keeps_reserve(dxi[:3], p, margin))
+
+
+def speed_limits(p: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """(up, down) per axis: the speeds at which drag takes (1 - margin) of the authority at
+    rest in the direction that opposes it (cruise_keeps_reserve in closed form)."""
+    m, g = p[P_MASS], p[P_G]
+    ax, ay = g * np.tan(p[P_THMAX]), g * np.tan(p[P_PHMAX]) / np.cos(p[P_THMAX])
+    opposing_up = np.array([ax, ay, p[P_FMAX] / m - g])  # authority against drag when moving +
+    opposing_down = np.array([ax, ay, g])  # when moving -: drag pushes +, gravity's side is g
+    k = np.array([p[P_KX], p[P_KY], p[P_KZ]])
+    with np.errstate(divide="ignore"):
+        force_up, force_down = (1.0 - margin) * opposing_up * m / k, (1.0 - margin) * opposing_down * m / k
+    if p[P_QUAD] > 0.5:
+        return np.sqrt(force_up), np.sqrt(force_down)
+    return force_up, force_down
+
+
+@njit(cache=True)
+def within_speed_limits(dxi: np.ndarray, u: np.ndarray, dt: float, v_up: np.ndarray, v_down: np.ndarray,
+                        out: np.ndarray) -> None:
+    """u with each translational component cut so that the speed after the step stays within
+    speed_limits (or, already beyond, does not grow): the plans end cruising there, and a
+    line search would otherwise hold every axis back for the one at its limit."""
+    for c in range(6):
+        out[c] = u[c]
+    for c in range(3):
+        v_next = dxi[c] + dt * u[c]
+        if v_next > v_up[c] and u[c] > 0.0:
+            out[c] = max(0.0, (v_up[c] - dxi[c]) / dt)
+        elif v_next < -v_down[c] and u[c] < 0.0:
+            out[c] = min(0.0, (-v_down[c] - dxi[c]) / dt)
+
+
+@njit(cache=True)
+def plan_length(xi: np.ndarray, dxi: np.ndarray, u: np.ndarray, pts: np.ndarray, p: np.ndarray, dt: float,
+                rotate: bool, drag_at_point: bool, margin: float, ladder: np.ndarray, hint: int, tries: int,
+                work: np.ndarray, budget: int) -> int:
+    """Length of a passing braking plan after input u, or -1 when none of those tried passes.
+
+    Lengths are tried nearest to `hint` (on a log scale) first: the plan in use says how
+    long the next one will about be. At most `tries` of them, and none once work[0] has
+    reached the budget.
+    """
+    moving = False
+    for c in range(3, 6):
+        if dxi[c] + dt * u[c] != 0.0:
+            moving = True
+    if not moving:
+        return 0 if plan_passes(xi, dxi, u, 0, dt, pts, p, rotate, drag_at_point, margin, work, budget + 1) else -1
+    n = ladder.shape[0]
+    used = np.zeros(n, dtype=np.bool_)
+    h = np.log(max(hint, 1))
+    for _ in range(min(tries, n)):
+        pick, best = -1, np.inf
+        for j in range(n):
+            d = abs(np.log(ladder[j]) - h)
+            if not used[j] and d < best:
+                pick, best = j, d
+        used[pick] = True
+        if work[0] >= budget:
+            return -1
+        if plan_passes(xi, dxi, u, ladder[pick], dt, pts, p, rotate, drag_at_point, margin, work, budget):
+            return ladder[pick]
+    return -1
+
+
+@njit(cache=True)
+def govern_step(xi: np.ndarray, dxi: np.ndarray, u_cand: np.ndarray, pts: np.ndarray, p: np.ndarray, dt: float,
+                rotate: bool, drag_at_point: bool, margin: float, ladder: np.ndarray, v_up: np.ndarray,
+                v_down: np.ndarray, remaining: int, certified: bool, u_out: np.ndarray) -> tuple[int, int, int]:
+    """One step of the governor (module doc); returns (plan length now, outcome, point checks).
+
+    Outcome 0: the QP's input kept; 1: slowed towards the certified plan; 2: no certified
+    plan to fall back on, the QP's input applied as it is.
+    """
+    cand = np.empty(6)
+    work = np.zeros(1, dtype=np.int64)
+    within_speed_limits(dxi, u_cand, dt, v_up, v_down, cand)
+    hint = max(remaining - 1, 1)
+    steps = plan_length(xi, dxi, cand, pts, p, dt, rotate, drag_at_point, margin, ladder, hint, CANDIDATE_TRIES,
+                        work, WORK_BUDGET)
+    if steps >= 0 or not certified:
+        u_out[:] = cand
+        return (steps, 0, work[0]) if steps >= 0 else (remaining, 2, work[0])
+    base = np.empty(6)
+    braking_input(dxi, remaining, dt, base)
+    base_steps = max(remaining - 1, 0)
+    trial = base.copy()
+    trial[:3] = cand[:3]  # first try: the QP's translation with the plan's rotation
+    steps = plan_length(xi, dxi, trial, pts, p, dt, rotate, drag_at_point, margin, ladder, hint, BISECTION_TRIES,
+                        work, WORK_BUDGET)
+    if steps >= 0:
+        base[:], base_steps = trial, steps
+    best, best_steps, lo, hi = 0.0, base_steps, 0.0, 1.0  # base is certified: lambda = 0 always is
+    for _ in range(BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        for c in range(6):
+            trial[c] = base[c] + mid * (cand[c] - base[c])
+        steps = plan_length(xi, dxi, trial, pts, p, dt, rotate, drag_at_point, margin, ladder,
+                            max(best_steps, 1), BISECTION_TRIES, work, WORK_BUDGET)
+        if steps >= 0:
+            lo, best, best_steps = mid, mid, steps
+        else:
+            hi = mid
+    for c in range(6):
+        u_out[c] = base[c] + best * (cand[c] - base[c])
+    return best_steps, 1, work[0]
 
 
 class BrakingGovernor:
@@ -176,7 +317,8 @@ class BrakingGovernor:
     def __init__(self, vehicle_packed: np.ndarray, dt: float, rotate: bool, drag_at_point: bool, margin: float):
         self.p, self.dt = vehicle_packed, dt
         self.rotate, self.drag_at_point, self.margin = rotate, drag_at_point, margin
-        self.ladder = tuple(sorted({max(1, round(t / dt)) for t in BRAKE_TIMES_S}))
+        self.ladder = np.array(sorted({max(1, round(t / dt)) for t in BRAKE_TIMES_S}), dtype=np.int64)
+        self.v_up, self.v_down = speed_limits(vehicle_packed, margin)
         self.remaining = 0  # steps left of the certified plan (0: cruising, nothing to brake)
         self.certified = True  # the frame starts at rest: the plan "cruise" holds
         self._pts: np.ndarray | None = None  # extreme points the plan was certified for
@@ -184,23 +326,7 @@ class BrakingGovernor:
         self._u = np.zeros(6)
         self.slowed_steps = 0
         self.uncertified_steps = 0
-
-    def _plan_for(self, xi: np.ndarray, dxi: np.ndarray, u: np.ndarray, pts: np.ndarray, hint: int,
-                  tries: int) -> int:
-        """Length of a passing braking plan after input u, or -1 when none of those tried passes.
-
-        Lengths are tried nearest to `hint` first (the plan in use: the next one is most
-        likely of about its length), at most `tries` of them.
-        """
-        rates_after = dxi[3:] + self.dt * u[3:]
-        if not rates_after.any():
-            return 0 if plan_passes(xi, dxi, u, 0, self.dt, pts, self.p, self.rotate, self.drag_at_point,
-                                    self.margin) else -1
-        order = sorted(self.ladder, key=lambda n: (abs(np.log(n / max(hint, 1))), n))
-        for steps in order[:tries]:
-            if plan_passes(xi, dxi, u, steps, self.dt, pts, self.p, self.rotate, self.drag_at_point, self.margin):
-                return steps
-        return -1
+        self.last_work = 0  # point checks the last step spent on plans
 
     def _check_points(self, xi: np.ndarray, dxi: np.ndarray, pts: np.ndarray) -> None:
         """A changed set of extreme points: does the certified plan still hold for them?"""
@@ -219,43 +345,13 @@ class BrakingGovernor:
         the distinct extreme points in the reference frame. The returned array is a buffer.
         """
         self._check_points(xi, dxi, pts)
-        hint = max(self.remaining - 1, 1)
-        steps = self._plan_for(xi, dxi, u_cand, pts, hint, CANDIDATE_TRIES)
-        if steps >= 0:
-            self.remaining, self.certified = steps, True
-            self._u[:] = u_cand
-            return self._u, False
-        if not self.certified:  # nothing certified to fall back on: the candidate, flagged
+        self.remaining, outcome, self.last_work = govern_step(xi, dxi, u_cand, pts, self.p, self.dt, self.rotate,
+                                              self.drag_at_point, self.margin, self.ladder, self.v_up,
+                                              self.v_down, self.remaining, self.certified, self._u)
+        if outcome == 0:
+            self.certified = True
+        elif outcome == 2:
             self.uncertified_steps += 1
-            self._u[:] = u_cand
-            return self._u, False
-        braking_input(dxi, self.remaining, self.dt, self._u_b)
-        base, base_steps = self._u_b, max(self.remaining - 1, 0)
-        keep_translation = self._u_b.copy()
-        keep_translation[:3] = u_cand[:3]  # first try: the QP's translation, the plan's rotation
-        steps = self._plan_for(xi, dxi, keep_translation, pts, hint, BISECTION_TRIES)
-        if steps >= 0:
-            base, base_steps = keep_translation, steps
-        self._line_search(xi, dxi, base, base_steps, u_cand, pts)
-        self.slowed_steps += 1
-        return self._u, True
-
-    def _line_search(self, xi: np.ndarray, dxi: np.ndarray, base: np.ndarray, base_steps: int,
-                     target: np.ndarray, pts: np.ndarray) -> None:
-        """self._u = base + lambda (target - base) for the largest lambda a bisection certifies.
-
-        base is certified (with a plan of base_steps); so lambda = 0 always is.
-        """
-        best, best_steps = 0.0, base_steps
-        lo, hi = 0.0, 1.0
-        trial = np.empty(6)
-        for _ in range(BISECTION_STEPS):
-            mid = 0.5 * (lo + hi)
-            trial[:] = base + mid * (target - base)
-            steps = self._plan_for(xi, dxi, trial, pts, max(best_steps, 1), BISECTION_TRIES)
-            if steps >= 0:
-                lo, best, best_steps = mid, mid, steps
-            else:
-                hi = mid
-        self._u[:] = base + best * (target - base)
-        self.remaining = best_steps
+        else:
+            self.slowed_steps += 1
+        return self._u, outcome == 1

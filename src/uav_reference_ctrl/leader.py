@@ -24,6 +24,7 @@ from uav_reference_ctrl.qp import (  # osqp itself loads on first use
 )
 
 GOVERNORS = ("brake", "qp1")
+BRAKE_QP_MAX_ITER = 400  # the braking governor certifies whatever the QP gives: a late iterate will do
 
 
 @dataclass(frozen=True)
@@ -180,13 +181,20 @@ class VirtualLeader:
         self._distinct = np.empty((m, 3))
 
     def prepare(self) -> None:
-        """Set OSQP up now (a node does this before its first, timed, step)."""
-        self._qp_solver(3 * self._n_points)
+        """Set OSQP up now for every row count the QP can have (3 per distinct extreme point):
+        a node does this before its first, timed, step, and a set-up costs as much as several
+        steps."""
+        for points in range(1, self._n_points + 1):
+            self._qp_solver(3 * points)
 
     def _qp_solver(self, n_rows: int) -> CorrectionQP:
         qp = self._qps.get(n_rows)
         if qp is None:
-            qp = self._qps[n_rows] = CorrectionQP(self.settings.weights, n_rows)
+            if self.settings.governor == "brake":  # the governor checks the result: no slack, fewer iterations
+                qp = CorrectionQP(self.settings.weights, n_rows, max_iter=BRAKE_QP_MAX_ITER, slack=False)
+            else:
+                qp = CorrectionQP(self.settings.weights, n_rows)
+            self._qps[n_rows] = qp
         return qp
 
     def step(self, dt: float, xi_r: np.ndarray, dxi_r: np.ndarray, ddxi_r: np.ndarray,

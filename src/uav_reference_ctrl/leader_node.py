@@ -57,7 +57,8 @@ class LeaderNode(MissionNode):
     def compute(self, k: int, inputs: dict[str, tuple]) -> None:
         for topic, (_, (zeta,)) in inputs.items():
             self.zetas[self._row[topic]] = zeta
-        self.last = self.agent.step(k, self.zetas, self.rows)
+        self.last = out = self.agent.step(k, self.zetas, self.rows)
+        self.health.leader_step(k, (out.xi_c, out.dxi_c, out.ddxi_c), out.status)  # uav_sim.health
 
     def publish_step(self, k: int) -> None:
         a, t = self.agent, k * self.dt_ns

@@ -51,7 +51,10 @@ class CorrectionQP:
     """Warm-started OSQP solver for a fixed number of constraint rows."""
 
     def __init__(self, weights: np.ndarray, n_rows: int, slack_weight: float = 1e4,
-                 eps: float = 1e-7, max_iter: int = 4000):
+                 eps: float = 1e-7, max_iter: int = 4000, slack: bool = True):
+        """slack False: no second problem; an unsolved QP gives OSQP's last iterate (or c_a = 0 when
+        infeasible) flagged STATUS_RELAXED, for a caller that checks the result itself (the
+        braking governor)."""
         import osqp  # imported here: only the virtual leader pays for OSQP and scipy.sparse
         import scipy.sparse as sp
 
@@ -69,6 +72,8 @@ class CorrectionQP:
         p_slack = sp.diags(np.concatenate([h, np.full(n_rows, slack_weight)])).tocsc()
         a_slack = sp.hstack([_dense_csc(n_rows, 6), sp.identity(n_rows)]).tocsc()
         self._slack_a = a_slack
+        self._has_slack = slack
+        self._max_iter_status = osqp.SolverStatus.OSQP_MAX_ITER_REACHED
         self._slack = osqp.OSQP()
         self._slack.setup(P=p_slack, q=np.zeros(6 + n_rows), A=a_slack, l=lo, u=hi, **settings)
         self._slack_data = a_slack.data.copy()
@@ -90,6 +95,9 @@ class CorrectionQP:
         status = main.info.status_val
         if status in self._ok:
             return QpResult(np.array(main.solution.x[:6]), STATUS_SOLVED, int(main.info.iter))
+        if not self._has_slack:
+            x = np.array(main.solution.x[:6]) if status == self._max_iter_status else np.zeros(6)
+            return QpResult(x if np.all(np.isfinite(x)) else np.zeros(6), STATUS_RELAXED, int(main.info.iter))
         slack = self._slack._solver
         self._slack_data[self._slack_g_pos] = ax
         slack.update_data_vec(q=None, l=lo, u=hi)

@@ -5,6 +5,7 @@
     frames.leader    # one row per t: xi_r, xi_c and its rates, c_a, QP status
     frames.accel     # one row per (t, point, axis): required acceleration and its limits
     frames.metrics   # the run's metrics (uav_sim.metrics, the same numbers `score` prints)
+    frames.health    # did it fail? (uav_sim.health: healthy, reasons)
 
 Reads with the pure-Python rosbags reader, so it works without a ROS install.
 """
@@ -18,7 +19,8 @@ import numpy as np
 import pandas as pd
 
 from uav_msgs_py.topics import XI_NAMES, ZETA_NAMES
-from uav_sim.bagio import BagRecord, read_bag
+from uav_sim.bagio import BagRecord, bag_health, read_bag
+from uav_sim.health import Health
 from uav_sim.metrics import required_accelerations, score_scenario
 from uav_sim.scenario import Scenario
 
@@ -34,6 +36,7 @@ class BagFrames:
     leader: pd.DataFrame
     accel: pd.DataFrame
     metrics: dict
+    health: Health
 
     @property
     def name(self) -> str:
@@ -87,7 +90,7 @@ def load_bag(bag: str | Path) -> BagFrames:
     """Every table of one bag (BagError with a one-line reason when it is unusable)."""
     r = read_bag(bag)
     metrics = score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
-    return BagFrames(Path(bag), r.scenario, uav_frame(r), leader_frame(r), accel_frame(r), metrics)
+    return BagFrames(Path(bag), r.scenario, uav_frame(r), leader_frame(r), accel_frame(r), metrics, bag_health(r))
 
 
 def variant_of(bag: Path) -> str:

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from uav_msgs_py.topics import LEADER_CORRECTION, LEADER_DESIRED, LEADER_REFERENCE, uav_topic
+from uav_sim.health import Health, assess, connected_to_leader
 from uav_sim.scenario import ConfigError, Scenario, load_scenario
 
 SCENARIO_FILE = "scenario.yaml"
@@ -39,6 +40,8 @@ class BagRecord:
     qp_status: np.ndarray
     counts: dict[str, int]  # accepted messages per topic
     skipped: dict[str, int] = field(default_factory=dict)  # not from the topic's owner, or non-finite
+    # topic -> steps the owner sent only non-finite values for (left NaN in the arrays)
+    nonfinite: dict[str, list[int]] = field(default_factory=dict)
 
     @property
     def pos(self) -> np.ndarray:
@@ -77,6 +80,7 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
                   LEADER_CORRECTION: ("leader_correction", None)})
     counts: dict[str, int] = {}
     skipped: dict[str, int] = {}
+    bad_values: dict[str, set[int]] = {t: set() for t in where}  # steps of non-finite messages by the owner
     from rosbags.highlevel import AnyReaderError
     from rosbags.serde import SerdeError
 
@@ -101,6 +105,8 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
                 # what the nodes accept, the analysis reads: the owner's finite values only
                 if msg.header.frame_id != owner[conn.topic] or not _finite(msg):
                     skipped[conn.topic] = skipped.get(conn.topic, 0) + 1
+                    if msg.header.frame_id == owner[conn.topic]:
+                        bad_values[conn.topic].add(int(k))
                     continue
                 counts[conn.topic] = counts.get(conn.topic, 0) + 1
                 if kind == "state":
@@ -122,14 +128,25 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
     except Exception as exc:  # rosbags raises several types for damaged files
         reason = " ".join(str(exc).split())  # the readers' messages can span lines: one line here
         raise BagError(f"{bag}: cannot read the bag ({type(exc).__name__}: {reason})") from None
-    missing = [t for t in where if counts.get(t, 0) < K + 1 and where[t][1] not in lost]
+    # a step the owner sent only non-finite values for is there, as NaN (a run that blew up
+    # is unhealthy, not an incomplete bag); one with a finite value too was someone else's
+    array_of = {"state": state, "desired": r_d, "consensus": xi, "maxdist": zeta, "leader_desired": lead["xi_r"],
+                "leader_reference": lead["xi_c"], "leader_correction": lead["c_a"]}
+    nonfinite = {}
+    for t, steps in bad_values.items():
+        kind, i = where[t]
+        values = array_of[kind] if i is None else array_of[kind][:, i]
+        only_bad = sorted(k for k in steps if np.isnan(values[k]).all())  # no finite value came for it
+        if only_bad:
+            nonfinite[t] = only_bad
+    missing = [t for t in where if counts.get(t, 0) + len(nonfinite.get(t, ())) < K + 1 and where[t][1] not in lost]
     if missing:
-        have = counts.get(missing[0], 0)
+        have = counts.get(missing[0], 0) + len(nonfinite.get(missing[0], ()))
         raise BagError(f"{bag}: incomplete bag: {missing[0]} has {have} of {K + 1} steps"
                        + (f" (and {len(missing) - 1} more topics short)" if len(missing) > 1 else ""))
     t = np.arange(K + 1) * scenario.dt
     return BagRecord(scenario, t, state, r_d, xi, zeta, lead["xi_r"], lead["xi_c"], lead["dxi_c"],
-                     lead["ddxi_c"], lead["c_a"], qp_status, counts, skipped)
+                     lead["ddxi_c"], lead["c_a"], qp_status, counts, skipped, nonfinite)
 
 
 def _finite(msg) -> bool:
@@ -145,7 +162,8 @@ def _finite(msg) -> bool:
 
 
 def score_bag(bag: str | Path, lost: set[int] = frozenset()) -> dict:
-    """The metrics of uav_sim.metrics for a recorded mission (over the UAVs not `lost`)."""
+    """The metrics of uav_sim.metrics for a recorded mission (over the UAVs not `lost`), and
+    its health (bag_health) under "health"."""
     from uav_sim.metrics import score_scenario
 
     r = read_bag(bag, lost)
@@ -157,7 +175,19 @@ def score_bag(bag: str | Path, lost: set[int] = frozenset()) -> dict:
     # every UAV's own error at the end (NaN for one that did not fly to the end): how a
     # respawned UAV came back, which the formation metrics above leave out
     out["final_task_error_per_uav_m"] = np.linalg.norm(r.pos[-1] - r.r_d[-1], axis=1).tolist()
+    out["health"] = bag_health(r, lost)
     return out
+
+
+def bag_health(r: BagRecord, lost: set[int] = frozenset()) -> Health:
+    """uav_sim.health.assess of a recorded mission, over the UAVs not `lost` (a lost UAV's
+    missing steps are NaN, not a failure); the estimates must agree among those still linked
+    to the virtual leader through them (one cut off by a loss holds its own)."""
+    s = r.scenario
+    keep = [i for i in range(s.n) if i not in lost]
+    linked = connected_to_leader(s.graph.adjacency, s.graph.leader_links, keep)
+    return assess(s, r.state[:, keep], r.r_d[:, keep], r.xi[:, keep], (r.xi_c, r.dxi_c, r.ddxi_c), r.qp_status,
+                  spread_of=[keep.index(i) for i in linked])
 
 
 def survivors(s: Scenario, lost: set[int]) -> tuple[Scenario, list[int]]:

@@ -1,6 +1,16 @@
 """`uav-formation` command line: run one variant, compare all variants.
 
 Bad input (configs, overrides, paths) ends with one line on stderr and exit code 2.
+
+Exit codes:
+  0    ok
+  1    an unhealthy run (uav_sim.health: the formation error or the spread of the frame
+       estimates passed its bound, a value went non-finite, the governor failed): `run`,
+       `compare` and `score` print their output, then one warning line a run on stderr;
+       or a failed mission (a node crashed, the graph stalled); `graph`: a link differs
+       from the scenario; `topic echo/hz`: too few messages
+  2    bad input (configs, overrides, paths, options)
+  130  interrupted (Ctrl-C; the bag is closed and readable)
 """
 
 from __future__ import annotations
@@ -15,12 +25,15 @@ from typing import Any
 
 from uav_msgs_py.topics import RECORDER_NODE
 from uav_sim import latency
+from uav_sim.health import Health, merge, record_fields
 from uav_sim.metrics import METRIC_KEYS
 from uav_sim.scenario import ConfigError
 from uav_sim.tables import comparison_markdown, fmt
 from uav_sim.variants import VARIANTS
 
+EXIT_UNHEALTHY = 1
 EXIT_BAD_INPUT = 2
+EXIT_CODES = __doc__[__doc__.index("Exit codes:"):].rstrip()
 MODES = ("inproc", "lockstep", "realtime")
 
 
@@ -44,7 +57,22 @@ def run_inproc(config: str, variant: str, overrides: list[str], tuned: str | Non
                               "wall_s": traj.wall_s,
                               "tuned": str(tuned_used) if tuned_used else None}
     record.update({k: metrics[k] for k in METRIC_KEYS})
+    record.update(record_fields(traj.health))
     return record
+
+
+def node_health(reports: list[dict]) -> dict[str, Health]:
+    """What each node said of its own health at the end of a graph run (its report's "health")."""
+    return {r["node"]: Health.from_dict(r["health"]) for r in reports if isinstance(r.get("health"), dict)}
+
+
+def warn_unhealthy(records: list[dict[str, Any]]) -> int:
+    """One warning line on stderr for each unhealthy record; EXIT_UNHEALTHY if there was one, else 0."""
+    bad = [r for r in records if r.get("healthy") is False]
+    for r in bad:
+        print(f"uav-formation: warning: unhealthy run ({r.get('variant') or r.get('bag')}): {r.get('health')}",
+              file=sys.stderr)
+    return EXIT_UNHEALTHY if bad else 0
 
 
 def checked_graph_run(args: argparse.Namespace, variant: str) -> dict[str, Any]:
@@ -102,7 +130,8 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str, o: dict[st
     if part is not None and RECORDER_NODE not in part:  # the recorder's host scores the bag
         record = {"variant": variant, "mode": args.mode, "scenario": scenario.name, "part": sorted(part),
                   "wall_s": timing.get("mission_wall_s"), "startup_s": timing.get("startup_s"),
-                  "domain": out["domain"], "steps": scenario.steps}
+                  "domain": out["domain"], "steps": scenario.steps,
+                  **record_fields(merge(Health(), node_health(out["reports"])))}
         (Path(out["run_dir"]) / "result.json").write_text(json.dumps(record | {"reports": out["reports"]}, indent=2))
         return record
     dropped = dict(next((r.get("dropped") or {} for r in out["reports"] if r.get("role") == "clock"), {}))
@@ -116,6 +145,7 @@ def run_distributed(args: argparse.Namespace, variant: str, bag: str, o: dict[st
                               "startup_s": timing.get("startup_s"), "bag": str(bag), "domain": out["domain"],
                               "tuned": str(tuned_used) if tuned_used else None}
     record.update({k: metrics[k] for k in METRIC_KEYS})
+    record.update(record_fields(merge(metrics["health"], node_health(out["reports"]))))
     record["recorded_pct"] = delivery["total_pct"]
     if args.mode == "realtime":  # how well the wall clock was kept, and how fast messages went
         missed, planned = latency.missed_periods(out["reports"], scenario.steps)
@@ -331,7 +361,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(json.dumps({k: _json_value(v) for k, v in record.items()}))
     else:
         _print_table(record)
-    return 0
+    return warn_unhealthy([record])
 
 
 def _no_file_above(path: Path, flag: str) -> None:
@@ -410,7 +440,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             records.append(run_distributed(args, variant, bags[variant], options[variant]))
     if args.json:
         print(json.dumps([{k: _json_value(v) for k, v in r.items()} for r in records]))
-        return 0
+        return warn_unhealthy(records)
     print(f"Scenario {records[0]['scenario']} ({args.config}), mode {args.mode}, "
           f"{records[0]['n_uavs']} UAVs, {records[0]['steps']} steps\n")
     print(comparison_markdown([(r["variant"], r) for r in records]))
@@ -422,7 +452,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         print("\nBags (score one again with `uav-formation score BAG`):")
         for r in records:
             print(f"  {r['variant']:<16} {r['bag']}   (stepping {r['wall_s']:.2f} s, start-up {r['startup_s']:.2f} s)")
-    return 0
+    return warn_unhealthy(records)
 
 
 def graph_options(p: argparse.ArgumentParser) -> None:
@@ -483,7 +513,8 @@ def part_options(p: argparse.ArgumentParser) -> None:
 
 
 def _cmd_score(args: argparse.Namespace) -> int:
-    from uav_sim.bagio import BagError, read_bag
+    from uav_sim.analysis import variant_of
+    from uav_sim.bagio import BagError, bag_health, read_bag
     from uav_sim.metrics import score_scenario
 
     try:
@@ -491,13 +522,14 @@ def _cmd_score(args: argparse.Namespace) -> int:
     except BagError as exc:
         raise ConfigError(str(args.bag), "", str(exc).removeprefix(f"{args.bag}: ")) from None
     metrics = score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
-    record = {"bag": str(args.bag), "scenario": r.scenario.name, "n_uavs": r.scenario.n,
-              "steps": r.scenario.steps, **{k: metrics[k] for k in METRIC_KEYS}}
+    record = {"bag": str(args.bag), "variant": variant_of(Path(args.bag)), "scenario": r.scenario.name,
+              "n_uavs": r.scenario.n, "steps": r.scenario.steps, **{k: metrics[k] for k in METRIC_KEYS},
+              **record_fields(bag_health(r))}
     if args.json:
         print(json.dumps({k: _json_value(v) for k, v in record.items()}))
     else:
         _print_table(record)
-    return 0
+    return warn_unhealthy([record])
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
@@ -659,9 +691,9 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
         tmp.unlink()
         raise
     tmp.replace(out)
-    rho = s.graph.ren_spectral_radius(s.kappa, s.dt, s.rate_self_weight)
-    switched = f", consensus.rate_self_weight {s.rate_self_weight:g} (the plain law diverges here)" \
-        if s.rate_self_weight else ""
+    rho = s.stability.spectral_radius
+    switched = f", consensus.rate_self_weight auto = {s.rate_self_weight:g} (the plain law: " \
+        f"{s.stability.plain_spectral_radius:.4f})" if s.rate_self_weight else ""
     print(f"{out}: {s.n} UAVs ({args.shape}, {len(doc['graph']['edges'])} links, leader at UAV "
           f"{doc['graph']['leader'][0]}), {s.duration:g} s; discrete consensus spectral radius {rho:.4f}{switched}")
     if rho >= 1.0:
@@ -679,6 +711,39 @@ def inspect_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--discovery-server", metavar="HOST:PORT", help="its discovery server (default: the run's)")
 
 
+def unstable_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-unstable", action="store_true",
+                   help="fly a consensus setting that diverges (for the ablation; same as "
+                        "--set consensus.allow_unstable=true)")
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    """check: what a user needs before flying (uav_sim.preflight); exit 1 if it cannot fly well."""
+    from uav_sim.preflight import format_preflight, preflight
+    from uav_sim.variants import load_variant
+
+    scenario, _ = load_variant(args.config, args.variant, args.set, args.tuned)
+    f = preflight(scenario)
+    if args.json:
+        print(json.dumps({"scenario": scenario.name, "variant": args.variant, "law": scenario.law,
+                          "spectral_radius": f.spectral_radius, "margin": 1.0 - f.spectral_radius,
+                          "plain_spectral_radius": f.plain_spectral_radius, "rate_self_weight": f.rate_self_weight,
+                          "rate_self_weight_auto": f.weight_auto, "authority_up": f.authority_up.tolist(),
+                          "authority_down": f.authority_down.tolist(), "usable_fraction": f.usable_fraction,
+                          "peak_demand": f.peak_demand.tolist(), "demand_ratio": f.demand_ratio.tolist(),
+                          "demand_over_s": f.demand_over_s, "governor": f.governor,
+                          "corrected_steps": f.corrected_steps, "slowed_steps": f.slowed_steps,
+                          "failed_steps": f.failed_steps, "max_lag_m": f.max_lag_m, "max_lag_rad": f.max_lag_rad,
+                          "final_lag_m": f.final_lag_m}))
+    else:
+        print("\n".join(format_preflight(scenario, args.variant, f)))
+    problems = (["the consensus diverges"] if not f.stable else []) + \
+        ([f"the governor failed on {f.failed_steps} steps"] if f.failed_steps else [])
+    for problem in problems:
+        print(f"uav-formation: warning: {args.config}: {problem}", file=sys.stderr)
+    return EXIT_UNHEALTHY if problems else 0
+
+
 class OneLineParser(argparse.ArgumentParser):
     """argparse's errors in one line (its default prints the whole usage first), exit code 2;
     the subcommands' parsers are made of this class too."""
@@ -688,7 +753,8 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="uav-formation", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="uav-formation", description=__doc__.splitlines()[0], epilog=EXIT_CODES,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
 
     def common(p: argparse.ArgumentParser) -> None:
@@ -699,8 +765,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="override a scenario key (YAML value), e.g. consensus.kappa=8")
         p.add_argument("--tuned", help="tuned-parameter file for --variant proposed")
         p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
+        unstable_option(p)
 
-    run = sub.add_parser("run", help="run one variant and print its metrics")
+    epilog = {"epilog": EXIT_CODES, "formatter_class": argparse.RawDescriptionHelpFormatter}
+    run = sub.add_parser("run", help="run one variant and print its metrics", **epilog)
     common(run)
     graph_options(run)
     part_options(run)
@@ -708,14 +776,25 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--bag", help="bag directory to record (lockstep, realtime); must not exist")
     run.set_defaults(func=_cmd_run)
 
-    cmp_ = sub.add_parser("compare", help="run every variant and print the Table-2 comparison")
+    cmp_ = sub.add_parser("compare", help="run every variant and print the Table-2 comparison", **epilog)
     common(cmp_)
     graph_options(cmp_)
     cmp_.add_argument("--runs", default="runs", help="folder for the bags of lockstep/realtime runs (default runs)")
     cmp_.add_argument("--quiet", action="store_true", help="no progress bar")
     cmp_.set_defaults(func=_cmd_compare)
 
-    score = sub.add_parser("score", help="metrics of a recorded bag (no ROS needed)")
+    check = sub.add_parser("check", help="before flying: consensus stability, authority, the manoeuvre's demand, "
+                                         "what the reference controller will slow", **epilog)
+    check.add_argument("config", help="scenario YAML file")
+    check.add_argument("--variant", choices=VARIANTS, default="ref_pd", help="variant to check (default ref_pd)")
+    check.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
+                       help="override a scenario key (YAML value)")
+    check.add_argument("--tuned", help="tuned-parameter file for --variant proposed")
+    check.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    unstable_option(check)
+    check.set_defaults(func=_cmd_check)
+
+    score = sub.add_parser("score", help="metrics and health of a recorded bag (no ROS needed)", **epilog)
     score.add_argument("bag", help="bag directory written by a lockstep or realtime run")
     score.add_argument("--json", action="store_true", help="one JSON object on stdout")
     score.set_defaults(func=_cmd_score)
@@ -803,6 +882,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)  # what a tuned file says made it
+    if getattr(args, "allow_unstable", False):  # a scenario key: nodes and bags carry it
+        args.set.append("consensus.allow_unstable=true")
     try:
         return args.func(args)
     except ConfigError as exc:

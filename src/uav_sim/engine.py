@@ -15,6 +15,7 @@ import numpy as np
 from uav_consensus.frames import rotation
 from uav_reference_ctrl.qp import STATUS_INACTIVE
 from uav_sim.agents import LeaderAgent, LeaderFollowerWiring, UavGroup
+from uav_sim.health import HEALTHY, Health, assess
 from uav_sim.scenario import Scenario
 from uav_sim.vehicle import STATE_DIM
 
@@ -47,6 +48,7 @@ class Trajectory:
     thrust: np.ndarray  # (K+1, n)
     angle_cmd: np.ndarray  # (K+1, n, 3) saturated [phi_d, theta_d, psi_d]
     wall_s: float = 0.0
+    health: Health = HEALTHY  # uav_sim.health.assess of this record (run() fills it in)
 
     @property
     def pos(self) -> np.ndarray:
@@ -121,6 +123,7 @@ def run(s: Scenario, variant: str = "custom") -> Trajectory:
         publish(k)
     wall = time.perf_counter() - wall0
 
+    health = assess(s, state, r_d, rec["xi"], (xi_c, dxi_c, ddxi_c), qp_status)
     return Trajectory(s, variant, t, state, r_d, rec["xi"], rec["dxi"], rec["zeta"],
                       leader.xi_r, leader.dxi_r, leader.ddxi_r, xi_c, dxi_c, ddxi_c, u_r, c_a, qp_status,
-                      thrust, angle_cmd, wall)
+                      thrust, angle_cmd, wall, health)

@@ -9,7 +9,8 @@ Figures (PNG, FIG_DPI), each comparing the given runs where that makes sense:
   correction.png        the QP correction c_a over time
   reference.png         xi_c against xi_r
   cost.png              J_total accumulated over time (thesis Fig. 5.18)
-and report.md with the Table-2 comparison (the paper's numbers alongside).
+and report.md with the Table-2 comparison (the paper's numbers alongside) and each run's
+health (uav_sim.health: healthy, or why not).
 """
 
 from __future__ import annotations
@@ -219,8 +220,11 @@ def write_report(frames: list[BagFrames], out: Path) -> list[Path]:
     md = [f"# Formation report: {s.name}", "",
           f"{len(frames)} run(s): " + ", ".join(f"`{f.bag}`" for f in frames), "",
           "## Metrics (DESIGN.md section 6) and the paper's Table 2", "",
-          comparison_markdown([(_label(f), f.metrics) for f in frames]), "",
-          "Paper columns: Huang et al. 2024, Table 2 (MATLAB, loosely defined; compare trends, not digits).", ""]
+          comparison_markdown([(_label(f), f.metrics | {"healthy": f.health.healthy}) for f in frames]), "",
+          "Paper columns: Huang et al. 2024, Table 2 (MATLAB, loosely defined; compare trends, not digits).", "",
+          "## Health", "",
+          *[f"- `{_label(f)}`: " + ("healthy" if f.health.healthy else f"**unhealthy**: {f.health.summary}")
+            for f in frames], ""]
     captions = {
         "formation_error.png": "Formation error over time (paper Figs. 21-22).",
         "adjacent_distances.png": "Distances between formation-adjacent UAVs; dashed: nominal, dotted: 0.2 m floor "

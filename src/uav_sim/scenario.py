@@ -531,7 +531,8 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None,
     path = Path(path)
     data = load_raw(path)
     if extra:
-        parse_scenario(data, str(path), path.parent, allow_unstable=allow_unstable)  # valid as written too
+        # valid as written too (its stability is judged on the final scenario, below)
+        parse_scenario(data, str(path), path.parent, allow_unstable=True)
         merge_overrides(data, extra, str(path))
     for text in overrides or []:
         key, value = parse_override(text)

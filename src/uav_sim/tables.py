@@ -8,7 +8,7 @@ from typing import Any
 from uav_sim.metrics import PAPER_TABLE2
 
 COLUMNS = ("whole_time_s", "recovery_time_s", "max_interval_error_m", "min_separation_m", "J_total",
-           "rms_error_m", "accel_violation_s", "qp_infeasible_steps")
+           "rms_error_m", "accel_violation_s", "qp_infeasible_steps", "healthy")
 PAPER_COLUMNS = (("whole_time_s", "paper whole (s)"), ("recovery_time_s", "paper recovery (s)"),
                  ("max_interval_m", "paper max interval (m)"))
 
@@ -29,14 +29,14 @@ def fmt(v: Any) -> str:
 
 
 def comparison_markdown(rows: list[tuple[str, dict[str, Any]]]) -> str:
-    """rows: (variant, metrics); the paper's numbers go in their own columns."""
+    """rows: (variant, metrics and healthy); the paper's numbers go in their own columns."""
     head = ["variant", *COLUMNS, *(title for _, title in PAPER_COLUMNS)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for variant, m in rows:
         paper = PAPER_TABLE2.get(variant, {})
         cells = [variant]
         for k in COLUMNS:
-            cell = fmt(m[k])
+            cell = fmt(m.get(k))
             if k == "whole_time_s" and not m.get("whole_time_settled", True):
                 cell += " (not settled)"
             if k == "recovery_time_s" and not m.get("recovery_settled", True):

@@ -27,6 +27,7 @@ from std_msgs.msg import String
 from uav_msgs_py import cdr, convert
 from uav_msgs_py.topics import CLOCK, DIAGNOSTICS, DROPPED, diagnostics_phase, diagnostics_step, expected_sender
 from uav_msgs_py.validation import check_sender, check_step
+from uav_sim.health import monitor_for, warm_up
 from uav_sim.latency import StepLog
 from uav_sim.local_world import realtime_inputs
 from uav_sim.plan import expected_subscribers, mission_plan
@@ -129,6 +130,8 @@ class MissionNode(Node):
         self.rejoin_at = rejoin_schedule(self)
         self.rejoin_state: np.ndarray | None = None
         self._rejoined_sources: set[str] = set()
+        self.health = monitor_for(self.scenario)  # uav_sim.health checks the subclasses feed every step
+        warm_up()  # its kernels compiled or loaded now, not in the first (timed) step
         # --delay: no kernel delay queue on this machine, so it is emulated here, on receipt
         self.declare_parameter("receive_delay_ms", 0.0)
         self.receive_delay_s = float(self.get_parameter("receive_delay_ms").value) / 1000.0
@@ -500,7 +503,8 @@ class MissionNode(Node):
                                "rejected": {t: dict(r) for t, r in self.rejected.items()},
                                "extra_publishers": dict(self.extra_publishers),
                                "dropped_sources": dict(self.dropped_sources),
-                               "source_events": [list(e) for e in self.source_events]}
+                               "source_events": [list(e) for e in self.source_events],
+                               "health": self.health.health.to_dict()}
         ages = [us for log in self.received_us.us.values() for us in log.values()]
         if ages:
             age = np.array(ages) / 1e3

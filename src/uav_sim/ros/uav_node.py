@@ -67,6 +67,7 @@ class UavNode(MissionNode):
         self.wiring = uav_wiring(s, i)
         self.group: UavGroup = uav_group(s, self.wiring)
         self.world = LocalWorld(s, self.wiring)
+        self._spread_rows = self._heard_rows()
         parsers = {"consensus": consensus_parser, "maxdist": maxdist_parser, "state": lambda: _parse_state}
         for topic, (_, kind) in self.world.row_of_topic.items():
             self.input(Odometry if kind == "state" else JointState, topic, parsers[kind]())
@@ -90,11 +91,21 @@ class UavNode(MissionNode):
                 rows.add(self.wiring.row_of(agent))
         return rows
 
+    def _heard_rows(self) -> np.ndarray:
+        """World rows of itself and the UAV neighbours in its consensus (not those dropped):
+        the estimates its health check compares."""
+        c, vl = self.group.ccsr, self.scenario.n
+        heard = [int(j) for j, w in zip(c.idx, self.group.weights, strict=True)
+                 if w > 0.0 and self.wiring.world[int(j)] != vl]
+        return np.array([0, *heard], dtype=np.int64)
+
     def on_sources_dropped(self, nodes: set[str]) -> None:
         self.group.drop(self._rows_of(nodes))
+        self._spread_rows = self._heard_rows()
 
     def on_sources_restored(self, nodes: set[str]) -> None:
         self.group.restore(self._rows_of(nodes))
+        self._spread_rows = self._heard_rows()
 
     def report(self) -> dict[str, Any]:
         out = super().report()
@@ -102,14 +113,19 @@ class UavNode(MissionNode):
         return out
 
     def compute(self, k: int, inputs: dict[str, tuple]) -> None:
-        self.world.fill(k, self.group, inputs)
-        self.world.step(self.group)
+        w, g = self.world, self.group
+        w.fill(k, g, inputs)
+        w.step(g)
+        # its own step k, and the spread of step k-1's estimates it heard (its own included)
+        self.health.uav_step(k, g.veh, g.r_d, g.xi, w.xi[self._spread_rows])
 
     def rejoin(self, k: int, inputs: dict[str, tuple]) -> None:
         """Restarted: step k's estimate and extent from the neighbours, the vehicle from its
-        last published state (UavGroup.rejoin)."""
+        last published state (UavGroup.rejoin). It resumes where it was last seen, so its
+        error check waits until it has caught up (HealthMonitor.catching_up)."""
         self.world.fill(k, self.group, inputs)
         self.world.rejoin(self.group, self.rejoin_state)
+        self.health.catching_up()
 
     def publish_step(self, k: int) -> None:
         g = self.group

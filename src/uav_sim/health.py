@@ -1,0 +1,406 @@
+"""Health of a run: did it fail? Each check is defined once, here (numpy and numba, no ROS).
+
+A run is unhealthy when any of these happened:
+
+- formation error: max_i |r_i - r_i^d| above `max_error_m`;
+- spread of the frame estimates: max over pairs of UAVs of |p_i - p_j| + R |a_i - a_j|
+  (p: the position part of xi, a: its Euler angles, R: the formation's radius, the largest
+  |r_rel,i|, so an angle disagreement counts by how far it moves the outermost desired
+  position) above `max_spread_m`;
+- a non-finite value in the UAV states, desired positions, estimates or the leader's
+  reference;
+- a governor step that failed (`uav_reference_ctrl.qp.governor_failed`: the correction
+  broke the limits, or had no certified way to stop).
+
+The bounds default to max(DEFAULT_FLOOR_M, DEFAULT_DIAMETERS x the formation's diameter),
+20 m for the paper's 4 m line. Its fault runs stay inside: a UAV whose only neighbour was
+killed holds its estimate while the others fly on (cut off from the leader, it is left out
+of the spread: connected_to_leader), and once a respawned neighbour brings it back it flies
+the whole gap to catch up (3 m after a lockstep respawn; 17 m in a realtime run whose
+respawn took 13 s on a loaded machine). A divergence grows exponentially and passes the
+bound within a second or two. A scenario's `health: {max_error_m, max_spread_m}` section
+overrides them.
+
+`HealthMonitor` is the incremental form: a node feeds it one step at a time. `assess`
+is the offline form over recorded arrays (time first); it feeds the same monitor many
+steps at once, so both forms run the same code and give the same reasons.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from uav_reference_ctrl.qp import governor_failed
+
+DEFAULT_FLOOR_M = 20.0
+DEFAULT_DIAMETERS = 5.0
+
+
+@dataclass(frozen=True)
+class Health:
+    """Verdict on a run (or a node's part of it): healthy, else short human reasons."""
+
+    healthy: bool = True
+    reasons: tuple[str, ...] = ()
+
+    @property
+    def summary(self) -> str:
+        """The reasons in one line ('' when healthy)."""
+        return "; ".join(self.reasons)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (a node's report carries it)."""
+        return {"healthy": self.healthy, "reasons": list(self.reasons)}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Health:
+        """Back from to_dict."""
+        return cls(bool(d.get("healthy", True)), tuple(str(r) for r in d.get("reasons", ())))
+
+
+HEALTHY = Health()
+
+
+@dataclass(frozen=True)
+class HealthLimits:
+    """Bounds of the two growing checks, m."""
+
+    max_error_m: float
+    max_spread_m: float
+
+
+def formation_diameter(formation: np.ndarray) -> float:
+    """Largest distance between two UAVs of the nominal formation."""
+    f = np.asarray(formation, dtype=float)
+    return float(np.linalg.norm(f[:, None] - f[None], axis=2).max())
+
+
+def formation_radius(formation: np.ndarray) -> float:
+    """Largest |r_rel,i|: how far an angle of 1 rad moves the outermost desired position."""
+    return float(np.linalg.norm(np.asarray(formation, dtype=float), axis=1).max())
+
+
+def default_limits(formation: np.ndarray) -> HealthLimits:
+    """max(DEFAULT_FLOOR_M, DEFAULT_DIAMETERS x diameter) for both bounds."""
+    bound = max(DEFAULT_FLOOR_M, DEFAULT_DIAMETERS * formation_diameter(formation))
+    return HealthLimits(bound, bound)
+
+
+def limits_for(s: Any) -> HealthLimits:
+    """The bounds of a Scenario: its `health` section where given, else default_limits."""
+    d = default_limits(s.formation)
+    h = getattr(s, "health", None)
+    err = getattr(h, "max_error_m", None)
+    spread = getattr(h, "max_spread_m", None)
+    return HealthLimits(d.max_error_m if err is None else float(err),
+                        d.max_spread_m if spread is None else float(spread))
+
+
+# --- the checks: arrays with any leading (time) axes --------------------------------------
+# Small numba kernels, so a node's check of one step costs microseconds, not a string of
+# numpy calls; the wrappers give them any leading axes. NaN propagates into a value (and so
+# never passes a bound: the non-finite check reports it).
+
+@njit(cache=True)
+def _error_kernel(pos, r_d, out) -> None:
+    for t in range(pos.shape[0]):
+        best = 0.0
+        for i in range(pos.shape[1]):
+            d0, d1, d2 = pos[t, i, 0] - r_d[t, i, 0], pos[t, i, 1] - r_d[t, i, 1], pos[t, i, 2] - r_d[t, i, 2]
+            v = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            if v > best or v != v:
+                best = v
+                if v != v:
+                    break
+        out[t] = best
+
+
+@njit(cache=True)
+def _spread_kernel(xi, radius, out) -> None:
+    m = xi.shape[1]
+    for t in range(xi.shape[0]):
+        best = 0.0
+        for i in range(m):
+            for j in range(i + 1, m):
+                p = 0.0
+                a = 0.0
+                for c in range(3):
+                    dp = xi[t, i, c] - xi[t, j, c]
+                    da = xi[t, i, c + 3] - xi[t, j, c + 3]
+                    p += dp * dp
+                    a += da * da
+                v = math.sqrt(p) + radius * math.sqrt(a)
+                if v > best or v != v:
+                    best = v
+        out[t] = best
+
+
+@njit(cache=True)
+def _nonfinite_kernel(a, out) -> None:
+    for t in range(a.shape[0]):
+        bad = False
+        for c in range(a.shape[1]):
+            if not math.isfinite(a[t, c]):
+                bad = True
+                break
+        out[t] = bad
+
+
+def _stacked(a: np.ndarray, value_shape: tuple[int, ...]) -> tuple[np.ndarray, tuple[int, ...]]:
+    """a (..., *value_shape) as a C-contiguous (T, *value_shape) float array, and the leading shape."""
+    a = np.asarray(a, dtype=float)
+    lead = a.shape[:a.ndim - len(value_shape)]
+    return np.ascontiguousarray(a).reshape(math.prod(lead), *value_shape), lead
+
+
+def formation_error(pos: np.ndarray, r_d: np.ndarray) -> np.ndarray | float:
+    """max_i |r_i - r_i^d| over the UAV axis: (..., n, 3) -> (...). pos may be states
+    (..., n, 12): their first three columns are the position."""
+    shape = np.shape(pos)
+    p, lead = _stacked(pos, shape[-2:])
+    d, _ = _stacked(r_d, (shape[-2], 3))
+    out = np.empty(p.shape[0])
+    _error_kernel(p, d, out)
+    return out.reshape(lead) if lead else out[0]
+
+
+def estimate_spread(xi: np.ndarray, radius: float) -> np.ndarray | float:
+    """max over pairs i < j of |p_i - p_j| + radius |a_i - a_j| (0 for fewer than two
+    estimates): (..., m, 6) -> (...)."""
+    x, lead = _stacked(xi, (np.shape(xi)[-2], 6))
+    out = np.empty(x.shape[0])
+    _spread_kernel(x, float(radius), out)
+    return out.reshape(lead) if lead else out[0]
+
+
+def nonfinite(a: np.ndarray, value_dims: int) -> np.ndarray | bool:
+    """True where a value is NaN or infinite; the last `value_dims` axes are one value."""
+    a = np.asarray(a, dtype=float)
+    lead, value = a.shape[:a.ndim - value_dims], a.shape[a.ndim - value_dims:]
+    x = np.ascontiguousarray(a).reshape(math.prod(lead), math.prod(value))
+    out = np.empty(x.shape[0], dtype=np.bool_)
+    _nonfinite_kernel(x, out)
+    return out.reshape(lead) if lead else out[0]
+
+
+def connected_to_leader(adjacency: np.ndarray, leader_links: np.ndarray, uavs: Sequence[int]) -> list[int]:
+    """The UAVs of `uavs` with a path to the virtual leader through UAVs of `uavs` only (a UAV
+    whose links all went with a lost neighbour holds its estimate: that is the fault, not
+    a disagreement of the consensus)."""
+    inside = set(uavs)
+    reached = [i for i in uavs if leader_links[i]]
+    seen = set(reached)
+    while reached:
+        i = reached.pop()
+        for j in np.flatnonzero(adjacency[i]):
+            j = int(j)
+            if j in inside and j not in seen:
+                seen.add(j)
+                reached.append(j)
+    return [i for i in uavs if i in seen]
+
+
+# --- incremental form --------------------------------------------------------------------
+
+@dataclass
+class _Finding:
+    first: int | None = None  # first step it was seen
+    count: int = 0  # steps it was seen on
+    worst: float = -math.inf
+
+    def note(self, ks: int | np.ndarray, bad: bool | np.ndarray, values: float | np.ndarray | None = None) -> None:
+        """Steps ks, where the check failed (bad), and the checked values (the worst is kept)."""
+        if not isinstance(bad, np.ndarray):  # one step: no array work (a node calls this every step)
+            if values is not None and float(values) > self.worst:  # NaN is never worse: it has a check of its own
+                self.worst = float(values)
+            if bad:
+                self.count += 1
+                self.first = int(ks) if self.first is None else min(self.first, int(ks))
+            return
+        if values is not None and np.size(values):
+            w = float(np.fmax.reduce(np.ravel(values)))
+            if w > self.worst:
+                self.worst = w
+        where = np.flatnonzero(bad)
+        if where.size:
+            self.count += int(where.size)
+            first = int(np.asarray(ks)[where[0]])
+            self.first = first if self.first is None else min(self.first, first)
+
+
+NONFINITE_KINDS = ("state", "desired position", "estimate", "reference")
+_GOVERNOR_FAILED: dict[int, bool] = {}  # status -> governor_failed(status)
+CHUNK_STEPS = 4096  # assess feeds the monitor this many steps at a time (bounded memory)
+
+
+@dataclass
+class HealthMonitor:
+    """Health checks fed step by step (a node) or all steps at once (assess).
+
+    Every method takes k (a step, or an array of steps) and the matching arrays: one step's
+    values, or the steps' values stacked on a leading axis. What a method is not given is
+    not checked.
+    """
+
+    limits: HealthLimits
+    dt: float
+    radius: float
+    error_armed: bool = True  # False: the error check waits until the error is first within its bound
+    findings: dict[str, _Finding] = field(default_factory=dict)
+
+    def _finding(self, key: str) -> _Finding:
+        f = self.findings.get(key)
+        if f is None:
+            f = self.findings[key] = _Finding()
+        return f
+
+    def catching_up(self) -> None:
+        """A UAV that rejoins from where it was left (a respawn) is catching up, not diverging:
+        its error check waits until its error is first within the bound."""
+        self.error_armed = False
+
+    def error(self, k: int | np.ndarray, pos: np.ndarray, r_d: np.ndarray) -> None:
+        """Formation error of one step ((n, 3) arrays) or of many ((K, n, 3))."""
+        e = formation_error(pos, r_d)
+        bound = self.limits.max_error_m
+        if self.error_armed:
+            self._finding("error").note(k, e > bound, e)
+            return
+        armed = np.maximum.accumulate(np.atleast_1d(e <= bound))  # from the first step within the bound
+        self.error_armed = bool(armed[-1])
+        if isinstance(e, np.ndarray):
+            self._finding("error").note(np.asarray(k)[armed], (e > bound)[armed], e[armed])
+        elif self.error_armed:
+            self._finding("error").note(k, False, e)
+
+    def spread(self, k: int | np.ndarray, xi: np.ndarray) -> None:
+        """Spread of the frame estimates of the UAVs in xi ((m, 6), or (K, m, 6))."""
+        s = estimate_spread(xi, self.radius)
+        self._finding("spread").note(k, s > self.limits.max_spread_m, s)
+
+    def finite(self, k: int | np.ndarray, kind: str, a: np.ndarray, value_dims: int) -> None:
+        """A non-finite value of `kind` (one of NONFINITE_KINDS)."""
+        bad = nonfinite(a, value_dims)
+        if isinstance(bad, np.ndarray) or bad:  # one finite step: nothing to note
+            self._finding(f"nonfinite {kind}").note(k, bad)
+
+    def governor(self, k: int | np.ndarray, status: int | np.ndarray) -> None:
+        """A failed governor step (uav_reference_ctrl.qp.governor_failed)."""
+        if not isinstance(status, np.ndarray):  # one step: its verdict, asked once per status value
+            bad = _GOVERNOR_FAILED.get(int(status))
+            if bad is None:
+                bad = _GOVERNOR_FAILED[int(status)] = bool(governor_failed(int(status)))
+        else:
+            bad = governor_failed(status)
+        self._finding("governor").note(k, bad)
+
+    def uav_step(self, k: int, state: np.ndarray, r_d: np.ndarray, xi: np.ndarray,
+                 spread_xi: np.ndarray | None = None) -> None:
+        """A UAV node's step: its own state (m, 12), desired position (m, 3) and estimate
+        (m, 6); spread_xi (rows, 6): its estimate and those of the neighbours it hears."""
+        self.finite(k, "state", state, 2)
+        self.finite(k, "desired position", r_d, 2)
+        self.finite(k, "estimate", xi, 2)
+        self.error(k, state, r_d)
+        if spread_xi is not None:
+            self.spread(k, spread_xi)
+
+    def leader_step(self, k: int, reference: Iterable[np.ndarray], status: int) -> None:
+        """The virtual leader's step: its controlled reference (xi_c and rates) and governor status."""
+        for a in reference:
+            self.finite(k, "reference", a, 1)
+        self.governor(k, status)
+
+    @property
+    def health(self) -> Health:
+        """The verdict so far, one reason per check that failed."""
+        reasons = []
+        t = self._t
+        e = self.findings.get("error")
+        if e is not None and e.first is not None:
+            reasons.append(f"formation error {e.worst:.2g} m > {self.limits.max_error_m:.3g} m from t = {t(e.first)} s")
+        s = self.findings.get("spread")
+        if s is not None and s.first is not None:
+            reasons.append(f"frame estimates {s.worst:.2g} m apart > {self.limits.max_spread_m:.3g} m "
+                           f"from t = {t(s.first)} s")
+        for kind in NONFINITE_KINDS:
+            f = self.findings.get(f"nonfinite {kind}")
+            if f is not None and f.first is not None:
+                reasons.append(f"non-finite {kind} at t = {t(f.first)} s")
+        g = self.findings.get("governor")
+        if g is not None and g.first is not None:
+            steps = "step" if g.count == 1 else "steps"
+            reasons.append(f"governor failed on {g.count} {steps} from t = {t(g.first)} s")
+        return Health(not reasons, tuple(reasons))
+
+    def _t(self, k: int) -> str:
+        return f"{round(k * self.dt, 2):g}"
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) every kernel now: a node calls this while it
+    starts, so its first step is not the one that pays for it. The wrappers hand the
+    kernels C-contiguous float arrays only: one signature each."""
+    formation_error(np.zeros((1, 3)), np.zeros((1, 3)))
+    estimate_spread(np.zeros((2, 6)), 1.0)
+    nonfinite(np.zeros(3), 1)
+
+
+def monitor_for(s: Any) -> HealthMonitor:
+    """A monitor with a Scenario's bounds (limits_for), time step and formation radius."""
+    return HealthMonitor(limits_for(s), s.dt, formation_radius(s.formation))
+
+
+# --- offline form ------------------------------------------------------------------------
+
+def assess(s: Any, state: np.ndarray, r_d: np.ndarray, xi: np.ndarray,
+           reference: Iterable[np.ndarray] = (), qp_status: np.ndarray | None = None,
+           spread_of: Sequence[int] | None = None) -> Health:
+    """Health of a recorded run of Scenario `s`: arrays with time first, (K+1, n, 12)
+    states, (K+1, n, 3) desired positions and (K+1, n, 6) estimates of the UAVs scored (all,
+    or those that flew to the end), (K+1, 6) leader reference arrays, (K+1,) governor status.
+    spread_of: the UAVs (indices into those arrays) whose estimates must agree (default all)."""
+    m = monitor_for(s)
+    state, r_d, xi = np.asarray(state), np.asarray(r_d), np.asarray(xi)
+    reference = [np.asarray(a) for a in reference]
+    agree = slice(None) if spread_of is None else list(spread_of)
+    for k0 in range(0, state.shape[0], CHUNK_STEPS):
+        c = slice(k0, k0 + CHUNK_STEPS)
+        ks = np.arange(state.shape[0])[c]
+        m.finite(ks, "state", state[c], 2)
+        m.finite(ks, "desired position", r_d[c], 2)
+        m.finite(ks, "estimate", xi[c], 2)
+        m.error(ks, state[c, :, :3], r_d[c])
+        m.spread(ks, xi[c][:, agree])
+        for a in reference:
+            m.finite(ks, "reference", a[c], 1)
+        if qp_status is not None:
+            m.governor(ks, np.asarray(qp_status)[c])
+    return m.health
+
+
+def merge(offline: Health, nodes: Mapping[str, Health], most: int = 3) -> Health:
+    """The run's verdict from the offline one and what each node said of itself. The nodes
+    that found a problem the record shows too are named; when the record shows none, their
+    reasons ('node: reason') are the evidence: at most `most` spelled out, the rest counted."""
+    unhealthy = sorted(name for name, h in nodes.items() if not h.healthy)
+    reasons = list(offline.reasons)
+    if reasons and unhealthy:
+        reasons.append(f"unhealthy by their own checks too: {', '.join(unhealthy)}")
+    elif unhealthy:
+        from_nodes = [f"{name}: {r}" for name in unhealthy for r in nodes[name].reasons]
+        reasons += from_nodes[:most]
+        if len(from_nodes) > most:
+            reasons.append(f"{len(from_nodes) - most} more from the nodes")
+    return Health(offline.healthy and not unhealthy, tuple(reasons))
+
+
+def record_fields(h: Health) -> dict[str, Any]:
+    """The two fields a run record carries: healthy, and health (the reasons, '; '-joined)."""
+    return {"healthy": h.healthy, "health": h.summary}
