@@ -15,17 +15,22 @@ check, with zero input at zero rotation rate, holds for ever after (constant vel
 constant attitude). Stopping the translation too is then feasible at any deceleration up
 to the authority at rest times (1 - limit_margin) on each axis (docs/DESIGN.md).
 
-Each step (filter):
-1. the candidate u = u_r + c_a of the one-step QP is kept when a braking plan from the
-   state it leads to passes for some length in BRAKE_TIMES_S;
+Each step (govern_step):
+1. the candidate u = u_r + c_a of the one-step QP, its translation cut per axis at the
+   speed where drag would leave less than the margin of the authority (speed_limits), is
+   kept when a braking plan from the state it leads to passes for a length in
+   BRAKE_TIMES_S (up to CANDIDATE_TRIES of them, nearest to the plan in use first);
 2. otherwise u = u_0 + lambda (u - u_0) for the largest lambda in [0, 1] a bisection finds
    with a passing plan, from u_0 = the QP's translation with the certified plan's rotation
    when that passes, else u_0 = u_b, the certified plan's next input. lambda = 0 with u_b
    is the certified plan itself, so a step always exists.
+The search stops at WORK_BUDGET point checks: the time a step takes is bounded, and only
+optimality, not safety, depends on it.
 Recursive feasibility follows: the certified plan's tail is itself certified. It holds
 while the extreme points stay those it was certified for; when the max-distance consensus
 reports a larger box, the plan is checked again, and a state it no longer covers is
-flagged (STATUS_UNCERTIFIED) until a passing plan is found.
+flagged (STATUS_UNCERTIFIED) until a passing plan is found. docs/DESIGN.md gives the
+argument in full.
 """
 
 from __future__ import annotations
