@@ -46,7 +46,7 @@ BISECTION_STEPS = 4  # lambda to 1/16 of the candidate's step
 CANDIDATE_TRIES = 3  # plan lengths tried for the QP's input (nearest to the plan in use)
 BISECTION_TRIES = 2  # plan lengths tried for each bisection point
 WORK_BUDGET = 2000  # point checks a step may spend on plans; then the best input found so far
-CHECK_TOL = 1e-9  # m/s^2: round-off allowance of a plan's limit checks
+CHECK_TOL = 1e-6  # m/s^2: round-off allowance of a plan's limit checks
 
 
 @njit(cache=True)

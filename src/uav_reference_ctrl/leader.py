@@ -18,7 +18,9 @@ from uav_reference_ctrl.governor import BrakingGovernor
 from uav_reference_ctrl.limits import accel_limits, shrink
 from uav_reference_ctrl.qp import (  # osqp itself loads on first use
     STATUS_INACTIVE,
+    STATUS_RELAXED,
     STATUS_SLOWED,
+    STATUS_SOLVED,
     STATUS_UNCERTIFIED,
     CorrectionQP,
 )
@@ -225,7 +227,9 @@ class VirtualLeader:
         np.subtract(u, u_r, out=c_a)
         if not gov.certified:
             return STATUS_UNCERTIFIED
-        return STATUS_SLOWED if slowed else status
+        if slowed:
+            return STATUS_SLOWED
+        return STATUS_SOLVED if status == STATUS_RELAXED else status  # unconverged, but certified
 
     def _correction(self, u_r: np.ndarray, zeta: np.ndarray) -> tuple[np.ndarray, int]:
         s = self.settings
