@@ -108,6 +108,15 @@ def correction_bounds(xi: np.ndarray, dxi: np.ndarray, zeta: np.ndarray, u_r: np
 
 
 @njit(cache=True)
+def first_occurrence(pts: np.ndarray, p: int) -> bool:
+    """No earlier row of pts equals row p."""
+    for q in range(p):  # noqa: SIM110  (numba compiles no generator into all())
+        if pts[q, 0] == pts[p, 0] and pts[q, 1] == pts[p, 1] and pts[q, 2] == pts[p, 2]:
+            return False
+    return True
+
+
+@njit(cache=True)
 def distinct_rows(pts: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                   g_out: np.ndarray, lo_out: np.ndarray, hi_out: np.ndarray) -> int:
     """Copy the constraint rows of the distinct extreme points; returns the row count.
@@ -118,12 +127,7 @@ def distinct_rows(pts: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray
     """
     n = 0
     for p in range(pts.shape[0]):
-        seen = False
-        for q in range(p):
-            if pts[q, 0] == pts[p, 0] and pts[q, 1] == pts[p, 1] and pts[q, 2] == pts[p, 2]:
-                seen = True
-                break
-        if seen:
+        if not first_occurrence(pts, p):
             continue
         for r in range(3 * p, 3 * p + 3):
             for c in range(6):
@@ -139,12 +143,7 @@ def distinct_points(pts: np.ndarray, out: np.ndarray) -> int:
     """Copy the distinct rows of pts into out (first occurrence order); returns their count."""
     n = 0
     for p in range(pts.shape[0]):
-        seen = False
-        for q in range(n):
-            if out[q, 0] == pts[p, 0] and out[q, 1] == pts[p, 1] and out[q, 2] == pts[p, 2]:
-                seen = True
-                break
-        if not seen:
+        if first_occurrence(pts, p):
             out[n, 0], out[n, 1], out[n, 2] = pts[p, 0], pts[p, 1], pts[p, 2]
             n += 1
     return n
