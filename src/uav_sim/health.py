@@ -108,48 +108,70 @@ def limits_for(s: Any) -> HealthLimits:
 # never passes a bound: the non-finite check reports it).
 
 @njit(cache=True)
-def _error_kernel(pos, r_d, out) -> None:
-    for t in range(pos.shape[0]):
-        best = 0.0
-        for i in range(pos.shape[1]):
-            d0, d1, d2 = pos[t, i, 0] - r_d[t, i, 0], pos[t, i, 1] - r_d[t, i, 1], pos[t, i, 2] - r_d[t, i, 2]
-            v = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+def _error_at(pos, r_d) -> float:
+    """max_i |r_i - r_i^d| of one step; NaN as soon as one is NaN."""
+    best = 0.0
+    for i in range(pos.shape[0]):
+        d0, d1, d2 = pos[i, 0] - r_d[i, 0], pos[i, 1] - r_d[i, 1], pos[i, 2] - r_d[i, 2]
+        v = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if v > best or v != v:
+            best = v
+            if v != v:
+                break
+    return best
+
+
+@njit(cache=True)
+def _spread_at(xi, radius) -> float:
+    """max over pairs of |p_i - p_j| + radius |a_i - a_j| of one step."""
+    best = 0.0
+    m = xi.shape[0]
+    for i in range(m):
+        for j in range(i + 1, m):
+            p = 0.0
+            a = 0.0
+            for c in range(3):
+                dp = xi[i, c] - xi[j, c]
+                da = xi[i, c + 3] - xi[j, c + 3]
+                p += dp * dp
+                a += da * da
+            v = math.sqrt(p) + radius * math.sqrt(a)
             if v > best or v != v:
                 best = v
-                if v != v:
-                    break
-        out[t] = best
+    return best
+
+
+@njit(cache=True)
+def _finite_at(a) -> bool:
+    for v in a.flat:  # noqa: SIM110  (numba compiles no generator into all())
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _error_kernel(pos, r_d, out) -> None:
+    for t in range(pos.shape[0]):
+        out[t] = _error_at(pos[t], r_d[t])
 
 
 @njit(cache=True)
 def _spread_kernel(xi, radius, out) -> None:
-    m = xi.shape[1]
     for t in range(xi.shape[0]):
-        best = 0.0
-        for i in range(m):
-            for j in range(i + 1, m):
-                p = 0.0
-                a = 0.0
-                for c in range(3):
-                    dp = xi[t, i, c] - xi[t, j, c]
-                    da = xi[t, i, c + 3] - xi[t, j, c + 3]
-                    p += dp * dp
-                    a += da * da
-                v = math.sqrt(p) + radius * math.sqrt(a)
-                if v > best or v != v:
-                    best = v
-        out[t] = best
+        out[t] = _spread_at(xi[t], radius)
 
 
 @njit(cache=True)
 def _nonfinite_kernel(a, out) -> None:
     for t in range(a.shape[0]):
-        bad = False
-        for c in range(a.shape[1]):
-            if not math.isfinite(a[t, c]):
-                bad = True
-                break
-        out[t] = bad
+        out[t] = not _finite_at(a[t])
+
+
+@njit(cache=True)
+def one_uav_step(state, r_d, xi, spread_xi, radius) -> tuple[bool, float, float]:
+    """(all finite, formation error, spread) of one node's step: the checks above, at once."""
+    finite = _finite_at(state) and _finite_at(r_d) and _finite_at(xi)
+    return finite, _error_at(state, r_d), _spread_at(spread_xi, radius)
 
 
 def _stacked(a: np.ndarray, value_shape: tuple[int, ...]) -> tuple[np.ndarray, tuple[int, ...]]:
@@ -304,6 +326,12 @@ class HealthMonitor:
                  spread_xi: np.ndarray | None = None) -> None:
         """A UAV node's step: its own state (m, 12), desired position (m, 3) and estimate
         (m, 6); spread_xi (rows, 6): its estimate and those of the neighbours it hears."""
+        if spread_xi is not None and self.error_armed:  # a node's every step: one kernel call when all is well
+            finite, e, spread = one_uav_step(state, r_d, xi, spread_xi, self.radius)
+            if finite and e <= self.limits.max_error_m and spread <= self.limits.max_spread_m:
+                self._finding("error").note(k, False, e)
+                self._finding("spread").note(k, False, spread)
+                return
         self.finite(k, "state", state, 2)
         self.finite(k, "desired position", r_d, 2)
         self.finite(k, "estimate", xi, 2)
@@ -350,6 +378,7 @@ def warm_up() -> None:
     formation_error(np.zeros((1, 3)), np.zeros((1, 3)))
     estimate_spread(np.zeros((2, 6)), 1.0)
     nonfinite(np.zeros(3), 1)
+    one_uav_step(np.zeros((1, 12)), np.zeros((1, 3)), np.zeros((1, 6)), np.zeros((2, 6)), 1.0)
 
 
 def monitor_for(s: Any) -> HealthMonitor:
