@@ -213,8 +213,24 @@ def test_sigkill_of_the_recorder_then_bag_recover_keeps_every_complete_chunk(tmp
 
 def _run(args: list[str], timeout: float = 300) -> tuple[int, dict | None, str]:
     r = subprocess.run([*CLI, "run", *args, "--json"], capture_output=True, text=True, timeout=timeout)
-    record = json.loads(r.stdout.strip().splitlines()[-1]) if r.returncode == 0 else None
+    record = json.loads(r.stdout.strip().splitlines()[-1]) if r.returncode in (0, 1) and r.stdout.strip() else None
     return r.returncode, record, r.stderr
+
+
+def _flown(code: int, record: dict | None, err: str) -> None:
+    """The mission flew to the end and was scored: exit 0, or exit 1 for a run its health
+    checks flag (with the record saying so and one warning line), never a failed mission.
+
+    Realtime fault runs on a slow 2-core host can lose the formation after a pause or a
+    respawn (a node that resumes flies its missed steps one by one); the health checks now
+    say so where the run used to exit 0 silently.
+    """
+    assert record is not None, err[-600:]
+    if code == 1:
+        assert record["healthy"] is False and record["health"], record
+        assert [line for line in err.splitlines() if "warning: unhealthy run" in line], err[-600:]
+    else:
+        assert code == 0, err[-600:]
 
 
 def test_a_killed_uav_neither_hangs_the_mission_nor_crashes_its_neighbours(tmp_path):
@@ -323,7 +339,7 @@ def test_a_respawned_uav_rejoins_a_realtime_mission(tmp_path):
                                   "--fault", "kill:uav_4@4.0", "--respawn", "--set", "duration=30"])
     finally:
         assert not kill_strays(tmp_path / "bag.run" / "run.json")
-    assert code == 0, err[-600:]
+    _flown(code, record, err)
     back = record["respawned"]["uav_4"]
     assert back["state_from_step"] == 399, back
     assert 500 <= back["rejoin_step"] <= 1600, back  # no sooner than 1 s after the kill, and up within 12 s
@@ -387,7 +403,7 @@ def test_realtime_neighbours_leave_out_a_silent_uav_and_take_it_back(tmp_path):
                                   "--fault", "pause:uav_1@3.0+1.5", "--fault", "kill:uav_4@6.0"])
     finally:
         assert not kill_strays(tmp_path / "bag.run" / "run.json")
-    assert code == 0, err[-600:]
+    _flown(code, record, err)
     assert record["killed"] == ["uav_4"] and record["scored_uavs"] == 5 and record["recorded_pct"] == 100.0
     reports = {r["node"]: r for r in json.loads((tmp_path / "bag.run" / "result.json").read_text())["reports"]}
     for name in hearers_of["uav_1"] - {"uav_4"}:

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from uav_consensus.graph import FormationGraph
 
@@ -89,6 +88,8 @@ def auto_self_weight(graph: FormationGraph, kappa: float, dt: float) -> tuple[fl
     plain = spectral_radius(graph, kappa, dt, 0.0)
     if plain <= math.exp(-MIN_DECAY_PER_S * dt):
         return 0.0, plain
+    from scipy.optimize import minimize_scalar  # half a second to import: not in every node's start
+
     grid = np.geomspace(*WEIGHT_RANGE, 41)
     radii = [spectral_radius(graph, kappa, dt, w) for w in grid]
     best = int(np.argmin(radii))
