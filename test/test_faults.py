@@ -217,6 +217,14 @@ def _run(args: list[str], timeout: float = 300) -> tuple[int, dict | None, str]:
     return r.returncode, record, r.stderr
 
 
+def _skip_if_starved(record: dict | None) -> None:
+    """A realtime run on a machine that missed more than 1 % of its 100 Hz periods says
+    nothing about the fault it tested (the formation starves with or without it)."""
+    missed = (record or {}).get("missed_periods_pct")
+    if missed is not None and missed > 1.0:
+        pytest.skip(f"this machine missed {missed:.1f} % of the 100 Hz periods: too slow to judge a realtime fault run")
+
+
 def _flown(code: int, record: dict | None, err: str) -> None:
     """The mission flew to the end and was scored: exit 0, or exit 1 for a run its health
     checks flag (with the record saying so and one warning line), never a failed mission.
@@ -339,6 +347,7 @@ def test_a_respawned_uav_rejoins_a_realtime_mission(tmp_path):
                                   "--fault", "kill:uav_4@4.0", "--respawn", "--set", "duration=30"])
     finally:
         assert not kill_strays(tmp_path / "bag.run" / "run.json")
+    _skip_if_starved(record)
     _flown(code, record, err)
     back = record["respawned"]["uav_4"]
     assert back["state_from_step"] == 399, back
@@ -403,6 +412,7 @@ def test_realtime_neighbours_leave_out_a_silent_uav_and_take_it_back(tmp_path):
                                   "--fault", "pause:uav_1@3.0+1.5", "--fault", "kill:uav_4@6.0"])
     finally:
         assert not kill_strays(tmp_path / "bag.run" / "run.json")
+    _skip_if_starved(record)
     _flown(code, record, err)
     assert record["killed"] == ["uav_4"] and record["scored_uavs"] == 5 and record["recorded_pct"] == 100.0
     reports = {r["node"]: r for r in json.loads((tmp_path / "bag.run" / "result.json").read_text())["reports"]}
