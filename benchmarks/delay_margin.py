@@ -2,7 +2,7 @@
 
     python benchmarks/delay_margin.py [--out benchmarks/results/delay_margin.md]
 
-uav_sim.delayed runs the ROS graph's arithmetic (one LocalWorld per UAV) without ROS, so
+uav_sim.engine.delayed runs the ROS graph's arithmetic (one LocalWorld per UAV) without ROS, so
 the table isolates what a communication delay does to the method from what a loaded
 machine does to a realtime run. Rows: consensus gain kappa; columns: delay. Each cell is
 J_total / final task error (m); "div" marks a diverged formation (J_total above 1,000:
@@ -31,8 +31,8 @@ DIVERGED_J = 1e3
 
 
 def cell(s, delay: int, extrapolate_after: int | None) -> str:
-    from uav_sim.delayed import run_delayed
-    from uav_sim.metrics import score_scenario
+    from uav_sim.analysis.metrics import score_scenario
+    from uav_sim.engine.delayed import run_delayed
 
     r = run_delayed(s, delay, extrapolate_after)
     if np.isnan(r["pos"][-1]).any():
@@ -45,7 +45,7 @@ def cell(s, delay: int, extrapolate_after: int | None) -> str:
 
 
 def table(config: str, extrapolate_after: int | None, kappas, delays, bar) -> list[str]:
-    from uav_sim.variants import load_variant
+    from uav_sim.config.variants import load_variant
 
     lines = ["| kappa | " + " | ".join(f"{d * 10} ms" for d in delays) + " |", "|---|" + "---|" * len(delays)]
     for kappa in kappas:
@@ -66,7 +66,7 @@ def main() -> int:
     from tqdm import tqdm
 
     t0 = time.perf_counter()
-    from uav_sim.local_world import EXTRAPOLATE_AFTER_STEPS
+    from uav_sim.core.local_world import EXTRAPOLATE_AFTER_STEPS
 
     with tqdm(total=3 * len(KAPPAS) * len(DELAYS), file=sys.stderr, unit="run") as bar:
         nodes = table(args.config, EXTRAPOLATE_AFTER_STEPS, KAPPAS, DELAYS, bar)
@@ -74,7 +74,7 @@ def main() -> int:
         moved = table(args.config, 0, KAPPAS, DELAYS, bar)
     lines = [f"# Delay margin ({date.today().isoformat()})", "",
              f"Command: `python benchmarks/delay_margin.py`; {Path(args.config).name}, ref_pd, in process "
-             f"(uav_sim.delayed); {platform.machine()}, Python {platform.python_version()}, "
+             f"(uav_sim.engine.delayed); {platform.machine()}, Python {platform.python_version()}, "
              f"{time.perf_counter() - t0:.0f} s.", "",
              "Cells: J_total / final task error (m) with every UAV-UAV and UAV-leader message late by the "
              "column's delay; div = diverged (J_total > 1,000).", "",

@@ -11,9 +11,9 @@ message of the consensus topic's size: c(S), the seconds per message of a publis
 whose messages go to S subscriptions in other nodes (the first one's callback publishes
 the next message, as a lockstep node answers its inputs). A step of a mission then costs
 at least the sum of c(S_t) over the topics t published in a step, S_t being the
-subscriptions on t (uav_sim.plan). The same run steps each mission all in one process
+subscriptions on t (uav_sim.core.plan). The same run steps each mission all in one process
 with intra-process delivery off (every message through Fast DDS, what the floor bounds) and
-on (the default: the nodes hand their messages over directly, uav_sim.ros.intra_process,
+on (the default: the nodes hand their messages over directly, uav_sim.ros.transport.intra_process,
 which the floor does not bound), so the three can be compared side by side.
 """
 
@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING
 from report_io import publish
 
 if TYPE_CHECKING:
-    from uav_sim.scenario import Scenario
+    from uav_sim.config.scenario import Scenario
 
 
 def seconds_per_message(fanout: int, messages: int) -> float:
@@ -45,7 +45,7 @@ def seconds_per_message(fanout: int, messages: int) -> float:
     from rclpy.task import Future
     from sensor_msgs.msg import JointState
 
-    from uav_sim.ros.qos_profiles import profile_for
+    from uav_sim.ros.transport.qos_profiles import profile_for
 
     qos = profile_for("/uav_1/consensus", messages)
     msg = JointState()
@@ -113,7 +113,7 @@ def step_fanouts(s: Scenario) -> list[int]:
     """Subscriptions on each topic published in a lockstep step (the formation view and
     diagnostics, every 10th and 100th step, and the recorder's progress left out)."""
     from uav_msgs_py.topics import DIAGNOSTICS, MARKERS
-    from uav_sim.plan import expected_subscribers, mission_plan, topic_types
+    from uav_sim.core.plan import expected_subscribers, mission_plan, topic_types
 
     subs = expected_subscribers(mission_plan(s, "lockstep"))
     return [subs[t] for t in topic_types(s, "lockstep") if t not in (MARKERS, DIAGNOSTICS)]
@@ -126,7 +126,7 @@ def main() -> int:
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     from scale import ALL_DDS, _run, scenario_file
-    from uav_sim.variants import load_variant
+    from uav_sim.config.variants import load_variant
 
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:

@@ -17,8 +17,8 @@ from datetime import date
 from pathlib import Path
 
 from report_io import publish
-from uav_sim.engine import run
-from uav_sim.variants import VARIANTS, load_variant
+from uav_sim.config.variants import VARIANTS, load_variant
+from uav_sim.engine.inproc import run
 
 ROOT = Path(__file__).resolve().parents[1]
 

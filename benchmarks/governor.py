@@ -5,7 +5,7 @@
 Every step of `VirtualLeader.step` (PD, QP when near a limit, and the braking governor's
 plan checks; OSQP set up beforehand, as the ROS node does) is timed with perf_counter
 while the in-process engine flies the paper scenario and `--count` drawn scenarios
-(uav_sim.scenario_draws, 4-24 UAVs, 0.5-5x the authority), each with
+(uav_sim.config.draws, 4-24 UAVs, 0.5-5x the authority), each with
 `reference_ctrl.governor` qp1 and brake, side by side in one run.
 Reports the median, p99 and largest step time over all steps of all scenarios, and the
 share of steps the braking governor slowed. The target is a governor step p99 <= 1 ms.
@@ -33,8 +33,8 @@ GOVERNORS = ("qp1", "brake")
 def timed_flight(data: dict, source: str, governor: str) -> tuple[list[float], np.ndarray]:
     """Step times (s) of the virtual leader and the status of each step, ref_pd in process."""
     from uav_reference_ctrl import leader as leader_module
-    from uav_sim.engine import run
-    from uav_sim.scenario import merge_overrides, parse_scenario
+    from uav_sim.config.scenario import merge_overrides, parse_scenario
+    from uav_sim.engine.inproc import run
 
     doc = copy.deepcopy(data)
     merge_overrides(doc, {"consensus.law": "ren", "reference_ctrl.enabled": True,
@@ -64,8 +64,8 @@ def timed_flight(data: dict, source: str, governor: str) -> tuple[list[float], n
 
 def main(argv: list[str] | None = None) -> int:
     from uav_reference_ctrl.qp import STATUS_SLOWED
-    from uav_sim.scenario import load_raw
-    from uav_sim.scenario_draws import draw_scenarios
+    from uav_sim.config.draws import draw_scenarios
+    from uav_sim.config.scenario import load_raw
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--count", type=int, default=20, help="drawn scenarios besides the paper's")

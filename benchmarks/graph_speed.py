@@ -6,7 +6,7 @@ realtime timer jitter, neighbour-message latency and CPU per node.
 Every configuration runs `--repeat` times; the table gives medians. Stepping time is the
 clock node's first-to-last /clock (start-up excluded); start-up is from spawning the
 processes to every endpoint matched. Realtime runs once with each executor; latency is
-from a node's publish call to the receiver's callback (uav_sim.latency), for either.
+from a node's publish call to the receiver's callback (uav_sim.analysis.latency), for either.
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from report_io import publish
-from uav_sim.ros.orchestrator import run_mission
-from uav_sim.variants import load_variant
+from uav_sim.config.variants import load_variant
+from uav_sim.ros.launch.orchestrator import run_mission
 
 ROOT = Path(__file__).resolve().parents[1]
 

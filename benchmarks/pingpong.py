@@ -23,7 +23,7 @@ RESPONDER = textwrap.dedent("""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
-    from uav_sim.ros.qos_profiles import profile_for
+    from uav_sim.ros.transport.qos_profiles import profile_for
 
     rclpy.init()
     node = rclpy.create_node("pong")
@@ -49,7 +49,7 @@ def round_trips(n: int = 2000, executor: str = "events", warmup: int = 200) -> l
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
-    from uav_sim.ros.qos_profiles import profile_for
+    from uav_sim.ros.transport.qos_profiles import profile_for
 
     with domain_id() as domain:
         env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}

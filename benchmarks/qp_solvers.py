@@ -31,8 +31,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def record_qps(config: str) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]:
     """Weights and the (G, lo, hi) of every QP the leader solves in one flight of the scenario."""
     from uav_reference_ctrl import qp as qp_module
-    from uav_sim.engine import run
-    from uav_sim.variants import load_variant
+    from uav_sim.config.variants import load_variant
+    from uav_sim.engine.inproc import run
 
     s, _ = load_variant(config, "ref_pd")
     seen: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []

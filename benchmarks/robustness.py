@@ -1,11 +1,11 @@
-"""Robustness table: every variant on many drawn scenarios (uav_sim.scenario_draws), in-process.
+"""Robustness table: every variant on many drawn scenarios (uav_sim.config.draws), in-process.
 
     python benchmarks/robustness.py --seed 1 --count 300 --out benchmarks/results/robustness.md
         [--workers 2] [--variants ref_pd proposed] [--legacy] [--keep-failures DIR]
 
 Each scenario is drawn from the seed (shape, graph, vehicle preset and a manoeuvre whose
 uncorrected demand is 0.5-5 times the vehicle's authority), every variant flies it with
-the in-process engine, and the run is scored with uav_sim.metrics. `proposed` gets the
+the in-process engine, and the run is scored with uav_sim.analysis.metrics. `proposed` gets the
 parameters of config/tuned/paper.yaml as overrides (a drawn scenario has no tuned file).
 The markdown table counts, per variant, the runs that diverged, went over the acceleration
 limits, breached the separation floor or had governor steps the QP could not solve, and
@@ -43,11 +43,11 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
-from uav_sim.engine import run
-from uav_sim.metrics import METRIC_KEYS, score_trajectory
-from uav_sim.scenario import ConfigError, Scenario, merge_overrides, parse_scenario
-from uav_sim.scenario_draws import draw_scenarios
-from uav_sim.variants import _OVERRIDES, VARIANTS, read_tuned
+from uav_sim.analysis.metrics import METRIC_KEYS, score_trajectory
+from uav_sim.config.draws import draw_scenarios
+from uav_sim.config.scenario import ConfigError, Scenario, merge_overrides, parse_scenario
+from uav_sim.config.variants import _OVERRIDES, VARIANTS, read_tuned
+from uav_sim.engine.inproc import run
 
 ROOT = Path(__file__).resolve().parents[1]
 TUNED = ROOT / "config" / "tuned" / "paper.yaml"
@@ -355,7 +355,7 @@ def main(argv: list[str] | None = None) -> int:
         f"and scoring, inside a worker) {per_run:.2f} s wall, {per_run_cpu:.2f} s CPU; drawing the scenarios "
         f"{t_draw:.0f} s.",
         "",
-        "Scenarios from uav_sim.scenario_draws (seed " + str(args.seed) + "): 4-24 UAVs in a line, circle, grid, "
+        "Scenarios from uav_sim.config.draws (seed " + str(args.seed) + "): 4-24 UAVs in a line, circle, grid, "
         "cloud, cube or sphere 0.8-1.5 m apart; tree, ring, near-neighbour or random graphs with 1-3 leader "
         "links; drones2024 or petit2016; a translation and rotations from rest to rest whose uncorrected "
         "demand ratio (peak |acceleration| of a bounding-box vertex over the authority, worst component) "

@@ -10,7 +10,7 @@ engine rows give the median stepping time of `--repeat` runs; the lockstep rows 
 clock's first-to-last /clock, next to the DDS floor measured in the same run (a bare
 rclpy ping-pong between two processes, benchmarks/pingpong.py): a lockstep step is at
 least one round trip. "all" packs every node of the mission into one process, where the
-nodes hand their messages to each other directly (uav_sim.ros.intra_process); "all-dds" is
+nodes hand their messages to each other directly (uav_sim.ros.transport.intra_process); "all-dds" is
 the same layout with that off, so every message goes through Fast DDS's in-process
 delivery. Realtime rows run 100 Hz on the wall clock with both executors; the recorder
 rows count what it holds of a realtime mission. Figures for summary.py go to the JSON
@@ -38,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def scenario_file(n: int, folder: Path) -> Path:
     if n == 6:
         return ROOT / "config" / "paper.yaml"
-    from uav_sim.generate import new_scenario
+    from uav_sim.config.generate import new_scenario
 
     path = folder / f"grid{n}.yaml"
     path.write_text(yaml.safe_dump(new_scenario(n, "grid", 0.8, "random", seed=0)))
@@ -50,8 +50,8 @@ EXECUTORS = ("events", "single")  # rclpy executors of the realtime rows
 
 
 def engine_rows(ns: list[int], repeat: int, folder: Path) -> list[str]:
-    from uav_sim.engine import run
-    from uav_sim.variants import load_variant
+    from uav_sim.config.variants import load_variant
+    from uav_sim.engine.inproc import run
 
     rows = ["| N | steps | median wall (ms) | real-time factor |", "|---|---|---|---|"]
     for n in ns:
@@ -66,7 +66,7 @@ def engine_rows(ns: list[int], repeat: int, folder: Path) -> list[str]:
 
 def process_cpu_s(reports: list[dict]) -> float:
     """CPU seconds of every worker process during the mission (each node reports its process's),
-    and of the recorder's bag writer process (uav_sim.bag_process, until the bag was finished)."""
+    and of the recorder's bag writer process (uav_sim.records.bag_process, until the bag was finished)."""
     return sum((r.get("mission_cpu_s") or 0.0) / max(1, r.get("process_nodes", 1)) + writer_cpu_s([r])
                for r in reports)
 
@@ -85,7 +85,7 @@ def _layout(per) -> tuple:
 
 
 def _run(s, mode: str, per, executor: str = "events") -> dict:
-    from uav_sim.ros.orchestrator import run_mission
+    from uav_sim.ros.launch.orchestrator import run_mission
 
     per, intra = _layout(per)
     with tempfile.TemporaryDirectory() as tmp:
@@ -96,8 +96,8 @@ def _run(s, mode: str, per, executor: str = "events") -> dict:
 def graph_rows(ns: list[int], packs: list, folder: Path, floor_s: float, repeat: int = 1) -> list[str]:
     """Lockstep rows; each configuration `repeat` times, the median run shown (a failed run ends
     its configuration)."""
-    from uav_sim.ros.orchestrator import node_groups
-    from uav_sim.variants import load_variant
+    from uav_sim.config.variants import load_variant
+    from uav_sim.ros.launch.orchestrator import node_groups
 
     rows = ["| N | UAV nodes per process | processes | runs | stepping (s, median run; range) | real-time factor "
             "| ms per step | per step / ping-pong floor | CPU ms per step (all processes) |",
@@ -132,7 +132,7 @@ def graph_rows(ns: list[int], packs: list, folder: Path, floor_s: float, repeat:
 def realtime_rows(ns: list[int], packs: list, folder: Path, repeat: int) -> list[str]:
     """100 Hz on the wall clock: timer periods, missed periods, latency, CPU and memory per
     node; each configuration `repeat` times (missed periods vary from run to run)."""
-    from uav_sim.variants import load_variant
+    from uav_sim.config.variants import load_variant
 
     rows = ["| N | executor | UAV nodes per process | runs | missed periods (median run; range) "
             "| period p99 (ms, median / worst node) | latency p50 / p99 (ms, median node; worst node's p99) "
@@ -176,7 +176,7 @@ def realtime_rows(ns: list[int], packs: list, folder: Path, repeat: int) -> list
 
 def _realtime_figures(out: dict, s) -> dict:
     """One realtime run's figures; per-node statistics are summarised by the median node."""
-    from uav_sim.latency import missed_periods
+    from uav_sim.analysis.latency import missed_periods
 
     reps = [r for r in out["reports"] if r.get("role") in ("uav", "leader")]
     missed, planned = missed_periods(out["reports"], s.steps)
@@ -199,14 +199,14 @@ def _realtime_figures(out: dict, s) -> dict:
 
 def recorded(out: dict, s) -> float:
     """Percentage of the planned messages the recorder holds (the run's own delivery count)."""
-    from uav_sim.cli import recorded_vs_sent
+    from uav_sim.cli.commands import recorded_vs_sent
 
     return recorded_vs_sent(out["reports"], s, out.get("mode", "realtime"))["total_pct"]
 
 
 def recorder_rows(n: int, packs: list, folder: Path) -> list[str]:
     """Messages per second the recorder takes in a 100 Hz realtime mission of n UAVs."""
-    from uav_sim.variants import load_variant
+    from uav_sim.config.variants import load_variant
 
     s, _ = load_variant(scenario_file(n, folder), "ref_pd")
     rows = ["| N | UAV nodes per process | messages recorded | mission wall (s) | messages per second | recorded |",

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from report_io import publish
-from uav_sim.tuning import TUNERS, tune
+from uav_sim.tuning.search import TUNERS, tune
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -5,7 +5,7 @@ and the controlled reference frame (three arrows), all in one frame. Why bytes: 
 the 2N + 4 Marker objects in Python and converting them cost 1.7 ms a message at N = 24
 (rclpy's per-field setters and converters); the layout is fixed by N and the links, so
 it is laid out once and each message only writes its stamps and points. The bytes are
-the ones rclpy writes for the same message (test/test_markers.py), so RViz, Foxglove and
+the ones rclpy writes for the same message (test/unit/test_markers.py), so RViz, Foxglove and
 the bag readers see an ordinary MarkerArray.
 """
 

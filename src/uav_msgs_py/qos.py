@@ -8,7 +8,7 @@ nodes down for the recorder, an overloaded machine (24 UAVs on 2 cores) lost sam
 the first two seconds that were not repaired before a history of 1000 rolled over; with
 the whole mission kept, the repairs arrive and the bag is whole. Realtime mode uses the
 same profiles. The ROS adapters turn a spec into an rclpy QoSProfile
-(uav_sim.ros.qos_profiles); the recorder writes it into the bag's metadata.
+(uav_sim.ros.transport.qos_profiles); the recorder writes it into the bag's metadata.
 """
 
 from __future__ import annotations

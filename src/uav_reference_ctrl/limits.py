@@ -2,7 +2,7 @@
 
 Shared by the reference controller (its QP and governor) and the simulator (vehicle model,
 scoring); pure numba. The packed parameter vector these kernels read is laid out here:
-uav_sim.vehicle.VehicleParams.packed() fills it.
+uav_sim.core.vehicle.VehicleParams.packed() fills it.
 """
 
 from __future__ import annotations

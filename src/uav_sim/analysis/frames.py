@@ -1,0 +1,103 @@
+"""Bags as tidy pandas DataFrames, for notebooks and the report.
+
+    frames = load_bag("runs/paper-line6/ref_pd-lockstep")
+    frames.uavs      # one row per (t, uav): true state, desired position, frame estimate, zeta
+    frames.leader    # one row per t: xi_r, xi_c and its rates, c_a, QP status
+    frames.accel     # one row per (t, point, axis): required acceleration and its limits
+    frames.metrics   # the run's metrics (uav_sim.analysis.metrics, the same numbers `score` prints)
+    frames.health    # did it fail? (uav_sim.core.health: healthy, reasons)
+
+Reads with the pure-Python rosbags reader, so it works without a ROS install.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from uav_msgs_py.topics import XI_NAMES, ZETA_NAMES
+from uav_sim.analysis.metrics import required_accelerations, score_scenario
+from uav_sim.config.scenario import Scenario
+from uav_sim.core.health import Health
+from uav_sim.records.bagio import BagRecord, bag_health, read_bag
+
+STATE_COLUMNS = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi")
+AXES = ("x", "y", "z")
+
+
+@dataclass
+class BagFrames:
+    bag: Path
+    scenario: Scenario
+    uavs: pd.DataFrame
+    leader: pd.DataFrame
+    accel: pd.DataFrame
+    metrics: dict
+    health: Health
+
+    @property
+    def name(self) -> str:
+        return self.bag.name
+
+
+def uav_frame(r: BagRecord) -> pd.DataFrame:
+    """Long-format per-UAV table (UAV ids 1-based, as in the scenario files)."""
+    k1, n = r.state.shape[:2]
+    cols: dict[str, np.ndarray] = {"t": np.repeat(r.t, n), "uav": np.tile(np.arange(1, n + 1), k1)}
+    for j, name in enumerate(STATE_COLUMNS):
+        cols[name] = r.state[:, :, j].ravel()
+    for j, axis in enumerate(AXES):
+        cols[f"{axis}_d"] = r.r_d[:, :, j].ravel()
+    err = r.state[:, :, :3] - r.r_d
+    cols["error"] = np.linalg.norm(err, axis=2).ravel()
+    for j, name in enumerate(XI_NAMES):
+        cols[f"xi_{name}"] = r.xi[:, :, j].ravel()
+    for j, name in enumerate(ZETA_NAMES):
+        cols[name] = r.zeta[:, :, j].ravel()
+    return pd.DataFrame(cols)
+
+
+def leader_frame(r: BagRecord) -> pd.DataFrame:
+    cols: dict[str, np.ndarray] = {"t": r.t}
+    for j, name in enumerate(XI_NAMES):
+        cols[f"xi_r_{name}"] = r.xi_r[:, j]
+        cols[f"xi_c_{name}"] = r.xi_c[:, j]
+        cols[f"dxi_c_{name}"] = r.dxi_c[:, j]
+        cols[f"ddxi_c_{name}"] = r.ddxi_c[:, j]
+        cols[f"c_a_{name}"] = r.c_a[:, j]
+    cols["qp_status"] = r.qp_status
+    return pd.DataFrame(cols)
+
+
+def accel_frame(r: BagRecord) -> pd.DataFrame:
+    """Required accelerations of the 8 true extreme points against their limits (k = 1..K)."""
+    s = r.scenario
+    acc, a_pos, a_neg = required_accelerations(r.xi_c, r.dxi_c, r.ddxi_c, s.formation, s.vehicle.packed())
+    steps, m, _ = acc.shape
+    t = np.repeat(r.t[1:], m * 3)
+    return pd.DataFrame({
+        "t": t,
+        "point": np.tile(np.repeat(np.arange(m), 3), steps),
+        "axis": np.tile(np.array(AXES * m), steps),
+        "required": acc.ravel(), "a_pos": a_pos.ravel(), "a_neg": a_neg.ravel(),
+    })
+
+
+def load_bag(bag: str | Path) -> BagFrames:
+    """Every table of one bag (BagError with a one-line reason when it is unusable)."""
+    r = read_bag(bag)
+    metrics = score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
+    return BagFrames(Path(bag), r.scenario, uav_frame(r), leader_frame(r), accel_frame(r), metrics, bag_health(r))
+
+
+def variant_of(bag: Path) -> str:
+    """The variant a run recorded (run.json beside the bag), else the bag's name."""
+    import json
+
+    info = bag.with_name(bag.name + ".run") / "run.json"
+    if info.exists():
+        return json.loads(info.read_text()).get("variant", bag.name)
+    return bag.name

@@ -1,0 +1,203 @@
+"""Read a mission bag back into arrays and score it, without any ROS install.
+
+Uses rosbags' pure-Python reader (AnyReader). The bag directory carries the resolved
+scenario (scenario.yaml) the mission ran, so a bag scores on its own.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from uav_msgs_py.topics import LEADER_CORRECTION, LEADER_DESIRED, LEADER_REFERENCE, uav_topic
+from uav_sim.config.scenario import ConfigError, Scenario, load_scenario
+from uav_sim.core.health import Health, assess, connected_to_leader
+
+SCENARIO_FILE = "scenario.yaml"
+
+
+class BagError(ValueError):
+    """A bag is missing, unreadable or incomplete; str() is the one-line message for users."""
+
+
+@dataclass
+class BagRecord:
+    """Per-step arrays of a recorded mission (index k = mission time k dt)."""
+
+    scenario: Scenario
+    t: np.ndarray
+    state: np.ndarray  # (K+1, n, 12)
+    r_d: np.ndarray  # (K+1, n, 3)
+    xi: np.ndarray  # (K+1, n, 6)
+    zeta: np.ndarray  # (K+1, n, 6)
+    xi_r: np.ndarray  # (K+1, 6)
+    xi_c: np.ndarray
+    dxi_c: np.ndarray
+    ddxi_c: np.ndarray
+    c_a: np.ndarray
+    qp_status: np.ndarray
+    counts: dict[str, int]  # accepted messages per topic
+    skipped: dict[str, int] = field(default_factory=dict)  # not from the topic's owner, or non-finite
+    # topic -> steps the owner sent only non-finite values for (left NaN in the arrays)
+    nonfinite: dict[str, list[int]] = field(default_factory=dict)
+
+    @property
+    def pos(self) -> np.ndarray:
+        return self.state[:, :, :3]
+
+
+def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
+    """Load every project topic of a bag into per-step arrays (BagError when incomplete).
+
+    lost: 0-based UAVs that dropped out of the mission (a fault): their topics may end
+    early (the missing steps stay NaN) and do not make the bag incomplete.
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    bag = Path(bag)
+    if not (bag / "metadata.yaml").is_file():
+        raise BagError(f"{bag}: not a bag directory (no metadata.yaml)")
+    try:
+        scenario = load_scenario(bag / SCENARIO_FILE)
+    except ConfigError as exc:
+        raise BagError(f"{bag}: cannot use the bag's scenario: {exc}") from None
+    n, K = scenario.n, scenario.steps
+    dt_ns = int(round(scenario.dt * 1e9))
+    state = np.full((K + 1, n, 12), np.nan)
+    r_d = np.full((K + 1, n, 3), np.nan)
+    xi = np.full((K + 1, n, 6), np.nan)
+    zeta = np.full((K + 1, n, 6), np.nan)
+    lead = {name: np.full((K + 1, 6), np.nan) for name in ("xi_r", "xi_c", "dxi_c", "ddxi_c", "c_a")}
+    qp_status = np.zeros(K + 1, dtype=np.int64)
+    where = {}
+    for i in range(n):
+        for kind in ("state", "desired", "consensus", "maxdist"):
+            where[uav_topic(i, kind)] = (kind, i)
+    where.update({LEADER_DESIRED: ("leader_desired", None), LEADER_REFERENCE: ("leader_reference", None),
+                  LEADER_CORRECTION: ("leader_correction", None)})
+    counts: dict[str, int] = {}
+    skipped: dict[str, int] = {}
+    bad_values: dict[str, set[int]] = {t: set() for t in where}  # steps of non-finite messages by the owner
+    from rosbags.highlevel import AnyReaderError
+    from rosbags.serde import SerdeError
+
+    from uav_msgs_py.convert import correction_arrays, odometry_to_state, point_array
+    from uav_msgs_py.topics import expected_sender
+
+    owner = {t: expected_sender(t) for t in where}
+
+    try:
+        with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+            conns = [c for c in reader.connections if c.topic in where]
+            for conn, _, raw in reader.messages(connections=conns):
+                try:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                except (AnyReaderError, SerdeError):  # malformed bytes someone published: recorded, not read
+                    skipped[conn.topic] = skipped.get(conn.topic, 0) + 1
+                    continue
+                kind, i = where[conn.topic]
+                k = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) // dt_ns
+                if not 0 <= k <= K:
+                    continue
+                # what the nodes accept, the analysis reads: the owner's finite values only
+                if msg.header.frame_id != owner[conn.topic] or not _finite(msg):
+                    skipped[conn.topic] = skipped.get(conn.topic, 0) + 1
+                    if msg.header.frame_id == owner[conn.topic]:
+                        bad_values[conn.topic].add(int(k))
+                    continue
+                counts[conn.topic] = counts.get(conn.topic, 0) + 1
+                if kind == "state":
+                    state[k, i] = odometry_to_state(msg)
+                elif kind == "desired":
+                    r_d[k, i] = point_array(msg)
+                elif kind == "consensus":
+                    xi[k, i] = msg.position
+                elif kind == "maxdist":
+                    zeta[k, i] = msg.position
+                elif kind == "leader_desired":
+                    lead["xi_r"][k] = msg.position
+                elif kind == "leader_reference":
+                    lead["xi_c"][k], lead["dxi_c"][k], lead["ddxi_c"][k] = msg.position, msg.velocity, msg.effort
+                else:
+                    lead["c_a"][k], _, qp_status[k] = correction_arrays(msg)
+    except BagError:
+        raise
+    except Exception as exc:  # rosbags raises several types for damaged files
+        reason = " ".join(str(exc).split())  # the readers' messages can span lines: one line here
+        raise BagError(f"{bag}: cannot read the bag ({type(exc).__name__}: {reason})") from None
+    # a step the owner sent only non-finite values for is there, as NaN (a run that blew up
+    # is unhealthy, not an incomplete bag); one with a finite value too was someone else's
+    array_of = {"state": state, "desired": r_d, "consensus": xi, "maxdist": zeta, "leader_desired": lead["xi_r"],
+                "leader_reference": lead["xi_c"], "leader_correction": lead["c_a"]}
+    nonfinite = {}
+    for t, steps in bad_values.items():
+        kind, i = where[t]
+        values = array_of[kind] if i is None else array_of[kind][:, i]
+        only_bad = sorted(k for k in steps if np.isnan(values[k]).all())  # no finite value came for it
+        if only_bad:
+            nonfinite[t] = only_bad
+    missing = [t for t in where if counts.get(t, 0) + len(nonfinite.get(t, ())) < K + 1 and where[t][1] not in lost]
+    if missing:
+        have = counts.get(missing[0], 0) + len(nonfinite.get(missing[0], ()))
+        raise BagError(f"{bag}: incomplete bag: {missing[0]} has {have} of {K + 1} steps"
+                       + (f" (and {len(missing) - 1} more topics short)" if len(missing) > 1 else ""))
+    t = np.arange(K + 1) * scenario.dt
+    return BagRecord(scenario, t, state, r_d, xi, zeta, lead["xi_r"], lead["xi_c"], lead["dxi_c"],
+                     lead["ddxi_c"], lead["c_a"], qp_status, counts, skipped, nonfinite)
+
+
+def _finite(msg) -> bool:
+    if hasattr(msg, "position") and not hasattr(msg, "pose"):  # JointState
+        return bool(np.isfinite(msg.position).all() and np.isfinite(msg.velocity).all()
+                    and np.isfinite(msg.effort).all())
+    if hasattr(msg, "pose"):  # Odometry
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        v, w = msg.twist.twist.linear, msg.twist.twist.angular
+        return bool(np.isfinite([p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z]).all())
+    pt = msg.point  # PointStamped
+    return bool(np.isfinite([pt.x, pt.y, pt.z]).all())
+
+
+def score_bag(bag: str | Path, lost: set[int] = frozenset()) -> dict:
+    """The metrics of uav_sim.analysis.metrics for a recorded mission (over the UAVs not `lost`), and
+    its health (bag_health) under "health"."""
+    from uav_sim.analysis.metrics import score_scenario
+
+    r = read_bag(bag, lost)
+    if not lost:
+        out = score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
+    else:
+        s, keep = survivors(r.scenario, lost)
+        out = score_scenario(s, r.t, r.pos[:, keep], r.r_d[:, keep], r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
+    # every UAV's own error at the end (NaN for one that did not fly to the end): how a
+    # respawned UAV came back, which the formation metrics above leave out
+    out["final_task_error_per_uav_m"] = np.linalg.norm(r.pos[-1] - r.r_d[-1], axis=1).tolist()
+    out["health"] = bag_health(r, lost)
+    return out
+
+
+def bag_health(r: BagRecord, lost: set[int] = frozenset()) -> Health:
+    """uav_sim.core.health.assess of a recorded mission, over the UAVs not `lost` (a lost UAV's
+    missing steps are NaN, not a failure); the estimates must agree among those still linked
+    to the virtual leader through them (one cut off by a loss holds its own)."""
+    s = r.scenario
+    keep = [i for i in range(s.n) if i not in lost]
+    linked = connected_to_leader(s.graph.adjacency, s.graph.leader_links, keep)
+    return assess(s, r.state[:, keep], r.r_d[:, keep], r.xi[:, keep], (r.xi_c, r.dxi_c, r.ddxi_c), r.qp_status,
+                  spread_of=[keep.index(i) for i in linked])
+
+
+def survivors(s: Scenario, lost: set[int]) -> tuple[Scenario, list[int]]:
+    """The scenario as the UAVs that flew to the end see it (formation, scoring pairs)."""
+    from dataclasses import replace
+
+    keep = [i for i in range(s.n) if i not in lost]
+    new_index = {old: new for new, old in enumerate(keep)}
+    sc = s.scoring
+    pairs = None
+    if sc.adjacent_pairs:
+        pairs = tuple((new_index[a], new_index[b]) for a, b in sc.adjacent_pairs if a in new_index and b in new_index)
+    return replace(s, formation=s.formation[keep], scoring=replace(sc, adjacent_pairs=pairs or None)), keep

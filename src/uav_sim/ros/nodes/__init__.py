@@ -1,0 +1,1 @@
+"""The rclpy nodes: thin adapters that call the agents' step functions."""

@@ -1,0 +1,267 @@
+"""Recorder node: every project topic, as serialized messages, into a crash-safe MCAP bag.
+
+The bag directory holds metadata.yaml, zstd-chunked `<bag>_<i>.mcap` files of `split_s`
+seconds of mission time each (uav_sim.records.splitbag: chunks reach the disk as they fill, so a
+SIGKILL loses at most the open chunk, the last 32 KiB not yet handed to the writer
+process, uav_sim.records.bag_process, and the same-process messages of the drain or realtime
+tick in progress, taken in batches; `uav-formation bag recover` repairs such a bag),
+with the message definitions and offered QoS of every topic, and scenario.yaml, the
+resolved scenario the mission ran, so a bag scores on its own. Log times are the
+messages' header stamps (mission time k dt), as `ros2 bag record --use-sim-time` would
+write them.
+"""
+
+from __future__ import annotations
+
+import shutil
+import struct
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+from rosbags.typesys import Stores, get_typestore
+
+from uav_msgs_py import cdr, convert
+from uav_msgs_py.qos import qos_for
+from uav_msgs_py.topics import MARKERS, RECORDER_NODE, RECORDER_PROGRESS, expected_messages, recorded_through
+from uav_sim.core.plan import topic_types
+from uav_sim.records.bag_process import PipedBagWriter
+from uav_sim.records.splitbag import SPLIT_S, Topic
+from uav_sim.ros.nodes.node_params import mission_parameters
+from uav_sim.ros.transport import intra_process
+from uav_sim.ros.transport.intra_process import raw_publisher, raw_subscription
+from uav_sim.ros.transport.message_types import message_class
+from uav_sim.ros.transport.qos_profiles import profile_for
+
+SCENARIO_FILE = "scenario.yaml"
+_STAMP = struct.Struct("<iI")
+_ZERO = {"sec": 0, "nsec": 0}
+
+
+def bag_qos(topic: str, steps: int | None = None) -> list[dict[str, Any]]:
+    """rosbag2's form of the QoS the project offers on a topic (offered_qos_profiles)."""
+    q = qos_for(topic, steps)
+    return [{"avoid_ros_namespace_conventions": False, "deadline": dict(_ZERO), "depth": q.depth,
+             "durability": q.durability, "history": q.history, "lifespan": dict(_ZERO),
+             "liveliness": "automatic", "liveliness_lease_duration": dict(_ZERO), "reliability": q.reliability}]
+
+
+def stamp_offset(topic: str) -> int:
+    """Byte offset of the header stamp in a serialized project message of `topic` (header_stamp_ns)."""
+    return 8 if topic == MARKERS else 4
+
+
+def header_stamp_ns(data: bytes | memoryview, topic: str = "") -> int:
+    """Stamp of a serialized project message: every type starts with a builtin Time (the
+    marker array with its first marker's header, after the sequence length).
+
+    CDR: 4-byte encapsulation header, then int32 sec, uint32 nanosec (little endian for
+    the 0x0001 encapsulation every Fast DDS on x86/arm writes).
+    """
+    offset = stamp_offset(topic)
+    if len(data) < offset + 8:
+        return 0
+    sec, nsec = _STAMP.unpack_from(data, offset)
+    return sec * 1_000_000_000 + nsec
+
+
+class RecorderNode(Node):
+    role = "recorder"
+
+    def __init__(self, name: str = RECORDER_NODE, **kwargs: Any):
+        super().__init__(name, **kwargs)
+        self.scenario, self.mode, scenario_file = mission_parameters(self)
+        self.declare_parameter("bag", "")
+        self.declare_parameter("split_s", SPLIT_S)
+        self.bag = Path(self.get_parameter("bag").value)
+        self.topics = topic_types(self.scenario, self.mode)
+        typestore = get_typestore(Stores.ROS2_JAZZY)
+        # the files are written by a child process (uav_sim.records.bag_process), on another core
+        self.writer = PipedBagWriter(self.bag, float(self.get_parameter("split_s").value))
+        for topic, type_name in self.topics.items():
+            msgdef, _ = typestore.generate_msgdef(type_name, ros_version=2)
+            self.writer.add_topic(Topic(topic, type_name, msgdef, typestore.hash_rihs01(type_name),
+                                        bag_qos(topic, self.scenario.steps)))
+        self.writer.open_first()  # every mission's stamps start at t = 0; makes the bag directory
+        shutil.copyfile(scenario_file, self.bag / SCENARIO_FILE)
+        self.counts = {t: 0 for t in self.topics}
+        # topics with one owner: messages from anyone else are recorded (evidence) but do not
+        # count towards a complete bag
+        from uav_msgs_py.topics import CLOCK, DIAGNOSTICS, MARKERS, expected_sender
+
+        self._owner = {t: expected_sender(t) for t in self.topics if t not in (CLOCK, DIAGNOSTICS, MARKERS)}
+        self._owner_id = {t: o.encode() for t, o in self._owner.items()}  # as header.frame_id bytes
+        self.taps: dict[str, Any] = {}  # topic -> a same-process reader of it (the formation view)
+        self._good_length: dict[str, int] = {}
+        self.foreign: dict[str, int] = {}
+        # the newest true state of each UAV: what a respawned UAV node resumes its vehicle from
+        self._state_topics = {t for t in self.topics if t.endswith("/state")}
+        self.last_state: dict[str, bytes] = {}
+        self.dropped: set[str] = set()  # nodes the lockstep clock gave up on: their topics end early
+        if self.mode == "lockstep":
+            from std_msgs.msg import String
+
+            from uav_msgs_py.topics import DROPPED
+
+            self.create_subscription(String, DROPPED, self._on_dropped, profile_for(DROPPED))
+        self._record_subs = []
+        # same-process messages (intra-process delivery) wait in a list per topic, appended to
+        # without a Python call, and are recorded in batches after each drain (_take_local)
+        self._local: list[tuple[str, list[bytes]]] = []
+        for topic, type_name in self.topics.items():
+            batch: list[bytes] = []
+            self._local.append((topic, batch))
+            self._record_subs.append(raw_subscription(
+                self, message_class(type_name), topic, lambda data, t=topic: self._on_message(t, data),
+                profile_for(topic, self.scenario.steps), local=batch.append))
+        bus = intra_process.bus()
+        if bus is not None:
+            bus.after_drain(self._take_local)
+        self.closed = False
+        # lockstep: tell the clock how far the bag is, so reliable history never overflows
+        self.progress_pub = None
+        self._received = 0
+        self._progress_k = -1
+        if self.mode == "lockstep":
+            from rosgraph_msgs.msg import Clock
+
+            self.progress_pub = raw_publisher(self, Clock, RECORDER_PROGRESS,
+                                              profile_for(RECORDER_PROGRESS, self.scenario.steps))
+            self.dt_ns = convert.dt_ns(self.scenario.dt)
+        self._count_levels()
+
+    def _on_message(self, topic: str, data: bytes) -> None:
+        """A message from DDS: anyone may have sent it, so its frame_id must name the owner."""
+        if self.closed:
+            return
+        self.writer.write(topic, header_stamp_ns(data, topic), data)
+        owner = self._owner_id.get(topic)
+        if owner is not None and not self._from_owner(topic, data, owner):
+            self.foreign[topic] = self.foreign.get(topic, 0) + 1
+            return  # recorded as evidence; neither counted nor drawn
+        tap = self.taps.get(topic)
+        if tap is not None:
+            tap(data)
+        self._count(topic, data)
+
+    def _take_local(self) -> None:
+        """Record the messages handed over in this process since the last call.
+
+        They come from this process's nodes, each publishing its own topics with its name as
+        frame_id (cdr writers), so the owner check of DDS messages is not needed."""
+        if self.closed:
+            return
+        for topic, batch in self._local:
+            if not batch:
+                continue
+            self.writer.write_stamped(topic, batch, stamp_offset(topic))
+            tap = self.taps.get(topic)
+            if tap is not None:
+                for data in batch:
+                    tap(data)
+            if self.progress_pub is not None or topic in self._state_topics:
+                for data in batch:  # lockstep progress, a UAV's newest state
+                    self._count(topic, data)
+            else:
+                self.counts[topic] += len(batch)
+                self._received += len(batch)
+            batch.clear()
+
+    def _count(self, topic: str, data: bytes) -> None:
+        count = self.counts[topic] = self.counts[topic] + 1
+        self._received += 1
+        if topic in self._state_topics:
+            self.last_state[topic] = data
+        if self.progress_pub is not None and topic in self._levels_of:
+            # progress can only move when the last topic at the lowest level moves up
+            old = self._levels_of[topic]
+            self._levels_of[topic] = recorded_through(topic, count)
+            self._at_level[self._levels_of[topic]] += 1
+            self._at_level[old] -= 1
+            if not self._at_level[old]:
+                del self._at_level[old]
+                if old <= self._progress_k + 1:
+                    self.publish_progress()
+
+    def _from_owner(self, topic: str, data: bytes, owner: bytes) -> bool:
+        """A whole, well-formed message whose frame_id is the topic's owner (only those count).
+
+        An owner's messages on a topic all have one length, so once one has decoded whole,
+        a message of that length needs only its frame_id read."""
+        try:
+            if len(data) == self._good_length.get(topic):
+                return cdr.frame_id(data) == owner
+            if cdr.sender_of(data, self.topics[topic]) != owner:
+                return False
+        except cdr.CdrError:
+            return False
+        self._good_length[topic] = len(data)
+        return True
+
+    def _count_levels(self) -> None:
+        """Step each topic that still counts (its owner was not dropped) is recorded through."""
+        from collections import Counter
+
+        self._levels_of = {t: recorded_through(t, c) for t, c in self.counts.items()
+                           if self._owner.get(t) not in self.dropped}
+        self._at_level = Counter(self._levels_of.values())  # level -> topics at it (no zeros)
+
+    def publish_progress(self) -> None:
+        k = min(self._at_level, default=self.scenario.steps)  # levels with topics at them
+        if k > self._progress_k:
+            self._progress_k = k
+            self.progress_pub.publish(cdr.encode_clock(k * self.dt_ns))
+
+    def newest_state(self, topic: str) -> tuple[int, list[float]] | None:
+        """(step, 12-vector) of the newest recorded state message on a UAV's state topic."""
+        self._take_local()
+        data = self.last_state.get(topic)
+        if data is None:
+            return None
+        step = cdr.stamp_ns(data) // convert.dt_ns(self.scenario.dt)
+        return int(step), [float(x) for x in cdr.decode_odometry(data)[1]]
+
+    def matched(self) -> bool:
+        if self.progress_pub is not None and self.progress_pub.get_subscription_count() < 1:
+            return False
+        return all(s.get_publisher_count() >= 1 for s in self._record_subs)
+
+    def _on_dropped(self, msg: Any) -> None:
+        from uav_sim.ros.nodes.mission_node import parse_dropped
+
+        self.drop(parse_dropped(msg)[1])
+
+    def drop(self, nodes: set[str]) -> None:
+        """These nodes are out of the mission: their topics end early and stop counting."""
+        if nodes <= self.dropped:
+            return
+        self.dropped |= nodes
+        self._count_levels()
+        if self.progress_pub is not None:
+            self.publish_progress()  # the dropped node's topics no longer hold the clock back
+
+    def complete(self) -> bool:
+        """Every topic holds every message of a whole mission (but those of dropped nodes)."""
+        self._take_local()
+        from uav_msgs_py.topics import DIAGNOSTICS
+
+        steps = self.scenario.steps
+        for t, c in self.counts.items():
+            if self.dropped and (self._owner.get(t) in self.dropped or t == DIAGNOSTICS):
+                continue  # ends where its node died; diagnostics then have no fixed count
+            if c < expected_messages(t, steps, self.scenario.n):
+                return False
+        return True
+
+    def close(self) -> None:
+        """Finish the bag (idempotent): chunk index, summary, metadata.yaml."""
+        if not self.closed:
+            self._take_local()
+            self.closed = True
+            self.writer.close()
+
+    def report(self) -> dict[str, Any]:
+        self._take_local()
+        return {"node": self.get_name(), "role": self.role, "bag": str(self.bag), "recorded": dict(self.counts),
+                "foreign": dict(self.foreign), "dropped": sorted(self.dropped),
+                "bag_writer_cpu_s": self.writer.cpu_s}  # the writer process's, not in process_cpu_s

@@ -1,0 +1,136 @@
+"""UAV node `uav_<i>`: one quadrotor, its frame consensus and its max-distance consensus.
+
+A thin adapter: it fills its local world from neighbour messages and calls
+uav_sim.core.agents.UavGroup.step, the function the in-process engine uses.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+
+from uav_msgs_py import cdr
+from uav_msgs_py.topics import XI_NAMES, ZETA_NAMES, uav_name, uav_topic
+from uav_msgs_py.validation import check_extent, check_state, check_vector
+from uav_sim.core.agents import UavGroup
+from uav_sim.core.local_world import LocalWorld
+from uav_sim.core.wiring import uav_group, uav_wiring
+from uav_sim.ros.nodes.mission_node import MissionNode
+
+
+def consensus_parser() -> Callable[[bytes], tuple[bytes, tuple | str]]:
+    """A parser for one consensus topic (its reader learns that topic's layout)."""
+    read = cdr.VectorReader()
+
+    def parse(data: bytes) -> tuple[bytes, tuple | str]:
+        sender, xi, dxi, ddxi = read(data)
+        return sender, check_vector(xi, dxi, ddxi) or (np.array(xi), np.array(dxi), np.array(ddxi))
+    return parse
+
+
+def maxdist_parser() -> Callable[[bytes], tuple[bytes, tuple | str]]:
+    """A parser for one max-distance topic."""
+    read = cdr.VectorReader()
+
+    def parse(data: bytes) -> tuple[bytes, tuple | str]:
+        sender, zeta, _, _ = read(data)
+        return sender, check_extent(zeta) or (np.array(zeta),)
+    return parse
+
+
+def _parse_state(data: bytes) -> tuple[bytes, tuple | str]:
+    sender, s = cdr.decode_odometry(data)
+    return sender, check_state(s) or (s,)
+
+
+class UavNode(MissionNode):
+    role = "uav"
+
+    def __init__(self, name: str, **kwargs: Any):
+        super().__init__(name, **kwargs)
+        self.declare_parameter("uav_id", 0)
+        self.declare_parameter("neighbours", [0])
+        uav_id = self.get_parameter("uav_id").value
+        s = self.scenario
+        if not 1 <= uav_id <= s.n or uav_name(uav_id - 1) != name:
+            raise ValueError(f"node {name}: uav_id {uav_id} does not name a UAV of the scenario (1..{s.n})")
+        i = uav_id - 1
+        declared = sorted(int(j) for j in self.get_parameter("neighbours").value if j)
+        graph_nb = sorted(int(j) + 1 for j in np.flatnonzero(s.graph.adjacency[i]))
+        if declared and declared != graph_nb:
+            raise ValueError(f"node {name}: parameter neighbours {declared} differs from the scenario's {graph_nb}")
+        self.wiring = uav_wiring(s, i)
+        self.group: UavGroup = uav_group(s, self.wiring)
+        self.world = LocalWorld(s, self.wiring)
+        self._spread_rows = self._heard_rows()
+        parsers = {"consensus": consensus_parser, "maxdist": maxdist_parser, "state": lambda: _parse_state}
+        for topic, (_, kind) in self.world.row_of_topic.items():
+            self.input(Odometry if kind == "state" else JointState, topic, parsers[kind]())
+        self.pub_consensus = self.output(JointState, uav_topic(i, "consensus"))
+        self.pub_maxdist = self.output(JointState, uav_topic(i, "maxdist"))
+        self.pub_desired = self.output(PointStamped, uav_topic(i, "desired"))
+        self.pub_state = self.output(Odometry, uav_topic(i, "state"))
+        self.out_consensus = cdr.VectorWriter(name, XI_NAMES, (6, 6, 6))
+        self.out_maxdist = cdr.VectorWriter(name, ZETA_NAMES, (6, 0, 0))
+        self.out_desired = cdr.PointWriter(name)
+        self.out_state = cdr.OdometryWriter(name)
+        # compile/load every kernel now, not in the first (timed) step
+        w = self.world
+        uav_group(s, self.wiring).step(w.xi.copy(), w.dxi.copy(), w.ddxi.copy(), w.zeta.copy(), w.veh.copy())
+
+    def _rows_of(self, nodes: set[str]) -> set[int]:
+        rows = set()
+        for name in nodes:
+            agent = int(name.split("_")[1]) - 1 if name.startswith("uav_") else self.scenario.n  # n: the VL
+            if agent in self.wiring.world:
+                rows.add(self.wiring.row_of(agent))
+        return rows
+
+    def _heard_rows(self) -> np.ndarray:
+        """World rows of itself and the UAV neighbours in its consensus (not those dropped):
+        the estimates its health check compares."""
+        c, vl = self.group.ccsr, self.scenario.n
+        heard = [int(j) for j, w in zip(c.idx, self.group.weights, strict=True)
+                 if w > 0.0 and self.wiring.world[int(j)] != vl]
+        return np.array([0, *heard], dtype=np.int64)
+
+    def on_sources_dropped(self, nodes: set[str]) -> None:
+        self.group.drop(self._rows_of(nodes))
+        self._spread_rows = self._heard_rows()
+
+    def on_sources_restored(self, nodes: set[str]) -> None:
+        self.group.restore(self._rows_of(nodes))
+        self._spread_rows = self._heard_rows()
+
+    def report(self) -> dict[str, Any]:
+        out = super().report()
+        out["isolated_steps"] = int(self.group.isolated_steps.max())
+        return out
+
+    def compute(self, k: int, inputs: dict[str, tuple]) -> None:
+        w, g = self.world, self.group
+        w.fill(k, g, inputs)
+        w.step(g)
+        # its own step k, and the spread of step k-1's estimates it heard (its own included)
+        self.health.uav_step(k, g.veh, g.r_d, g.xi, w.xi[self._spread_rows])
+
+    def rejoin(self, k: int, inputs: dict[str, tuple]) -> None:
+        """Restarted: step k's estimate and extent from the neighbours, the vehicle from its
+        last published state (UavGroup.rejoin). It resumes where it was last seen, so its
+        error check waits until it has caught up (HealthMonitor.catching_up)."""
+        self.world.fill(k, self.group, inputs)
+        self.world.rejoin(self.group, self.rejoin_state)
+        self.health.catching_up()
+
+    def publish_step(self, k: int) -> None:
+        g = self.group
+        t = k * self.dt_ns
+        self.publish(self.pub_consensus, self.out_consensus.encode(t, g.xi[0], g.dxi[0], g.ddxi[0]))
+        self.publish(self.pub_maxdist, self.out_maxdist.encode(t, g.zeta[0]))
+        self.publish(self.pub_desired, self.out_desired.encode(t, g.r_d[0]))
+        self.publish(self.pub_state, self.out_state.encode(t, g.veh[0]))  # last: the clock waits on it

@@ -1,0 +1,1 @@
+"""Tuning the reference controller's gains with AASCA and peer optimisers, scored by the in-process engine."""

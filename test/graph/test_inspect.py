@@ -1,0 +1,188 @@
+"""Inspection commands (topic list/echo/hz/info, node list, graph) against a live mission.
+
+One realtime mission of the paper scenario runs on its own domain (domain_coordinator,
+localhost discovery) for the module; every command runs as the installed console script,
+the way a user types it. The mission is interrupted and its processes reaped at the end,
+even when a test fails.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import CONFIG, kill_strays
+from uav_msgs_py.topics import LEADER_NODE, RECORDER_NODE, VIEW_NODE, all_topics, uav_name
+from uav_sim.config.scenario import ConfigError, load_scenario
+from uav_sim.ros.introspect import live as ins
+
+CLI = [sys.executable, "-m", "uav_sim.cli"]
+PAPER = CONFIG / "paper.yaml"
+
+
+@pytest.fixture(scope="module")
+def mission(tmp_path_factory):
+    """A realtime mission in the background (600 s, interrupted after the tests): yields (domain, run dir, cwd)."""
+    from domain_coordinator import domain_id
+
+    tmp = tmp_path_factory.mktemp("inspect")
+    bag = tmp / "runs" / "rt"
+    with domain_id() as domain:
+        proc = subprocess.Popen([*CLI, "run", "--config", str(PAPER), "--mode", "realtime", "--set", "duration=600",
+                                 "--bag", str(bag), "--domain", str(domain)], cwd=tmp,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        run_dir = bag.with_name("rt.run")
+        try:
+            deadline = time.monotonic() + 90
+            while not _started(run_dir):
+                assert proc.poll() is None, f"mission ended early: {proc.communicate()[1][-500:]}"
+                assert time.monotonic() < deadline, "mission did not start within 90 s"
+                time.sleep(0.2)
+            yield domain, run_dir, tmp
+        finally:
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.communicate(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.communicate()
+            assert not kill_strays(run_dir / "run.json"), "mission processes were left running"
+
+
+def _started(run_dir: Path) -> bool:
+    """The orchestrator records `started_at` in run.json once every endpoint has matched."""
+    try:
+        return "started_at" in json.loads((run_dir / "run.json").read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return False
+
+
+def cli(*args: str, cwd: Path | None = None, timeout: float = 60) -> subprocess.CompletedProcess:
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd)
+
+
+def test_topic_list_shows_every_topic_with_types(mission):
+    domain, _, tmp = mission
+    r = cli("topic", "list", "-t", "--domain", str(domain), cwd=tmp)
+    assert r.returncode == 0, r.stderr
+    listed = dict(re.fullmatch(r"(\S+) \[(.+)\]", line).groups() for line in r.stdout.splitlines())
+    s = load_scenario(PAPER)
+    for topic, type_name in all_topics(s.n, lockstep=False).items():
+        assert listed.get(topic) == type_name, topic
+    assert not any(ins.hidden(t) for t in listed)
+
+
+def test_domain_found_from_the_run_directory(mission):
+    _, run_dir, tmp = mission
+    by_run = cli("topic", "list", "--run", str(run_dir))
+    newest = cli("topic", "list", cwd=tmp)  # no flag: the newest live run under ./runs
+    assert by_run.returncode == 0 and newest.returncode == 0, by_run.stderr + newest.stderr
+    assert "/uav_1/state" in by_run.stdout.split() and "/uav_6/maxdist" in newest.stdout.split()
+
+
+def test_echo_once_prints_one_state_message(mission):
+    domain, _, tmp = mission
+    r = cli("topic", "echo", "/uav_1/state", "--once", "--domain", str(domain), cwd=tmp)
+    assert r.returncode == 0, r.stderr
+    docs = [d for d in r.stdout.split("---\n") if d.strip()]
+    assert len(docs) == 1
+    import yaml
+
+    msg = yaml.safe_load(docs[0])
+    assert msg["header"]["frame_id"] == "uav_1"
+    assert set(msg["pose"]["pose"]["position"]) == {"x", "y", "z"}
+    field = cli("topic", "echo", "/uav_1/consensus", "--once", "--field", "position", "--domain", str(domain), cwd=tmp)
+    values = yaml.safe_load(field.stdout.split("---\n")[0])
+    assert field.returncode == 0 and len(values) == 6 and all(isinstance(v, float) for v in values)
+
+
+def test_hz_reports_about_100_hz_in_realtime(mission):
+    domain, _, tmp = mission
+    r = cli("topic", "hz", "/uav_1/state", "--duration", "4", "--domain", str(domain), cwd=tmp)
+    assert r.returncode == 0, r.stderr
+    rates = [float(x) for x in re.findall(r"average rate: ([0-9.]+)", r.stdout)]
+    assert rates, r.stdout
+    assert 80.0 < rates[-1] < 120.0, r.stdout
+
+
+def test_info_counts_endpoints_and_shows_qos(mission):
+    domain, _, tmp = mission
+    r = cli("topic", "info", "/leader/reference", "-v", "--domain", str(domain), cwd=tmp)
+    assert r.returncode == 0, r.stderr
+    s = load_scenario(PAPER)
+    linked = int(s.graph.leader_links.astype(bool).sum())
+    # subscribers: the linked UAVs and the recorder (the formation view reads the recorder's stream)
+    assert "Type: sensor_msgs/msg/JointState" in r.stdout
+    assert "Publisher count: 1" in r.stdout and f"Subscription count: {linked + 1}" in r.stdout
+    assert "Node name: virtual_leader" in r.stdout and "Reliability: RELIABLE" in r.stdout
+
+
+def test_node_list_has_every_node(mission):
+    domain, _, tmp = mission
+    r = cli("node", "list", "--domain", str(domain), cwd=tmp)
+    assert r.returncode == 0, r.stderr
+    s = load_scenario(PAPER)
+    expected = {f"/{uav_name(i)}" for i in range(s.n)} | {f"/{n}" for n in (LEADER_NODE, RECORDER_NODE, VIEW_NODE)}
+    assert set(r.stdout.split()) == expected
+
+
+def test_graph_reports_the_scenarios_edges(mission):
+    domain, _, tmp = mission
+    r = cli("graph", "--domain", str(domain), "--json", cwd=tmp)  # scenario and mode from ./runs/rt.run
+    assert r.returncode == 0, r.stdout + r.stderr
+    doc = json.loads(r.stdout)
+    s = load_scenario(PAPER)
+    assert doc["ok"] and not doc["absent"] and not doc["extra"]
+    expected = ins.expected_links(s, "realtime")
+    assert {u: set(v["heard"]) for u, v in doc["links"].items()} == expected
+    text = cli("graph", "--domain", str(domain), "--config", str(PAPER), "--mode", "realtime")
+    n_links = sum(len(v) for v in expected.values())
+    assert f"{n_links} in the scenario, {n_links} live, 0 missing, 0 unexpected" in text.stdout
+
+
+# --- pure parts ---------------------------------------------------------------------------------
+
+def test_compare_links_calls_out_missing_and_unexpected():
+    expected = {"uav_1": {"leader", "uav_2"}, "uav_2": {"uav_1"}, "uav_3": {"uav_2"}}
+    live = {"uav_1": {"uav_2"}, "uav_2": {"uav_1", "uav_3"}, "uav_4": set()}
+    diff = ins.compare_links(expected, live)
+    rows = {u: (m, x) for u, _, m, x in diff.rows}
+    assert rows["uav_1"] == (["leader"], []) and rows["uav_2"] == ([], ["uav_3"])
+    assert diff.absent == ["uav_3"] and diff.extra == ["uav_4"] and not diff.ok
+    text = "\n".join(ins.format_graph(diff, 7))
+    assert "MISSING leader" in text and "UNEXPECTED uav_3" in text and "NODE NOT RUNNING" in text
+    assert ins.compare_links(expected, {k: set(v) for k, v in expected.items()}).ok
+
+
+def test_rate_window_statistics():
+    w = ins.RateWindow(3, [])
+    for t in (0.0, 0.01, 0.02, 0.04, 0.05):
+        w.add(t)
+    st = w.stats()
+    assert st["window"] == 4 and st["min_s"] == pytest.approx(0.01) and st["max_s"] == pytest.approx(0.02)
+    assert st["rate_hz"] == pytest.approx(3 / 0.04)
+
+
+def test_field_paths_and_bad_fields():
+    data = {"a": {"b": [1.0, 2.0]}, "c": 3}
+    assert ins.field_of(data, "a.b.1") == 2.0 and ins.field_of(data, "c") == 3 and ins.field_of(data, None) == data
+    with pytest.raises(ConfigError, match="no field 'a.x'"):
+        ins.field_of(data, "a.x")
+
+
+def test_target_errors_are_one_line_exit_2(tmp_path):
+    r = cli("topic", "list", "--domain", "999")
+    assert r.returncode == 2 and "0..232" in r.stderr and "Traceback" not in r.stderr
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    r = subprocess.run([*CLI, "node", "list"], capture_output=True, text=True, cwd=tmp_path, env=env, timeout=60)
+    assert r.returncode == 2 and "no running mission found" in r.stderr
+    r = cli("graph", "--run", str(tmp_path))
+    assert r.returncode == 2 and "no run.json" in r.stderr

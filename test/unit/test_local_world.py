@@ -1,0 +1,23 @@
+"""What a realtime node steps with (uav_sim.core.local_world.realtime_inputs)."""
+
+from __future__ import annotations
+
+from uav_sim.core.local_world import realtime_inputs
+
+
+def test_the_latest_message_is_used_while_it_is_of_an_earlier_step():
+    latest = {"/a": (9, "a9"), "/b": (7, "b7")}
+    before = {"/a": (8, "a8"), "/b": (6, "b6")}
+    assert realtime_inputs(10, latest, before) == latest
+
+
+def test_a_message_of_this_step_gives_way_to_the_one_it_replaced():
+    latest = {"/a": (10, "a10"), "/b": (9, "b9")}
+    before = {"/a": (9, "a9"), "/b": (8, "b8")}
+    assert realtime_inputs(10, latest, before) == {"/a": (9, "a9"), "/b": (9, "b9")}
+
+
+def test_a_newer_message_stays_when_nothing_older_is_at_hand():
+    latest = {"/a": (11, "a11"), "/b": (12, "b12")}
+    before = {"/b": (10, "b10")}  # /a: its first message; /b: the one before is too new as well
+    assert realtime_inputs(10, latest, before) == latest

@@ -1,0 +1,68 @@
+"""One group per UAV over its own local world reproduces the engine bit for bit.
+
+This is the distributed algorithm without DDS: every UAV steps alone from the values its
+neighbours "published" at step k-1, exactly as a ROS node does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import CONFIG
+from uav_sim.config.variants import VARIANTS, load_variant
+from uav_sim.core.agents import LeaderAgent
+from uav_sim.core.wiring import uav_group, uav_wiring
+from uav_sim.engine.inproc import run
+
+
+def run_message_passing(s):
+    n, K = s.n, s.steps
+    wirings = [uav_wiring(s, i) for i in range(n)]
+    groups = [uav_group(s, w) for w in wirings]
+    leader = LeaderAgent(s.reference, s.ref_ctrl, s.vehicle.packed(), s.dt, K)
+    pos = np.zeros((K + 1, n, 3))
+
+    def published():
+        return {i: (g.xi[0].copy(), g.dxi[0].copy(), g.ddxi[0].copy(), g.zeta[0].copy(), g.veh[0].copy())
+                for i, g in enumerate(groups)}
+
+    last = published()
+    last_leader = (leader.xi_c.copy(), leader.dxi_c.copy(), np.zeros(6))
+    pos[0] = [g.veh[0, :3] for g in groups]
+    linked = np.flatnonzero(s.graph.leader_links)
+    for k in range(1, K + 1):
+        zetas = np.array([last[j][3] for j in linked])
+        out = leader.step(k, zetas, np.arange(len(linked), dtype=np.int64))
+        for w, g in zip(wirings, groups, strict=True):
+            rows = len(w.world)
+            wx, wd, wdd, wz = (np.zeros((rows, 6)) for _ in range(4))
+            wv = np.zeros((rows, 12))
+            for r, agent in enumerate(w.world):
+                if agent == n:
+                    wx[r], wd[r], wdd[r] = last_leader
+                else:
+                    wx[r], wd[r], wdd[r], wz[r], wv[r] = last[agent]
+            g.step(wx, wd, wdd, wz, wv)
+        last = published()
+        last_leader = (leader.xi_c.copy(), leader.dxi_c.copy(), out.ddxi_c.copy())
+        pos[k] = [g.veh[0, :3] for g in groups]
+    return pos
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_per_uav_stepping_equals_the_engine(variant):
+    s, _ = load_variant(CONFIG / "paper.yaml", variant, ["duration=3.0"])
+    engine = run(s, variant)
+    np.testing.assert_array_equal(run_message_passing(s), engine.pos)
+
+
+def test_wiring_of_the_paper_graph():
+    s, _ = load_variant(CONFIG / "paper.yaml", "ref_pd")
+    w1 = uav_wiring(s, 0)
+    assert w1.world == (0, 1, 2, 5, 6) and w1.hears_leader and w1.uav_inputs == (1, 2, 5)
+    w5 = uav_wiring(s, 4)
+    assert w5.world == (4, 3) and not w5.hears_leader
+    lf, _ = load_variant(CONFIG / "paper.yaml", "leader_follower")
+    w5lf = uav_wiring(lf, 4)
+    assert w5lf.world == (4, 0, 3, 6) and w5lf.leader_follower.leader_row == 1
