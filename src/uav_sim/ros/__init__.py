@@ -1,4 +1,5 @@
-"""ROS 2 adapters: thin rclpy nodes around uav_sim.core.agents, the recorder, the worker and the orchestrator.
+"""ROS 2 adapters, the only code that imports rclpy: nodes, transport, launch and introspection.
 
-Only modules in this package (and uav_sim.ros.nodes.leader_node) import rclpy.
+The nodes are thin: they take messages, call the ROS-free step functions of uav_sim.core and
+publish what those return.
 """
