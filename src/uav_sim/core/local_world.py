@@ -15,6 +15,7 @@ from uav_consensus.frames import rotation
 from uav_msgs_py.topics import LEADER_REFERENCE
 from uav_sim.config.scenario import Scenario
 from uav_sim.core.agents import UavGroup
+from uav_sim.core.inbox import realtime_inputs  # noqa: F401 - re-exported: the rule is a step rule now
 from uav_sim.core.plan import uav_subscriptions
 from uav_sim.core.vehicle import STATE_DIM, hover_state
 from uav_sim.core.wiring import UavWiring
@@ -84,21 +85,6 @@ class LocalWorld:
 
     def rejoin(self, own: UavGroup, vehicle_state: np.ndarray) -> None:
         own.rejoin(self.xi, self.dxi, self.ddxi, self.zeta, vehicle_state)
-
-
-def realtime_inputs(k: int, latest: dict[str, tuple], before: dict[str, tuple]) -> dict[str, tuple]:
-    """realtime: {topic: (step, payload)} for step k: the latest message of each input; but
-    where the latest is already of step k or later (its publisher stepped first: a node
-    earlier in its process's tick, another process ahead in phase), the one it replaced, if
-    that is of step k-1 or earlier: the step-(k-1) value of DESIGN.md section 3, not the newer
-    one moved back along its rates (LocalWorld.fill)."""
-    inputs = dict(latest)
-    for topic, (step, _) in latest.items():
-        if step >= k:
-            prev = before.get(topic)
-            if prev is not None and prev[0] < k:
-                inputs[topic] = prev
-    return inputs
 
 
 def _along_rates(kind: str, payload: tuple, h: float) -> tuple:

@@ -75,15 +75,7 @@ class RecorderNode(Node):
         self.declare_parameter("split_s", SPLIT_S)
         self.bag = Path(self.get_parameter("bag").value)
         self.topics = topic_types(self.scenario, self.mode)
-        typestore = get_typestore(Stores.ROS2_JAZZY)
-        # the files are written by a child process (uav_sim.records.bag_process), on another core
-        self.writer = PipedBagWriter(self.bag, float(self.get_parameter("split_s").value))
-        for topic, type_name in self.topics.items():
-            msgdef, _ = typestore.generate_msgdef(type_name, ros_version=2)
-            self.writer.add_topic(Topic(topic, type_name, msgdef, typestore.hash_rihs01(type_name),
-                                        bag_qos(topic, self.scenario.steps)))
-        self.writer.open_first()  # every mission's stamps start at t = 0; makes the bag directory
-        shutil.copyfile(scenario_file, self.bag / SCENARIO_FILE)
+        self._open_bag(scenario_file)
         self.counts = {t: 0 for t in self.topics}
         # topics with one owner: messages from anyone else are recorded (evidence) but do not
         # count towards a complete bag
@@ -104,19 +96,7 @@ class RecorderNode(Node):
             from uav_msgs_py.topics import DROPPED
 
             self.create_subscription(String, DROPPED, self._on_dropped, profile_for(DROPPED))
-        self._record_subs = []
-        # same-process messages (intra-process delivery) wait in a list per topic, appended to
-        # without a Python call, and are recorded in batches after each drain (_take_local)
-        self._local: list[tuple[str, list[bytes]]] = []
-        for topic, type_name in self.topics.items():
-            batch: list[bytes] = []
-            self._local.append((topic, batch))
-            self._record_subs.append(raw_subscription(
-                self, message_class(type_name), topic, lambda data, t=topic: self._on_message(t, data),
-                profile_for(topic, self.scenario.steps), local=batch.append))
-        bus = intra_process.bus()
-        if bus is not None:
-            bus.after_drain(self._take_local)
+        self._subscribe_topics()
         self.closed = False
         # lockstep: tell the clock how far the bag is, so reliable history never overflows
         self.progress_pub = None
@@ -129,6 +109,36 @@ class RecorderNode(Node):
                                               profile_for(RECORDER_PROGRESS, self.scenario.steps))
             self.dt_ns = convert.dt_ns(self.scenario.dt)
         self._count_levels()
+
+    def _open_bag(self, scenario_file: str | Path) -> None:
+        """Start the bag: its writer, one entry per topic, and the scenario file beside the chunks."""
+        typestore = get_typestore(Stores.ROS2_JAZZY)
+        # the files are written by a child process (uav_sim.records.bag_process), on another core
+        self.writer = PipedBagWriter(self.bag, float(self.get_parameter("split_s").value))
+        for topic, type_name in self.topics.items():
+            msgdef, _ = typestore.generate_msgdef(type_name, ros_version=2)
+            self.writer.add_topic(Topic(topic, type_name, msgdef, typestore.hash_rihs01(type_name),
+                                        bag_qos(topic, self.scenario.steps)))
+        self.writer.open_first()  # every mission's stamps start at t = 0; makes the bag directory
+        shutil.copyfile(scenario_file, self.bag / SCENARIO_FILE)
+
+    def _subscribe_topics(self) -> None:
+        """One raw subscription per recorded topic.
+
+        Same-process messages (intra-process delivery) wait in a list per topic, appended to
+        without a Python call, and are recorded in batches after each drain (_take_local).
+        """
+        self._record_subs = []
+        self._local: list[tuple[str, list[bytes]]] = []
+        for topic, type_name in self.topics.items():
+            batch: list[bytes] = []
+            self._local.append((topic, batch))
+            self._record_subs.append(raw_subscription(
+                self, message_class(type_name), topic, lambda data, t=topic: self._on_message(t, data),
+                profile_for(topic, self.scenario.steps), local=batch.append))
+        bus = intra_process.bus()
+        if bus is not None:
+            bus.after_drain(self._take_local)
 
     def _on_message(self, topic: str, data: bytes) -> None:
         """A message from DDS: anyone may have sent it, so its frame_id must name the owner."""

@@ -1,0 +1,348 @@
+"""When a mission node computes and publishes a step, and what it does with its inputs (pure: no ROS).
+
+A ROS node (uav_sim.ros.nodes.mission_node) owns the endpoints and the timers; it hands
+every decoded input to StepRules.accept, the lockstep clock to on_clock, the clock's
+"dropped" notice to drop, and in realtime calls tick from its timer. StepRules calls back
+into the node (the StepHost methods) to compute, publish, rejoin and log.
+
+lockstep: step k is computed once the clock has reached k and the node holds every input's
+message of step k-1 (core.inbox). A neighbour the clock drops is no longer waited for; one
+a respawn brings back is an input again from the step after its rejoin step, at every node.
+
+realtime: step k is due at wall time t0 + k dt and computed from the latest message of each
+input. A late tick runs the missed steps (counted as missed periods); a neighbour silent for
+STALE_STEPS steps is left out until it publishes again.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from collections import defaultdict, deque
+from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager, nullcontext
+from typing import Any, Protocol
+
+from uav_msgs_py.validation import check_step
+from uav_sim.core.inbox import STALE_STEPS, Inbox
+
+__all__ = ["STALE_STEPS", "DelayLine", "Faults", "StepHost", "StepLogLike", "StepRules", "tick_all", "tick_steps"]
+
+Verdict = tuple[int, Any, str | None]  # (step, payload, reason to reject it or None) of a decoded input
+
+
+class StepHost(Protocol):
+    """What the rules call on the node: its algorithms, its outputs and its log."""
+
+    def compute(self, k: int, inputs: dict[str, tuple]) -> None: ...
+    def publish_step(self, k: int) -> None: ...
+    def publish_diagnostics(self, k: int) -> None: ...
+    def rejoin(self, k: int, inputs: dict[str, tuple]) -> None: ...
+    def on_sources_dropped(self, nodes: set[str]) -> None: ...
+    def on_sources_restored(self, nodes: set[str]) -> None: ...
+    def warn(self, text: str) -> None: ...
+
+
+class StepLogLike(Protocol):
+    """Where a message's age at arrival goes (uav_sim.analysis.latency.StepLog)."""
+
+    def mark(self, topic: str, step: int, us_after_due: int) -> None: ...
+
+
+def _kill_self() -> None:
+    os.kill(os.getpid(), signal.SIGKILL)  # the injected fault: no clean-up, like a crash
+
+
+class Faults:
+    """Fault injection of a node (`run --fault`; the worker sets them): SIGKILL before computing
+    step kill_at_step; pause_at = (step, seconds, pause) calls pause(seconds) once, before that step."""
+
+    def __init__(self, kill: Callable[[], None] = _kill_self) -> None:
+        self.kill_at_step: int | None = None
+        self.pause_at: tuple[int, float, Callable[[float], None]] | None = None
+        self.kill = kill
+
+    def check(self, k: int) -> None:
+        """Before step k is computed."""
+        if self.kill_at_step is not None and k >= self.kill_at_step:
+            self.kill()
+        if self.pause_at is not None and k >= self.pause_at[0]:
+            _, seconds, pause = self.pause_at
+            self.pause_at = None
+            pause(seconds)
+
+
+class DelayLine:
+    """`--delay`: no kernel delay queue on this machine, so a node holds each message back
+    `delay_s` and then hands it to `deliver` as if it had just arrived."""
+
+    def __init__(self, delay_s: float, deliver: Callable[[str, Any], None],
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.delay_s, self.deliver, self.clock = delay_s, deliver, clock
+        self.queue: deque[tuple[float, str, Any]] = deque()
+
+    def hold(self, topic: str, msg: Any) -> None:
+        self.queue.append((self.clock() + self.delay_s, topic, msg))
+
+    def release(self) -> None:
+        """Deliver every message held for its delay by now, in arrival order."""
+        now = self.clock()
+        while self.queue and self.queue[0][0] <= now:
+            _, topic, msg = self.queue.popleft()
+            self.deliver(topic, msg)
+
+
+class StepRules:
+    """The step state of one mission node `name` (mode "lockstep" or "realtime") and its rules.
+
+    k is the last step published, clock_k (lockstep) the clock's step; the node is done once
+    it has published step `steps`. dropped_sources maps a neighbour left out to the step it
+    was dropped at; source_events lists (step, node, "dropped" | "restored" | "rejoined").
+    A restarted node has rejoin_state set (its last true state, which host.rejoin reads) and
+    comes back at its step in rejoin_at."""
+
+    def __init__(self, host: StepHost, name: str, *, mode: str, steps: int, dt: float, dt_ns: int,
+                 received_log: StepLogLike, rejoin_at: dict[str, int] | None = None,
+                 delay: DelayLine | None = None) -> None:
+        self.host, self.name, self.mode, self.steps, self.dt, self.dt_ns = host, name, mode, steps, dt, dt_ns
+        self.lockstep = mode == "lockstep"
+        self.k = -1  # last step published
+        self.clock_k = -1
+        self.done = False
+        self.inbox = Inbox()
+        self.received: dict[str, int] = defaultdict(int)
+        self.rejected: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))  # topic -> reason -> n
+        self.received_log = received_log  # realtime: per topic and step, the message's age when heard
+        self.dropped_sources: dict[str, int] = {}
+        self.source_events: list[tuple[int, str, str]] = []
+        self.rejoin_at = rejoin_at if rejoin_at is not None else {}
+        self.rejoin_state: Any = None
+        self._rejoined_sources: set[str] = set()
+        self.faults = Faults()
+        self.delay = delay
+        self.t0_wall: float | None = None  # realtime, from start_realtime
+        self.t0_wall_ns = 0
+        self.t0_mono = 0.0
+        self.publishing_step = 0  # realtime: the step the node is publishing (its outputs' latency log)
+        self.catch_up_steps = 0  # realtime: missed periods (late steps run in a catch-up)
+        self.spare_ticks = 0  # realtime: ticks with no step due
+        self.step_wall: list[float] = []  # realtime: monotonic time of each period (jitter statistics)
+
+    def add_input(self, topic: str, owner: str) -> None:
+        """An input topic that node `owner` publishes."""
+        self.inbox.add(topic, owner)
+
+    # --- inputs ---------------------------------------------------------------------------
+    def newest_possible_step(self, now_ns: int | None = None) -> int:
+        """The latest step a neighbour can have published: lockstep, one past our clock; realtime,
+        the wall-clock step (at now_ns, default now) plus two (timer jitter, clocks of other hosts)."""
+        if self.lockstep:
+            if self.rejoin_state is not None:  # restarted: the clock holds everyone at our rejoin step
+                return max(self.clock_k + 1, self.rejoin_at[self.name])
+            return self.clock_k + 1
+        if self.t0_wall is None:
+            return 2
+        return ((time.time_ns() if now_ns is None else now_ns) - self.t0_wall_ns) // self.dt_ns + 2
+
+    def us_after_due(self, step: int, now_ns: int | None = None) -> int:
+        """realtime: microseconds from the wall time step was due (t0 + k dt) to now_ns (default now)."""
+        return ((time.time_ns() if now_ns is None else now_ns) - self.t0_wall_ns - step * self.dt_ns) // 1000
+
+    def accept(self, topic: str, verdict: Verdict, now_ns: int) -> None:
+        """An input decoded (step, payload, reason or None) and heard at now_ns: checked, counted, kept.
+        A message rejected here never reaches the algorithms; lockstep then steps as far as it can."""
+        step, payload, reason = verdict
+        if reason is None:
+            reason = check_step(step, self.newest_possible_step(now_ns))
+        if reason is not None:
+            self.rejected[topic][reason] += 1
+            return
+        self.received[topic] += 1
+        if self.t0_wall is not None:  # realtime: how old the value is when it arrives
+            self.received_log.mark(topic, step, self.us_after_due(step, now_ns))
+        if self.lockstep:
+            self.inbox.put(topic, step, payload)
+            self.advance()
+            return
+        self.inbox.put_latest(topic, step, payload)
+        owner = self.inbox.owner[topic]
+        if owner in self.dropped_sources and step >= self.k - STALE_STEPS:  # it is back: in the sums again
+            self.inbox.look_again()
+            del self.dropped_sources[owner]
+            self.source_events.append((step, owner, "restored"))
+            self.host.warn(f"{owner} publishes again: back in the consensus")
+            self.host.on_sources_restored({owner})
+
+    # --- drop, restore, rejoin ------------------------------------------------------------
+    def drop(self, k: int, nodes: set[str]) -> None:
+        """lockstep: the clock gave up on these nodes at step k: stop waiting for their messages, leave them out."""
+        new = {n for n in nodes if n not in self.dropped_sources and n != self.name}
+        mine = {n for n in new if n in self.inbox.owner.values()}
+        for n in new:
+            self.dropped_sources[n] = k
+            if n in mine:
+                self.source_events.append((k, n, "dropped"))
+        if not mine:
+            return
+        self.inbox.park(mine)
+        self.host.warn(f"dropped {', '.join(sorted(mine))} at step {k} (the clock timed out on it)")
+        self.host.on_sources_dropped(mine)
+        self.advance()
+
+    def restore_rejoined(self, k: int) -> None:
+        """lockstep: from the step after its rejoin step, a respawned neighbour's messages are
+        inputs again (every node switches at the same step, so the run stays deterministic)."""
+        back = {n for n, step in self.rejoin_at.items()
+                if n in self.dropped_sources and k > step and n not in self._rejoined_sources}
+        if not back:
+            return
+        self._rejoined_sources |= back  # once: a node that fails again stays out
+        self.inbox.unpark(back, k)
+        for n in sorted(back):
+            del self.dropped_sources[n]
+            self.source_events.append((k, n, "restored"))
+        self.host.warn(f"{', '.join(sorted(back))} rejoined: back in the consensus from step {k}")
+        self.host.on_sources_restored(back)
+
+    def drop_stale(self, k: int) -> None:
+        """realtime: before step k, leave out the neighbours whose newest message is STALE_STEPS old."""
+        stale = self.inbox.stale(k, self.dropped_sources)
+        if stale:
+            for owner in sorted(stale):
+                self.dropped_sources[owner] = k
+                self.source_events.append((k, owner, "dropped"))
+            self.host.warn(f"nothing from {', '.join(sorted(stale))} for {STALE_STEPS} steps: "
+                           f"left out from step {k} until it publishes again")
+            self.host.on_sources_dropped(stale)
+
+    def rejoin_now(self, k: int, inputs: dict[str, tuple]) -> None:
+        """A restarted node takes its step-k state from its neighbours' inputs and publishes step k."""
+        self.host.rejoin(k, inputs)
+        self.rejoin_state = None
+        self.inbox.drop_before(k)
+        self.publishing_step = k
+        self.host.publish_step(k)
+        self.host.publish_diagnostics(k)
+        self.k = k
+        self.source_events.append((k, self.name, "rejoined"))
+        self.host.warn(f"restarted: rejoined the mission at step {k} from its neighbours' state")
+
+    # --- lockstep -------------------------------------------------------------------------
+    def on_clock(self, t_ns: int) -> None:
+        """lockstep: the clock's time; step as far as it and the inbox allow."""
+        self.clock_k = max(self.clock_k, t_ns // self.dt_ns)
+        self.advance()
+
+    def advance(self) -> None:
+        """lockstep: publish every step that the clock and the inbox allow."""
+        host, inbox = self.host, self.inbox
+        while not self.done and self.k < self.clock_k:
+            k = self.k + 1
+            if self.rejoin_state is not None:  # restarted: come back at the scheduled step
+                k = self.rejoin_at[self.name]
+                inputs = inbox.inputs_of(k - 1) if self.clock_k >= k else None
+                if inputs is None:
+                    return
+                self.rejoin_now(k, inputs)
+                continue
+            self.faults.check(k)
+            self.restore_rejoined(k)
+            if k == 0:
+                host.publish_step(0)
+            else:
+                inputs = inbox.inputs_of(k - 1)
+                if inputs is None:
+                    return
+                host.compute(k, inputs)
+                inbox.drop_before(k)
+                host.publish_step(k)
+            host.publish_diagnostics(k)
+            self.k = k
+            self.done = self.k >= self.steps
+
+    # --- realtime -------------------------------------------------------------------------
+    def start_realtime(self, t0_wall: float) -> None:
+        """Step 0 at wall time t0_wall (time.time()), published now; tick() then keeps step k
+        at t0 + k dt. A restarted node publishes no step 0: its tick rejoins when it can."""
+        self.t0_wall = t0_wall
+        self.t0_wall_ns = int(t0_wall * 1e9)
+        self.t0_mono = time.monotonic() - (time.time() - t0_wall)
+        self.catch_up_steps = 0
+        self.spare_ticks = 0
+        if self.rejoin_state is not None:
+            return
+        self.host.publish_step(0)
+        self.host.publish_diagnostics(0)
+        self.k = 0
+        self.step_wall.append(time.monotonic())
+
+    def due_step(self) -> int:
+        """realtime: the step the wall clock has reached (t0 + k dt <= now)."""
+        return min(self.steps, int((time.monotonic() - self.t0_mono) / self.dt + 1e-6))
+
+    def tick(self, target: int | None = None, due: int | None = None) -> None:
+        """Step to `target` (default: the step the wall clock has reached). `due` is the step
+        the process's tick read for all its nodes (default: target); the steps before it are
+        late, run in a catch-up (counted as missed periods), so every node keeps mission
+        time = wall time and no node drifts behind its neighbours (tick_all runs a catch-up
+        one step at a time for every node). A tick with no step due yet (an executor firing
+        a timer early) does nothing: step k is never published before t0 + k dt."""
+        if self.done:
+            return
+        if self.delay is not None and self.delay.queue:
+            self.delay.release()
+        target = self.due_step() if target is None else min(self.steps, target)
+        due = target if due is None else min(self.steps, due)
+        if self.rejoin_state is not None:
+            # restarted: at the due step, once the scheduled step has come and every input has been heard
+            if target < due or target < self.rejoin_at[self.name] or not self.inbox.heard_all():
+                return
+            self.rejoin_now(target, dict(self.inbox.latest))
+            self.step_wall.append(time.monotonic())
+            return
+        if target <= self.k:
+            if target == due:
+                self.spare_ticks += 1
+            return
+        self.catch_up_steps += max(0, min(target, due - 1) - self.k)
+        self._run_to(target)
+        if self.k >= due:  # one period a tick, however many steps it ran (jitter statistics)
+            self.step_wall.append(time.monotonic())
+        if self.k >= self.steps:
+            self.done = True
+
+    def _run_to(self, target: int) -> None:
+        """realtime: compute and publish the steps after k up to target, on the latest inputs."""
+        host, inbox = self.host, self.inbox
+        while self.k < target:
+            k = self.k + 1
+            self.faults.check(k)
+            self.drop_stale(k)
+            host.compute(k, inbox.realtime_inputs(k))
+            self.publishing_step = k
+            host.publish_step(k)
+            host.publish_diagnostics(k)
+            self.k = k
+
+
+def tick_steps(rules: Sequence[StepRules], due: int) -> range:
+    """The steps one process tick at wall-clock step `due` runs: from the step after the least
+    advanced node that is still stepping (not done, not waiting to rejoin), through due."""
+    first = min((r.k for r in rules if not r.done and r.rejoin_state is None), default=due) + 1
+    return range(min(first, due), due + 1)
+
+
+def tick_all(rules: Sequence[StepRules], due: int,
+             hold: Callable[[], AbstractContextManager[Any]] = nullcontext) -> None:
+    """One realtime timer tick of a process's nodes, the wall clock at step `due` (read once
+    for the whole tick: a node late in the tick steps with the others).
+
+    A late tick runs the missed steps one at a time, every node each step, so step s uses
+    the neighbours' step s-1 values as a tick on time does (not each node all of its missed
+    steps on values frozen at the tick's start). Each node's step runs inside hold() (the
+    ROS node's intra-process hand-over of its messages once its step is done)."""
+    for step in tick_steps(rules, due):
+        for r in rules:
+            with hold():
+                r.tick(step, due)
