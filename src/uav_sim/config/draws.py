@@ -47,13 +47,10 @@ import numpy as np
 from uav_consensus.maxdist import global_zeta
 from uav_reference_ctrl.accel_model import extreme_points
 from uav_reference_ctrl.trajectory import AccelSegment, ReferenceTrajectory
-from uav_sim.config.generate import formation as base_formation
-from uav_sim.config.generate import graph as base_graph
+from uav_sim.config.draw_layout import GRAPHS, SHAPES, draw_formation, draw_graph
 from uav_sim.config.scenario import parse_scenario
-from uav_sim.core.vehicle import VehicleParams, limits_at
+from uav_sim.config.vehicle_params import VehicleParams, limits_at
 
-SHAPES = ("line", "circle", "grid", "cloud", "cube", "sphere")
-GRAPHS = ("tree", "ring", "near", "random")
 PRESETS = ("drones2024", "petit2016")
 ROTATION_AXES = ("roll", "pitch", "yaw")
 DT = 0.01
@@ -65,93 +62,6 @@ DEMAND = (0.5, 5.0)
 MAX_PITCH = 1.35  # rad: keep the reference's pitch away from the Euler singularity at pi/2
 MAX_ANGLE = math.pi  # rad, largest excursion of any Euler angle
 _DEMAND_RTOL = 1e-4  # the scale search stops when D is this close (relative) to the request
-
-
-def _cube(n: int, spacing: float) -> np.ndarray:
-    """3-D grid of ceil(n^(1/3)) per side, filled layer by layer, centred."""
-    side = max(1, math.ceil(round(n ** (1 / 3), 9)))
-    idx = np.arange(n)
-    pts = np.column_stack([idx // (side * side), (idx // side) % side, idx % side]) * spacing
-    return pts - pts.mean(axis=0)
-
-
-def _cloud(n: int, spacing: float, rng: np.random.Generator) -> np.ndarray:
-    """Uniform points in a box (flattened by a random factor), every pair >= 0.8 x spacing apart."""
-    floor = 0.8 * spacing
-    flat = rng.uniform(0.3, 1.0)
-    side = 1.6 * spacing * (n / flat) ** (1 / 3)
-    while True:
-        extent = np.array([side, side, side * flat])
-        pts: list[np.ndarray] = []
-        for _ in range(200 * n):
-            p = rng.uniform(-extent / 2, extent / 2)
-            if all(np.linalg.norm(p - q) >= floor for q in pts):
-                pts.append(p)
-                if len(pts) == n:
-                    arr = np.array(pts)
-                    return arr - arr.mean(axis=0)
-        side *= 1.2  # too crowded: a larger box
-
-
-def draw_formation(shape: str, n: int, spacing: float, rng: np.random.Generator) -> np.ndarray:
-    """(n, 3) offsets of one of SHAPES, centred; no pair closer than MIN_SPACING for spacing >= 0.8 m."""
-    if shape == "cloud":
-        return _cloud(n, spacing, rng)
-    if shape == "cube":
-        return _cube(n, spacing)
-    if shape in ("line", "circle", "grid", "sphere"):
-        return base_formation(n, shape, spacing)
-    raise ValueError(f"unknown shape {shape!r} (expected one of {', '.join(SHAPES)})")
-
-
-def _components(n: int, edges: set[tuple[int, int]]) -> np.ndarray:
-    """Connected-component label of every UAV."""
-    label = np.arange(n)
-
-    def find(i: int) -> int:
-        while label[i] != i:
-            label[i] = label[label[i]]
-            i = int(label[i])
-        return i
-
-    for i, j in edges:
-        label[find(i)] = find(j)
-    return np.array([find(i) for i in range(n)])
-
-
-def _near_graph(pts: np.ndarray, k: int) -> list[tuple[int, int]]:
-    """Each UAV linked to its k nearest, then the components joined by their shortest links."""
-    n = len(pts)
-    d = np.linalg.norm(pts[:, None] - pts[None], axis=2)
-    np.fill_diagonal(d, np.inf)
-    edges = {tuple(sorted((i, int(j)))) for i in range(n) for j in np.argsort(d[i], kind="stable")[:k]}
-    while True:
-        comp = _components(n, edges)
-        if len(set(comp.tolist())) == 1:
-            return sorted(edges)
-        cross = np.where(comp[:, None] != comp[None], d, np.inf)
-        i, j = np.unravel_index(int(np.argmin(cross)), cross.shape)
-        edges.add((min(int(i), int(j)), max(int(i), int(j))))
-
-
-def draw_graph(pts: np.ndarray, kind: str, spacing: float, rng: np.random.Generator
-               ) -> tuple[list[tuple[int, int]], list[int], dict[str, Any]]:
-    """(edges, leader UAVs, details), 0-based; connected, with 1-3 leader links."""
-    n = len(pts)
-    details: dict[str, Any] = {}
-    if kind == "near":
-        k = int(rng.integers(1, 4))
-        details["k"] = k
-        edges, leader = _near_graph(pts, min(k, n - 1)), [int(rng.integers(n))]
-    elif kind in ("tree", "ring", "random"):
-        edges, leader = base_graph(pts, kind, spacing, rng)
-        edges = [(min(a, b), max(a, b)) for a, b in edges]
-    else:
-        raise ValueError(f"unknown graph {kind!r} (expected one of {', '.join(GRAPHS)})")
-    links = min(int(rng.integers(1, 4)), n)
-    others = [i for i in range(n) if i not in leader]
-    leader = sorted(leader + [int(i) for i in rng.choice(others, size=links - len(leader), replace=False)])
-    return sorted(set(edges)), leader, details
 
 
 @functools.cache
@@ -343,16 +253,7 @@ def draw_scenario(rng: np.random.Generator, sizes: tuple[int, int] = (4, 24),
     settle = float(rng.uniform(SETTLE_S, SETTLE_S + 2.0))
     window = int(math.floor((duration - settle) / DT))
     motion = _draw_motion(rng, vertices, authority(vehicle), window)
-    plan = _plan(motion)
-    scale = _solve_scale(plan, form, vehicle, target)
-    # a small formation asked for much turns far: shorter, sharper rotations turn less for the same D
-    while not _angles_ok(plan, scale, duration) and motion["tr"] > 30:
-        motion["tr"] = max(30, int(round(0.8 * motion["tr"])))
-        plan = _plan(motion)
-        scale = _solve_scale(plan, form, vehicle, target)
-
-    accel = [[round(k0 * DT, 2), round(k1 * DT, 2), [round(float(x), 6) for x in scale * acc]]
-             for k0, k1, acc in plan]
+    accel = _fit_accel(motion, form, vehicle, target, duration)
     doc = {
         "name": name or f"drawn-{shape}{n}-{kind}",
         "vehicle": preset,
@@ -362,13 +263,38 @@ def draw_scenario(rng: np.random.Generator, sizes: tuple[int, int] = (4, 24),
         "graph": {"edges": [[a + 1, b + 1] for a, b in edges], "leader": [i + 1 for i in leader]},
         "reference": {"start": [0, 0, 0, 0, 0, 0], "accel": accel},
     }
+    meta = {
+        "seed": seed, "shape": shape, "graph": kind, "n": n, "preset": preset, "spacing": spacing,
+        "leaders": len(leader), **graph_info, **_motion_meta(accel, motion, form, vehicle, target, duration),
+    }
+    return doc, meta
+
+
+def _fit_accel(motion: dict[str, Any], form: np.ndarray, vehicle: VehicleParams, target: float,
+               duration: float) -> list[list[Any]]:
+    """The reference's acceleration segments [t_from, t_to, [6 values]], scaled to the demand ratio `target`.
+
+    A small formation asked for much turns far: shorter, sharper rotations turn less for the same
+    demand, so the rotation time `motion["tr"]` shrinks (in place) until the angles are within bounds.
+    """
+    plan = _plan(motion)
+    scale = _solve_scale(plan, form, vehicle, target)
+    while not _angles_ok(plan, scale, duration) and motion["tr"] > 30:
+        motion["tr"] = max(30, int(round(0.8 * motion["tr"])))
+        plan = _plan(motion)
+        scale = _solve_scale(plan, form, vehicle, target)
+    return [[round(k0 * DT, 2), round(k1 * DT, 2), [round(float(x), 6) for x in scale * acc]]
+            for k0, k1, acc in plan]
+
+
+def _motion_meta(accel: list[list[Any]], motion: dict[str, Any], form: np.ndarray, vehicle: VehicleParams,
+                 target: float, duration: float) -> dict[str, Any]:
+    """The draw's metadata about the reference motion: demand asked and achieved, axes, angles, end."""
     ref = ReferenceTrajectory(np.zeros(6), [AccelSegment(a, b, np.array(v)) for a, b, v in accel])
     ratios = demand_ratios(ref, form, vehicle, duration)
     t = np.arange(int(round(duration / DT)) + 1) * DT
     xi, dxi, _ = ref.sample(t)
-    meta = {
-        "seed": seed, "shape": shape, "graph": kind, "n": n, "preset": preset, "spacing": spacing,
-        "leaders": len(leader), **graph_info,
+    return {
         "demand": round(target, 4), "demand_achieved": round(float(ratios.max()), 4),
         "demand_xyz": [round(float(x), 4) for x in ratios], "demand_axis": "xyz"[int(np.argmax(ratios))],
         "axes": "+".join(ROTATION_AXES[a] for a in motion["axes"]), "rotate_back": motion["back"],
@@ -378,7 +304,6 @@ def draw_scenario(rng: np.random.Generator, sizes: tuple[int, int] = (4, 24),
         "motion_end_s": round(max(r[1] for r in accel), 2), "duration": duration,
         "final_speed": float(np.abs(dxi[-1]).max()),
     }
-    return doc, meta
 
 
 def draw_scenarios(seed: int, count: int, sizes: tuple[int, int] = (4, 24),

@@ -54,9 +54,6 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
     lost: 0-based UAVs that dropped out of the mission (a fault): their topics may end
     early (the missing steps stay NaN) and do not make the bag incomplete.
     """
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-
     bag = Path(bag)
     if not (bag / "metadata.yaml").is_file():
         raise BagError(f"{bag}: not a bag directory (no metadata.yaml)")
@@ -65,30 +62,72 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
     except ConfigError as exc:
         raise BagError(f"{bag}: cannot use the bag's scenario: {exc}") from None
     n, K = scenario.n, scenario.steps
-    dt_ns = int(round(scenario.dt * 1e9))
-    state = np.full((K + 1, n, 12), np.nan)
-    r_d = np.full((K + 1, n, 3), np.nan)
-    xi = np.full((K + 1, n, 6), np.nan)
-    zeta = np.full((K + 1, n, 6), np.nan)
-    lead = {name: np.full((K + 1, 6), np.nan) for name in ("xi_r", "xi_c", "dxi_c", "ddxi_c", "c_a")}
-    qp_status = np.zeros(K + 1, dtype=np.int64)
-    where = {}
+    steps = _StepArrays.empty(n, K)
+    where = _topic_index(n)
+    counts, skipped, bad_values = _read_messages(bag, where, steps, int(round(scenario.dt * 1e9)), K)
+    nonfinite = _only_nonfinite(bad_values, where, steps)
+    missing = [t for t in where if counts.get(t, 0) + len(nonfinite.get(t, ())) < K + 1 and where[t][1] not in lost]
+    if missing:
+        have = counts.get(missing[0], 0) + len(nonfinite.get(missing[0], ()))
+        raise BagError(f"{bag}: incomplete bag: {missing[0]} has {have} of {K + 1} steps"
+                       + (f" (and {len(missing) - 1} more topics short)" if len(missing) > 1 else ""))
+    t = np.arange(K + 1) * scenario.dt
+    lead = steps.lead
+    return BagRecord(scenario, t, steps.state, steps.r_d, steps.xi, steps.zeta, lead["xi_r"], lead["xi_c"],
+                     lead["dxi_c"], lead["ddxi_c"], lead["c_a"], steps.qp_status, counts, skipped, nonfinite)
+
+
+@dataclass
+class _StepArrays:
+    """The arrays read_bag fills, NaN until a message of that step comes."""
+
+    state: np.ndarray  # (K+1, n, 12)
+    r_d: np.ndarray  # (K+1, n, 3)
+    xi: np.ndarray  # (K+1, n, 6)
+    zeta: np.ndarray  # (K+1, n, 6)
+    lead: dict[str, np.ndarray]  # xi_r, xi_c, dxi_c, ddxi_c, c_a: (K+1, 6) each
+    qp_status: np.ndarray  # (K+1,)
+
+    @classmethod
+    def empty(cls, n: int, K: int) -> _StepArrays:
+        return cls(np.full((K + 1, n, 12), np.nan), np.full((K + 1, n, 3), np.nan), np.full((K + 1, n, 6), np.nan),
+                   np.full((K + 1, n, 6), np.nan),
+                   {name: np.full((K + 1, 6), np.nan) for name in ("xi_r", "xi_c", "dxi_c", "ddxi_c", "c_a")},
+                   np.zeros(K + 1, dtype=np.int64))
+
+    def of(self, kind: str) -> np.ndarray:
+        """The array a topic kind fills (a leader topic: its first value)."""
+        return {"state": self.state, "desired": self.r_d, "consensus": self.xi, "maxdist": self.zeta,
+                "leader_desired": self.lead["xi_r"], "leader_reference": self.lead["xi_c"],
+                "leader_correction": self.lead["c_a"]}[kind]
+
+
+def _topic_index(n: int) -> dict[str, tuple[str, int | None]]:
+    """topic -> (kind, UAV index or None for the leader's) of every topic read_bag reads."""
+    where: dict[str, tuple[str, int | None]] = {}
     for i in range(n):
         for kind in ("state", "desired", "consensus", "maxdist"):
             where[uav_topic(i, kind)] = (kind, i)
     where.update({LEADER_DESIRED: ("leader_desired", None), LEADER_REFERENCE: ("leader_reference", None),
                   LEADER_CORRECTION: ("leader_correction", None)})
+    return where
+
+
+def _read_messages(bag: Path, where: dict[str, tuple[str, int | None]], steps: _StepArrays, dt_ns: int,
+                   K: int) -> tuple[dict[str, int], dict[str, int], dict[str, set[int]]]:
+    """Fill `steps` from the bag: (accepted per topic, skipped per topic, steps of the owner's non-finite values)."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+    from rosbags.serde import SerdeError
+    from rosbags.typesys import Stores, get_typestore
+
+    from uav_msgs_py.fields import correction_arrays, odometry_to_state, point_array
+    from uav_msgs_py.topics import expected_sender
+
     counts: dict[str, int] = {}
     skipped: dict[str, int] = {}
     bad_values: dict[str, set[int]] = {t: set() for t in where}  # steps of non-finite messages by the owner
-    from rosbags.highlevel import AnyReaderError
-    from rosbags.serde import SerdeError
-
-    from uav_msgs_py.convert import correction_arrays, odometry_to_state, point_array
-    from uav_msgs_py.topics import expected_sender
-
     owner = {t: expected_sender(t) for t in where}
-
+    state, r_d, xi, zeta, lead, qp_status = steps.state, steps.r_d, steps.xi, steps.zeta, steps.lead, steps.qp_status
     try:
         with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
             conns = [c for c in reader.connections if c.topic in where]
@@ -128,25 +167,24 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
     except Exception as exc:  # rosbags raises several types for damaged files
         reason = " ".join(str(exc).split())  # the readers' messages can span lines: one line here
         raise BagError(f"{bag}: cannot read the bag ({type(exc).__name__}: {reason})") from None
-    # a step the owner sent only non-finite values for is there, as NaN (a run that blew up
-    # is unhealthy, not an incomplete bag); one with a finite value too was someone else's
-    array_of = {"state": state, "desired": r_d, "consensus": xi, "maxdist": zeta, "leader_desired": lead["xi_r"],
-                "leader_reference": lead["xi_c"], "leader_correction": lead["c_a"]}
+    return counts, skipped, bad_values
+
+
+def _only_nonfinite(bad_values: dict[str, set[int]], where: dict[str, tuple[str, int | None]],
+                    steps: _StepArrays) -> dict[str, list[int]]:
+    """topic -> the steps its owner sent only non-finite values for.
+
+    Such a step is there, as NaN (a run that blew up is unhealthy, not an incomplete bag); one
+    with a finite value too was someone else's.
+    """
     nonfinite = {}
-    for t, steps in bad_values.items():
+    for t, ks in bad_values.items():
         kind, i = where[t]
-        values = array_of[kind] if i is None else array_of[kind][:, i]
-        only_bad = sorted(k for k in steps if np.isnan(values[k]).all())  # no finite value came for it
+        values = steps.of(kind) if i is None else steps.of(kind)[:, i]
+        only_bad = sorted(k for k in ks if np.isnan(values[k]).all())  # no finite value came for it
         if only_bad:
             nonfinite[t] = only_bad
-    missing = [t for t in where if counts.get(t, 0) + len(nonfinite.get(t, ())) < K + 1 and where[t][1] not in lost]
-    if missing:
-        have = counts.get(missing[0], 0) + len(nonfinite.get(missing[0], ()))
-        raise BagError(f"{bag}: incomplete bag: {missing[0]} has {have} of {K + 1} steps"
-                       + (f" (and {len(missing) - 1} more topics short)" if len(missing) > 1 else ""))
-    t = np.arange(K + 1) * scenario.dt
-    return BagRecord(scenario, t, state, r_d, xi, zeta, lead["xi_r"], lead["xi_c"], lead["dxi_c"],
-                     lead["ddxi_c"], lead["c_a"], qp_status, counts, skipped, nonfinite)
+    return nonfinite
 
 
 def _finite(msg) -> bool:
@@ -161,24 +199,6 @@ def _finite(msg) -> bool:
     return bool(np.isfinite([pt.x, pt.y, pt.z]).all())
 
 
-def score_bag(bag: str | Path, lost: set[int] = frozenset()) -> dict:
-    """The metrics of uav_sim.analysis.metrics for a recorded mission (over the UAVs not `lost`), and
-    its health (bag_health) under "health"."""
-    from uav_sim.analysis.metrics import score_scenario
-
-    r = read_bag(bag, lost)
-    if not lost:
-        out = score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
-    else:
-        s, keep = survivors(r.scenario, lost)
-        out = score_scenario(s, r.t, r.pos[:, keep], r.r_d[:, keep], r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
-    # every UAV's own error at the end (NaN for one that did not fly to the end): how a
-    # respawned UAV came back, which the formation metrics above leave out
-    out["final_task_error_per_uav_m"] = np.linalg.norm(r.pos[-1] - r.r_d[-1], axis=1).tolist()
-    out["health"] = bag_health(r, lost)
-    return out
-
-
 def bag_health(r: BagRecord, lost: set[int] = frozenset()) -> Health:
     """uav_sim.core.health.assess of a recorded mission, over the UAVs not `lost` (a lost UAV's
     missing steps are NaN, not a failure); the estimates must agree among those still linked
@@ -188,16 +208,3 @@ def bag_health(r: BagRecord, lost: set[int] = frozenset()) -> Health:
     linked = connected_to_leader(s.graph.adjacency, s.graph.leader_links, keep)
     return assess(s, r.state[:, keep], r.r_d[:, keep], r.xi[:, keep], (r.xi_c, r.dxi_c, r.ddxi_c), r.qp_status,
                   spread_of=[keep.index(i) for i in linked])
-
-
-def survivors(s: Scenario, lost: set[int]) -> tuple[Scenario, list[int]]:
-    """The scenario as the UAVs that flew to the end see it (formation, scoring pairs)."""
-    from dataclasses import replace
-
-    keep = [i for i in range(s.n) if i not in lost]
-    new_index = {old: new for new, old in enumerate(keep)}
-    sc = s.scoring
-    pairs = None
-    if sc.adjacent_pairs:
-        pairs = tuple((new_index[a], new_index[b]) for a, b in sc.adjacent_pairs if a in new_index and b in new_index)
-    return replace(s, formation=s.formation[keep], scoring=replace(sc, adjacent_pairs=pairs or None)), keep
