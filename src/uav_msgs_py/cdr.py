@@ -10,7 +10,7 @@ any ROS 2 tool and the bag readers see ordinary messages.
 
 Decoders accept both byte orders and raise CdrError on anything malformed or truncated;
 the node adapters count that as a rejected message. Mapping of the values (Euler angles
-in the quaternion, labels of the vectors) is the one of uav_msgs_py.convert.
+in the quaternion, labels of the vectors) is the one of uav_msgs_py.units and .convert.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import struct
 
 import numpy as np
 
-from uav_msgs_py.convert import NS, euler_to_quaternion, quaternion_to_euler
+from uav_msgs_py.units import NS, euler_to_quaternion, quaternion_to_euler
 
 ENCAPSULATION_LE = b"\x00\x01\x00\x00"  # CDR_LE, options 0
 _ORIGIN = 4  # alignment is relative to the end of the encapsulation header

@@ -1,15 +1,13 @@
-"""numpy <-> message conversion for every project topic (fills pre-allocated messages).
+"""numpy -> rclpy message objects for every project topic (fills pre-allocated messages).
 
-Stamps are integer nanoseconds k * dt_ns, so the step index of a message is exact.
+The one module of uav_msgs_py that imports the ROS message packages: only the ROS nodes
+(and the tests that compare with rclpy) import it. The ROS-free parts live beside it and
+are re-exported here so a node needs one import: the stamp and quaternion conventions in
+uav_msgs_py.units, the readers of any binding's message objects in uav_msgs_py.fields.
 header.frame_id carries the sender's name (DESIGN.md section 3).
-nav_msgs/Odometry carries the world-frame velocity in twist.linear and the Euler-angle
-rates [phi', theta', psi'] in twist.angular; the attitude is the ZYX quaternion.
 """
 
 from __future__ import annotations
-
-import math
-from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
@@ -17,44 +15,22 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from uav_msgs_py.fields import all_finite, correction_arrays, odometry_to_state, point_array, vector_arrays
 from uav_msgs_py.topics import CORRECTION_NAMES, XI_NAMES, ZETA_NAMES
+from uav_msgs_py.units import NS, dt_ns, euler_to_quaternion, quaternion_to_euler, set_stamp, stamp_ns
 
-NS = 1_000_000_000
-
-
-def dt_ns(dt: float) -> int:
-    """Period in integer nanoseconds (a dt that is not a whole number of ns is rounded)."""
-    return int(round(dt * NS))
-
-
-def set_stamp(stamp: Any, t_ns: int) -> None:  # builtin_interfaces/Time, any binding
-    stamp.sec, stamp.nanosec = divmod(int(t_ns), NS)
-
-
-def stamp_ns(stamp: Any) -> int:
-    return stamp.sec * NS + stamp.nanosec
-
-
-def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of R = Rz(psi) Ry(theta) Rx(phi)."""
-    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
-    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
-    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
-    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
-
-
-def quaternion_to_euler(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
-    """Inverse of euler_to_quaternion (phi, theta, psi)."""
-    phi = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    theta = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    psi = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return phi, theta, psi
+__all__ = [  # the re-exported ROS-free helpers, then this module's own
+    "NS", "all_finite", "correction_arrays", "dt_ns", "euler_to_quaternion", "odometry_to_state", "point_array",
+    "quaternion_to_euler", "set_stamp", "stamp_ns", "vector_arrays",
+    "clock_msg", "fill_correction", "fill_odometry", "fill_point", "fill_vector", "new_consensus", "new_correction",
+    "new_maxdist", "new_odometry", "new_point", "new_vector",
+]
 
 
 # --- nav_msgs/Odometry: the true 12-state -------------------------------------------------
 
 def new_odometry(sender: str) -> Odometry:
+    """An Odometry to refill every step (frame ids set once)."""
     msg = Odometry()
     msg.header.frame_id = sender
     msg.child_frame_id = sender
@@ -62,6 +38,7 @@ def new_odometry(sender: str) -> Odometry:
 
 
 def fill_odometry(msg: Odometry, t_ns: int, state: np.ndarray) -> Odometry:
+    """Write the 12-state (attitude as the ZYX quaternion) and the stamp into msg."""
     set_stamp(msg.header.stamp, t_ns)
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
     p.x, p.y, p.z = float(state[0]), float(state[1]), float(state[2])
@@ -72,16 +49,10 @@ def fill_odometry(msg: Odometry, t_ns: int, state: np.ndarray) -> Odometry:
     return msg
 
 
-def odometry_to_state(msg: Odometry) -> np.ndarray:
-    p, q = msg.pose.pose.position, msg.pose.pose.orientation
-    v, w = msg.twist.twist.linear, msg.twist.twist.angular
-    phi, theta, psi = quaternion_to_euler(q.x, q.y, q.z, q.w)
-    return np.array([p.x, p.y, p.z, v.x, v.y, v.z, phi, theta, psi, w.x, w.y, w.z])
-
-
 # --- sensor_msgs/JointState as a stamped, labelled vector ----------------------------------
 
 def new_vector(sender: str, names: tuple[str, ...]) -> JointState:
+    """A JointState labelled with names, to refill every step."""
     msg = JointState()
     msg.header.frame_id = sender
     msg.name = list(names)
@@ -98,20 +69,18 @@ def fill_vector(msg: JointState, t_ns: int, value: np.ndarray, rate: np.ndarray 
     return msg
 
 
-def vector_arrays(msg: JointState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    return (np.array(msg.position, dtype=float), np.array(msg.velocity, dtype=float),
-            np.array(msg.effort, dtype=float))
-
-
 def new_consensus(sender: str) -> JointState:
+    """The /uav_<i>/consensus vector (xi_i and its derivatives)."""
     return new_vector(sender, XI_NAMES)
 
 
 def new_maxdist(sender: str) -> JointState:
+    """The /uav_<i>/maxdist vector (zeta_i)."""
     return new_vector(sender, ZETA_NAMES)
 
 
 def new_correction(sender: str) -> JointState:
+    """The /leader/correction vector (c_a, u_r, QP status)."""
     return new_vector(sender, CORRECTION_NAMES)
 
 
@@ -120,35 +89,24 @@ def fill_correction(msg: JointState, t_ns: int, c_a: np.ndarray, u_r: np.ndarray
     return fill_vector(msg, t_ns, np.append(c_a, float(status)), np.append(u_r, 0.0))
 
 
-def correction_arrays(msg: JointState) -> tuple[np.ndarray, np.ndarray, int]:
-    pos, vel, _ = vector_arrays(msg)
-    return pos[:6], vel[:6], int(round(pos[6]))
-
-
 # --- geometry_msgs/PointStamped, rosgraph_msgs/Clock --------------------------------------
 
 def new_point(sender: str) -> PointStamped:
+    """A PointStamped to refill every step."""
     msg = PointStamped()
     msg.header.frame_id = sender
     return msg
 
 
 def fill_point(msg: PointStamped, t_ns: int, p: np.ndarray) -> PointStamped:
+    """Write the point and the stamp into msg."""
     set_stamp(msg.header.stamp, t_ns)
     msg.point.x, msg.point.y, msg.point.z = float(p[0]), float(p[1]), float(p[2])
     return msg
 
 
-def point_array(msg: PointStamped) -> np.ndarray:
-    return np.array([msg.point.x, msg.point.y, msg.point.z])
-
-
 def clock_msg(t_ns: int) -> Clock:
+    """A /clock message at t_ns."""
     msg = Clock()
     set_stamp(msg.clock, t_ns)
     return msg
-
-
-def all_finite(*arrays: np.ndarray) -> bool:
-    """True when every value is finite (messages with NaN or inf are rejected and counted)."""
-    return all(bool(np.isfinite(a).all()) for a in arrays)

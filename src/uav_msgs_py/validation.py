@@ -5,7 +5,7 @@ sizes), carries a non-finite value, exceeds a physical bound (BOUNDS), comes fro
 sender other than the topic's owner (header.frame_id), or is stamped with a step the
 mission cannot have reached yet. What this does not do: authenticate. Anyone on the
 DDS domain can publish a well-formed, plausible message under a UAV's name; only
-DDS-Security (SROS2, in the docker image) stops that. See the README's security notes.
+DDS-Security (SROS2, in the docker image) stops that. See docs/security.md.
 """
 
 from __future__ import annotations
