@@ -1,4 +1,4 @@
-"""Speed of the ROS 2 graph (issue 3 targets): lockstep real-time factor, start-up time,
+"""Speed of the ROS 2 graph: lockstep real-time factor, start-up time,
 realtime timer jitter, neighbour-message latency and CPU per node.
 
     python benchmarks/graph_speed.py [--config config/paper.yaml] [--repeat 3] [--out FILE]
@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from report_io import publish
+from uav_sim.config.options import MissionOptions
 from uav_sim.config.variants import load_variant
 from uav_sim.ros.launch.orchestrator import run_mission
 
@@ -31,7 +32,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def mission(config: Path, mode: str, executor: str, per_process: int) -> dict:
     s, _ = load_variant(config, "ref_pd")
     with tempfile.TemporaryDirectory() as tmp:
-        out = run_mission(s, mode, Path(tmp) / "bag", executor=executor, nodes_per_process=per_process)
+        out = run_mission(s, MissionOptions(config, mode=mode, bag=Path(tmp) / "bag", executor=executor,
+                                            nodes_per_process=per_process))
     out["duration"] = s.duration
     return out
 

@@ -1,4 +1,4 @@
-"""How the stack scales with the number of UAVs (issue 8): engine, lockstep and realtime graph, recorder.
+"""How the stack scales with the number of UAVs: engine, lockstep and realtime graph, recorder.
 
     python benchmarks/scale.py [--engine-n 6 24 96] [--graph-n 6 12 24 48] [--packs 1 8 all all-dds]
         [--realtime-n 6 24] [--realtime-packs 1 all all-dds] [--recorder-n 48] [--out FILE]
@@ -85,12 +85,13 @@ def _layout(per) -> tuple:
 
 
 def _run(s, mode: str, per, executor: str = "events") -> dict:
+    from uav_sim.config.options import MissionOptions
     from uav_sim.ros.launch.orchestrator import run_mission
 
     per, intra = _layout(per)
     with tempfile.TemporaryDirectory() as tmp:
-        return run_mission(s, mode, Path(tmp) / "bag", nodes_per_process=per, executor=executor,
-                           intra_process=intra)
+        return run_mission(s, MissionOptions(s.source, mode=mode, bag=Path(tmp) / "bag", nodes_per_process=per,
+                                             executor=executor, intra_process=intra == "on"))
 
 
 def graph_rows(ns: list[int], packs: list, folder: Path, floor_s: float, repeat: int = 1) -> list[str]:
@@ -199,7 +200,7 @@ def _realtime_figures(out: dict, s) -> dict:
 
 def recorded(out: dict, s) -> float:
     """Percentage of the planned messages the recorder holds (the run's own delivery count)."""
-    from uav_sim.cli.commands import recorded_vs_sent
+    from uav_sim.app.graph import recorded_vs_sent
 
     return recorded_vs_sent(out["reports"], s, out.get("mode", "realtime"))["total_pct"]
 

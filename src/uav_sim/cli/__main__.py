@@ -2,6 +2,6 @@
 
 import sys
 
-from uav_sim.cli.commands import main
+from uav_sim.cli.entry import main
 
 sys.exit(main())

@@ -4,17 +4,16 @@
         --ros-args --params-file RUN_DIR/params.yaml
 
 Every node reads its parameters (scenario file, mode, identity) from the ROS parameter
-file. The worker speaks JSON lines: it prints {"event": "ready"} once every publisher of
-its nodes has matched all planned subscribers (no fixed sleeps), {"event": "done"} when
-its mission nodes published the last step, {"event": "recorded"} when a recorder holds
-every message, and one {"event": "report", ...} per node at the end. It reads
-"START <t0_wall>" (realtime: first step at that time.time()) and "STOP" on stdin; SIGINT
-and SIGTERM act like STOP, so a recorder always closes its bag.
+file. The worker speaks the JSON lines of protocol.Event: "ready" once every publisher of
+its nodes has matched all planned subscribers (no fixed sleeps), "done" when its mission
+nodes published the last step, "recorded" when a recorder holds every message, and one
+"report" per node at the end. It reads the commands of protocol.Command on stdin ("START
+<t0_wall>": realtime, first step at that time.time(); "STOP"); SIGINT and SIGTERM act like
+STOP, so a recorder always closes its bag.
 """
 
 from __future__ import annotations
 
-import argparse
 import faulthandler
 import gc
 import json
@@ -32,13 +31,29 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-EXECUTORS = ("single", "events")
+from uav_sim.config.options import Executor as ExecutorKind
+from uav_sim.config.options import Mode, Role
+from uav_sim.ros.launch.protocol import (
+    POLL_S,
+    PROFILE_ENV,
+    STOP_STACKS_AFTER_S,
+    TEARDOWN_S,
+    Command,
+    Event,
+    WorkerArgs,
+    event_line,
+    parse_command,
+)
+
+EXECUTORS = tuple(e.value for e in ExecutorKind)
+STATE_WAIT_S = 2.0  # a respawn: after this long, a recorder sends the newest state it holds
 
 
-def emit(event: str, **fields: Any) -> None:
-    sys.stdout.write(json.dumps({"event": event, **fields}) + "\n")
+def emit(event: Event, **fields: Any) -> None:
+    """One event line on stdout; an error's trace goes to stderr (the log keeps the whole story)."""
+    sys.stdout.write(event_line(event, **fields) + "\n")
     sys.stdout.flush()
-    if event == "error":  # the log keeps the whole story
+    if event is Event.ERROR:
         sys.stderr.write(fields.get("trace", "") + "\n")
         sys.stderr.flush()
 
@@ -65,7 +80,7 @@ def make_node(name: str) -> Node:
 
 
 def make_executor(kind: str) -> Executor:
-    if kind == "events":
+    if kind == ExecutorKind.EVENTS:
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()
     return SingleThreadedExecutor()
@@ -85,23 +100,25 @@ class Control:
 
     def _read(self) -> None:
         for line in sys.stdin:
-            parts = line.split()
-            if not parts:
-                continue
-            if parts[0] == "START":
-                self.start_at = float(parts[1]) if len(parts) > 1 else time.time()
-            elif parts[0] == "STOP":
-                self.stop = True
-                # a stop that hangs leaves every thread's stack in this worker's log, before
-                # the orchestrator kills it (it waits STOP_TIMEOUT_S = 15 s)
-                faulthandler.dump_traceback_later(STOP_STACKS_AFTER_S, exit=False)
-            elif parts[0] == "LOST":
-                self.lost |= set(parts[1:])
-            elif parts[0] == "REJOINED":
-                self.rejoined |= set(parts[1:])
-            elif parts[0] == "LAST" and len(parts) == 3:
-                self.state_requests[parts[1]] = int(parts[2])
+            parsed = parse_command(line)
+            if parsed is not None:
+                self.apply(*parsed)
         self.stop = True  # orchestrator gone: stop rather than run headless
+
+    def apply(self, command: Command, args: list[str]) -> None:
+        if command is Command.START:
+            self.start_at = float(args[0]) if args else time.time()
+        elif command is Command.STOP:
+            self.stop = True
+            # a stop that hangs leaves every thread's stack in this worker's log, before
+            # the orchestrator kills it (protocol.STOP_TIMEOUT_S)
+            faulthandler.dump_traceback_later(STOP_STACKS_AFTER_S, exit=False)
+        elif command is Command.LOST:
+            self.lost |= set(args)
+        elif command is Command.REJOINED:
+            self.rejoined |= set(args)
+        elif command is Command.LAST and len(args) == 2:
+            self.state_requests[args[0]] = int(args[1])
 
     def on_signal(self, *_: Any) -> None:
         self.stop = True
@@ -109,49 +126,147 @@ class Control:
 
 def _pause_self(seconds: float) -> None:
     """The injected pause: say so (the orchestrator sends SIGCONT after `seconds`), then stop."""
-    emit("pausing", seconds=seconds)
+    emit(Event.PAUSING, seconds=seconds)
     os.kill(os.getpid(), signal.SIGSTOP)
 
 
-STOP_STACKS_AFTER_S = 10.0  # a stop not over by then writes the stacks to stderr (the log)
-TEARDOWN_S = 5.0  # after its reports, a worker's tear-down gets this long before the process ends anyway
+def cpu_now() -> float:
+    t = os.times()
+    return t.user + t.system
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
-    own = argv[: len(argv) - len(ros_args)]
-    ap = argparse.ArgumentParser(prog="uav_sim.ros.launch.worker")
-    ap.add_argument("--nodes", required=True, help="comma-separated node names")
-    ap.add_argument("--executor", choices=EXECUTORS, default="single")
-    ap.add_argument("--kill-at", type=int, help="fault: SIGKILL this process before computing this step")
-    ap.add_argument("--pause-at", type=int, help="fault: SIGSTOP this process before this step ...")
-    ap.add_argument("--pause-s", type=float, default=1.0, help="... for this long (the orchestrator resumes it)")
-    ap.add_argument("--rejoin-state", help="respawn: JSON file with the vehicle's last recorded state")
-    ap.add_argument("--rt-priority", type=int, help="run under SCHED_FIFO at this priority (the CLI checked it)")
-    ap.add_argument("--intra-process", choices=("on", "off"), default="on",
-                    help="hand messages between this process's nodes over directly (transport.intra_process)")
-    args = ap.parse_args(own)
-    if args.rt_priority:  # before rclpy.init: the DDS threads it starts inherit the policy
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
+def max_rss_mb() -> float:
+    import resource
 
-    rclpy.init(args=["worker", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    from uav_sim.ros.nodes.mission_node import MissionNode, tick_process
-    from uav_sim.ros.transport import intra_process
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
 
-    if args.intra_process == "on":
-        intra_process.enable()
 
-    nodes = []
-    try:
-        nodes = [make_node(n) for n in args.nodes.split(",") if n]
-    except Exception as exc:  # a node that cannot start says why, in one line
-        emit("error", message=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc(limit=3))
-        rclpy.try_shutdown()
-        return 1
-    executor = make_executor(args.executor)
+class WorkerLoop:
+    """The worker's progress, driven by its 20 ms poll timer: readiness, the start, completion,
+    the recorders' requests, and the end (`finished`, which the executor spins until)."""
+
+    def __init__(self, nodes: list[Node], control: Control, intra_process: Any):
+        self.nodes, self.control, self.intra = nodes, control, intra_process
+        self.mission = [n for n in nodes if n.role in (Role.UAV, Role.LEADER)]
+        self.clocks = [n for n in nodes if n.role == Role.CLOCK]
+        self.recorders = [n for n in nodes if n.role == Role.RECORDER]
+        for view in (n for n in nodes if n.role == Role.VIEW):
+            view.attach_to(self.recorders[0])  # node_groups / select_part keep the two together
+        self.ready = self.started = self.done = self.recorded = False
+        self.refresh_at = self.progress_at = 0.0
+        self.asked: dict[str, float] = {}  # topic -> when a recorder was asked for its state
+        self.cpu_start: float | None = None
+        self.cpu_done: float | None = None
+        self.finished = Future()
+        self._timer: Any = None
+
+    def poll(self) -> None:
+        """Every 20 ms of wall time: readiness, start, completion, stop (kept off the hot path)."""
+        if self.control.stop:
+            self.finished.set_result(True)
+            return
+        bus = self.intra.bus()
+        if bus is not None and time.monotonic() >= self.refresh_at:
+            self.refresh_at = time.monotonic() + self.intra.REFRESH_S
+            bus.refresh()  # a reader of another process matched since (topic echo) gets DDS from now on
+        if not self.ready and all(n.matched() for n in self.nodes):
+            self.ready = True
+            emit(Event.READY, nodes=[n.get_name() for n in self.nodes])
+        if self.ready and not self.started and self.control.start_at is not None:
+            self.start()
+        stepping = self.mission + self.clocks
+        if self.started and not self.done and stepping and all(n.done for n in stepping):
+            self.done = True
+            self.cpu_done = cpu_now()
+            emit(Event.DONE, nodes=[n.get_name() for n in stepping])
+        self._serve_state_requests()
+        for c in self.clocks:
+            for name in self.control.rejoined - c.ready_rejoiners:
+                c.rejoin_ready(name)
+        self._check_recorded()
+
+    def start(self) -> None:
+        """START: the realtime nodes' timers at t0 + k dt, the clocks' first step."""
+        from uav_sim.ros.nodes.mission_node import tick_process
+
+        self.started = True
+        self.cpu_start = cpu_now()
+        # collect the set-up's garbage now and keep it out of later collections, instead of a
+        # full collection (13-42 ms measured with 24 UAV nodes) in the mission's first steps
+        gc.collect()
+        gc.freeze()
+        start_at = self.control.start_at
+        delay = start_at - time.time()
+        realtime = [n for n in self.mission if n.mode == Mode.REALTIME]
+        if delay < 0 and realtime:  # late: start on the next step boundary, so ticks keep t0's phase
+            delay %= realtime[0].scenario.dt
+        if delay > 0:
+            time.sleep(delay)  # realtime: every process starts its timers at t0 + k dt
+        if realtime:  # one timer ticks every node: one executor wake-up a period, not one a node; made
+            # before step 0 is published, as its phase is its creation time
+
+            def tick_all() -> None:
+                tick_process(realtime, realtime[0].due_step())  # the due step, read once for the whole tick
+                if all(n.done for n in realtime):
+                    self._timer.cancel()
+
+            self._timer = realtime[0].create_timer(realtime[0].scenario.dt, tick_all)
+        with self.intra.held():  # step 0 handed over once every node has started (no drain timer armed)
+            for n in realtime:
+                n.start_realtime(start_at)
+        for c in self.clocks:
+            c.start()
+
+    def _serve_state_requests(self) -> None:
+        """A respawn: the state of the step before the kill; after STATE_WAIT_S, the newest there is."""
+        for r in self.recorders:
+            r.drop(self.control.lost)
+            for topic, step in list(self.control.state_requests.items()):
+                newest = r.newest_state(topic)
+                asked = self.asked.setdefault(topic, time.monotonic())
+                if (newest is not None and newest[0] >= step) or time.monotonic() - asked > STATE_WAIT_S:
+                    del self.control.state_requests[topic]
+                    emit(Event.LAST_STATE, topic=topic, step=newest[0] if newest else None,
+                         state=newest[1] if newest else None)
+
+    def _check_recorded(self) -> None:
+        if not self.recorders or self.recorded:
+            return
+        if all(r.complete() for r in self.recorders):
+            self.recorded = True
+            self.cpu_done = cpu_now()
+            emit(Event.RECORDED, counts=self.recorders[0].counts)
+        elif self.started and time.monotonic() - self.progress_at >= 1.0:
+            self.progress_at = time.monotonic()  # what the orchestrator reports if it stalls
+            emit(Event.RECORDING, counts=dict(self.recorders[0].counts))
+
+    def close_and_report(self) -> int:
+        """Close the recorders' bags, then one report per node; 1 if a bag could not be finished."""
+        code = 0
+        for r in self.recorders:
+            try:
+                r.close()
+            except Exception as exc:  # the bag could not be finished: say so, and still report
+                emit(Event.ERROR, message=f"bag not finished: {exc}")
+                code = 1
+        done = self.cpu_start is not None and self.cpu_done is not None
+        mission_cpu = self.cpu_done - self.cpu_start if done else None
+        for n in self.nodes:
+            bus = self.intra.bus()
+            emit(Event.REPORT, **n.report(), process_cpu_s=cpu_now(), mission_cpu_s=mission_cpu,
+                 process_intra=bus.stats() if bus is not None else None,
+                 process_nodes=len(self.nodes), process_max_rss_mb=max_rss_mb(),
+                 process_sched_fifo=os.sched_getscheduler(0) == os.SCHED_FIFO)
+        emit(Event.REPORTED)  # every report is out and the bag is closed: the tear-down cannot lose anything
+        return code
+
+
+def start_nodes(args: WorkerArgs) -> list[Node]:
+    """The worker's nodes, each mission node with its injected fault or respawn state."""
+    from uav_sim.ros.nodes.mission_node import MissionNode
+
+    nodes = [make_node(n) for n in args.nodes]
     for node in nodes:
-        executor.add_node(node)
         if isinstance(node, MissionNode):
             node.kill_at_step = args.kill_at
             if args.pause_at is not None:
@@ -161,115 +276,41 @@ def main(argv: list[str] | None = None) -> int:
 
                 with open(args.rejoin_state) as f:
                     node.rejoin_state = np.array(json.load(f)["state"], dtype=float)
+    return nodes
+
+
+def main(argv: list[str] | None = None) -> int:
+    args, ros_args = WorkerArgs.parse(sys.argv[1:] if argv is None else argv)
+    if args.rt_priority:  # before rclpy.init: the DDS threads it starts inherit the policy
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
+    rclpy.init(args=["worker", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    from uav_sim.ros.transport import intra_process
+
+    if args.intra_process:
+        intra_process.enable()
+    try:
+        nodes = start_nodes(args)
+    except Exception as exc:  # a node that cannot start says why, in one line
+        emit(Event.ERROR, message=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc(limit=3))
+        rclpy.try_shutdown()
+        return 1
+    executor = make_executor(args.executor)
+    for node in nodes:
+        executor.add_node(node)
     control = Control()
     signal.signal(signal.SIGTERM, control.on_signal)
     signal.signal(signal.SIGINT, control.on_signal)
-
-    mission = [n for n in nodes if n.role in ("uav", "leader")]
-    clocks = [n for n in nodes if n.role == "clock"]
-    recorders = [n for n in nodes if n.role == "recorder"]
-    for view in (n for n in nodes if n.role == "view"):
-        view.attach_to(recorders[0])  # node_groups / select_part keep the two together
-    state: dict[str, Any] = {"ready": False, "started": False, "done": False, "recorded": False}
-    cpu_marks: dict[str, float] = {}
-
-    def max_rss_mb() -> float:
-        import resource
-
-        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
-
-    def cpu_now() -> float:
-        t = os.times()
-        return t.user + t.system
-    finished = Future()
-
-    def tick_all(realtime: list, timer: Any) -> None:
-        tick_process(realtime, realtime[0].due_step())  # the due step, read once for the whole tick
-        if all(n.done for n in realtime):
-            timer.cancel()
-
-    def poll() -> None:
-        """Every 20 ms of wall time: readiness, start, completion, stop (kept off the hot path)."""
-        if control.stop:
-            finished.set_result(True)
-            return
-        bus = intra_process.bus()
-        if bus is not None and time.monotonic() >= state.get("refresh_at", 0.0):
-            state["refresh_at"] = time.monotonic() + intra_process.REFRESH_S
-            bus.refresh()  # a reader of another process matched since (topic echo) gets DDS from now on
-        if not state["ready"] and all(n.matched() for n in nodes):
-            state["ready"] = True
-            emit("ready", nodes=[n.get_name() for n in nodes])
-        if state["ready"] and not state["started"] and control.start_at is not None:
-            state["started"] = True
-            cpu_marks["start"] = cpu_now()
-            # collect the set-up's garbage now and keep it out of later collections, instead of a
-            # full collection (13-42 ms measured with 24 UAV nodes) in the mission's first steps
-            gc.collect()
-            gc.freeze()
-            delay = control.start_at - time.time()
-            realtime = [n for n in mission if n.mode == "realtime"]
-            if delay < 0 and realtime:  # late: start on the next step boundary, so ticks keep t0's phase
-                delay %= realtime[0].scenario.dt
-            if delay > 0:
-                time.sleep(delay)  # realtime: every process starts its timers at t0 + k dt
-            if realtime:  # one timer ticks every node: one executor wake-up a period, not one a node; made
-                # before step 0 is published, as its phase is its creation time
-                shared = realtime[0].create_timer(realtime[0].scenario.dt, lambda: tick_all(realtime, shared))
-            with intra_process.held():  # step 0 handed over once every node has started (no drain timer armed)
-                for n in realtime:
-                    n.start_realtime(control.start_at)
-            for c in clocks:
-                c.start()
-        if state["started"] and not state["done"] and mission + clocks and all(n.done for n in mission + clocks):
-            state["done"] = True
-            cpu_marks["done"] = cpu_now()
-            emit("done", nodes=[n.get_name() for n in mission + clocks])
-        for r in recorders:
-            r.drop(control.lost)
-            for topic, step in list(control.state_requests.items()):
-                newest = r.newest_state(topic)
-                asked = state.setdefault("asked", {}).setdefault(topic, time.monotonic())
-                # the state of the step before the kill; after 2 s, the newest there is
-                if (newest is not None and newest[0] >= step) or time.monotonic() - asked > 2.0:
-                    del control.state_requests[topic]
-                    emit("last_state", topic=topic, step=newest[0] if newest else None,
-                         state=newest[1] if newest else None)
-        for c in clocks:
-            for name in control.rejoined - c.ready_rejoiners:
-                c.rejoin_ready(name)
-        if recorders and not state["recorded"]:
-            if all(r.complete() for r in recorders):
-                state["recorded"] = True
-                cpu_marks["done"] = cpu_now()
-                emit("recorded", counts=recorders[0].counts)
-            elif state["started"] and time.monotonic() - state.get("progress_at", 0.0) >= 1.0:
-                state["progress_at"] = time.monotonic()  # what the orchestrator reports if it stalls
-                emit("recording", counts=dict(recorders[0].counts))
-
-    nodes[0].create_timer(0.02, poll)
+    loop = WorkerLoop(nodes, control, intra_process)
+    nodes[0].create_timer(POLL_S, loop.poll)
     code = 0
     try:
-        while not finished.done():  # finite timeouts: the EventsExecutor hangs on infinite ones
-            executor.spin_until_future_complete(finished, timeout_sec=0.5)  # its loop runs in C++
+        while not loop.finished.done():  # finite timeouts: the EventsExecutor hangs on infinite ones
+            executor.spin_until_future_complete(loop.finished, timeout_sec=0.5)  # its loop runs in C++
     except Exception as exc:
-        emit("error", message=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc(limit=5))
+        emit(Event.ERROR, message=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc(limit=5))
         code = 1
     finally:
-        for r in recorders:
-            try:
-                r.close()
-            except Exception as exc:  # the bag could not be finished: say so, and still report
-                emit("error", message=f"bag not finished: {exc}")
-                code = 1
-        mission_cpu = cpu_marks["done"] - cpu_marks["start"] if {"start", "done"} <= cpu_marks.keys() else None
-        for n in nodes:
-            bus = intra_process.bus()
-            emit("report", **n.report(), process_cpu_s=cpu_now(), mission_cpu_s=mission_cpu,
-                 process_intra=bus.stats() if bus is not None else None,
-                 process_nodes=len(nodes), process_max_rss_mb=max_rss_mb(),
-                 process_sched_fifo=os.sched_getscheduler(0) == os.SCHED_FIFO)
-        emit("reported")  # every report is out and the bag is closed: the tear-down cannot lose anything
+        code = max(code, loop.close_and_report())
         # a tear-down in rclpy or Fast DDS that hangs (seen once in CI, 15 s) ends the process
         watchdog = threading.Timer(TEARDOWN_S, os._exit, args=(code,))
         watchdog.daemon = True
@@ -283,7 +324,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def profiled_main() -> int:
     """main(), under cProfile when UAV_FORMATION_PROFILE names a directory (for benchmarks)."""
-    out = os.environ.get("UAV_FORMATION_PROFILE")
+    out = os.environ.get(PROFILE_ENV)
     if not out:
         return main()
     import cProfile

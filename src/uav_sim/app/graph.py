@@ -1,0 +1,139 @@
+"""Run a checked mission as a ROS 2 node graph, score its bag, and write its RunRecord.
+
+The record joins the bag's metrics (scored offline, like `uav-formation score`) with what
+the nodes reported: their own health, what they sent against what the recorder holds, and
+the faults that happened.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import TYPE_CHECKING, Any
+
+from uav_sim.app.record import RunRecord, metric_keys
+from uav_sim.config.options import Mode, Role
+
+if TYPE_CHECKING:
+    from uav_sim.app.checks import MissionPlan
+    from uav_sim.config.scenario import Scenario
+    from uav_sim.core.health import Health
+
+
+def run_graph(plan: MissionPlan, cancel: threading.Event | None = None) -> RunRecord:
+    """Fly a checked lockstep or realtime mission (its bag must not exist); the record is
+    written to result.json in the run directory too. cancel: set it to stop the mission
+    (MissionStopped)."""
+    from uav_msgs_py.topics import RECORDER_NODE
+    from uav_sim.ros.launch.orchestrator import run_mission
+
+    out = run_mission(plan.scenario, plan.options, faults=plan.faults, part=plan.part, cancel=cancel)
+    if plan.part is not None and RECORDER_NODE not in plan.part:
+        record = partial_record(plan, out)
+    else:
+        record = graph_record(plan, out)
+    record.write(out["run_dir"])
+    return record
+
+
+def node_health(reports: list[dict]) -> dict[str, Health]:
+    """What each node said of its own health at the end of a graph run (its report's "health")."""
+    from uav_sim.core.health import Health
+
+    return {r["node"]: Health.from_dict(r["health"]) for r in reports if isinstance(r.get("health"), dict)}
+
+
+def partial_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
+    """This host ran a part without the recorder: the record of its nodes (the recorder's host scores the bag)."""
+    from uav_sim.core.health import Health, merge, record_fields
+
+    o, s, timing = plan.options, plan.scenario, out["timing"]
+    return RunRecord(variant=o.variant, mode=o.mode, scenario=s.name, part=sorted(plan.part), steps=s.steps,
+                     wall_s=timing.get("mission_wall_s"), startup_s=timing.get("startup_s"), domain=out["domain"],
+                     reports=out["reports"], **record_fields(merge(Health(), node_health(out["reports"]))))
+
+
+def graph_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
+    """The record of a mission whose bag this host holds: scored, with delivery, faults and timing."""
+    from uav_sim.analysis import latency
+    from uav_sim.analysis.bag_score import score_bag
+    from uav_sim.core.health import merge, record_fields
+
+    o, s, timing, reports = plan.options, plan.scenario, out["timing"], out["reports"]
+    dropped = dict(next((r.get("dropped") or {} for r in reports if r.get("role") == Role.CLOCK), {}))
+    killed = {n for f in out.get("faults", []) if f["fault"] == "kill" for n in f.get("nodes", [])}
+    lost = {int(n.split("_")[1]) - 1 for n in set(dropped) | killed if n.startswith("uav_")}
+    metrics = score_bag(o.bag, lost)
+    delivery = recorded_vs_sent(reports, s, o.mode, killed)
+    record = RunRecord(
+        variant=o.variant, mode=o.mode, scenario=s.name, n_uavs=s.n, steps=s.steps,
+        wall_s=timing.get("stepping_wall_s", timing.get("mission_wall_s")), startup_s=timing.get("startup_s"),
+        bag=str(o.bag), domain=out["domain"], tuned=str(plan.tuned_used) if plan.tuned_used else None,
+        metrics={k: metrics[k] for k in metric_keys()},
+        **record_fields(merge(metrics["health"], node_health(reports))),
+        recorded_pct=delivery["total_pct"], killed_in_teardown=out.get("killed_in_teardown"),
+        delivery=delivery, reports=reports, fault_events=out.get("faults", []))
+    if o.mode is Mode.REALTIME:  # how well the wall clock was kept, and how fast messages went
+        missed, planned = latency.missed_periods(reports, s.steps)
+        record.missed_periods_pct = 100.0 * missed / planned if planned else None
+        lat = out.get("latency_ms") or {}
+        record.latency_p50_ms, record.latency_p99_ms = lat.get("p50"), lat.get("p99")
+    if o.delay_ms:
+        record.delay_ms, record.delay_emulated = o.delay_ms, "receive path"
+    if "loss" in out:  # measured by the nftables counters of the radio hosts
+        lo = out["loss"]
+        record.loss_pct, record.radio_packets = lo["percent"], lo["radio_packets"]
+        seen = lo["radio_packets"]
+        record.radio_dropped_pct = 100.0 * lo["dropped_packets"] / seen if seen else None
+    if plan.faults or dropped:
+        _fault_fields(record, plan, out, dropped, killed, metrics)
+    return record
+
+
+def _fault_fields(record: RunRecord, plan: MissionPlan, out: dict[str, Any], dropped: dict[str, int],
+                  killed: set[str], metrics: dict[str, Any]) -> None:
+    """The faults asked for, who the clock dropped, who was killed and scored, and how a respawn came back."""
+    s = plan.scenario
+    lost = {int(n.split("_")[1]) - 1 for n in set(dropped) | killed if n.startswith("uav_")}
+    record.faults = [f"{f.kind}:{f.node}@step {f.step}" for f in plan.faults]
+    record.dropped = dict(dropped)  # lockstep: node -> the step the clock gave up on it
+    record.killed = sorted(killed)
+    record.scored_uavs = s.n - len(lost)
+    respawns = [f for f in out.get("faults", []) if f["fault"] == "respawn"]
+    if respawns:  # scored without them (they have a gap); here is how each one came back
+        per_uav = metrics["final_task_error_per_uav_m"]
+        rejoined = {n: k for r in out["reports"] if r.get("role") == Role.UAV
+                    for k, n, what in r.get("source_events", []) if what == "rejoined"}
+        record.respawned = {f["nodes"][0]: {
+            "rejoin_step": rejoined.get(f["nodes"][0]), "state_from_step": f["state_step"],
+            "final_task_error_m": per_uav[int(f["nodes"][0].split("_")[1]) - 1]} for f in respawns}
+
+
+def recorded_vs_sent(reports: list[dict], scenario: Scenario, mode: str,
+                     killed: set[str] = frozenset()) -> dict[str, Any]:
+    """Per topic: what the nodes say they sent, what the recorder holds, and the ratio.
+
+    killed: nodes a fault killed. Their process reports nothing, so what they sent is
+    unknown (a respawned process reports only its own part): no ratio for their topics.
+    """
+    from uav_msgs_py.topics import DIAGNOSTICS, all_topics, expected_sender
+
+    sent: dict[str, int] = {}
+    recorded: dict[str, int] = {}
+    for rep in reports:
+        if rep.get("role") == Role.RECORDER:
+            recorded = dict(rep.get("recorded", {}))
+        else:
+            for t, n in (rep.get("sent") or {}).items():
+                sent[t] = sent.get(t, 0) + int(n)
+    topics = {t: {"sent": sent.get(t, 0), "recorded": recorded.get(t, 0)}
+              for t in all_topics(scenario.n, mode == Mode.LOCKSTEP)}
+    for t, v in topics.items():
+        v["pct"] = 100.0 * v["recorded"] / v["sent"] if v["sent"] and expected_sender(t) not in killed else None
+    # a node killed by a fault reports nothing: its topics have no sent count and stay out, and
+    # so does /diagnostics, which holds its messages too
+    if (killed or any(v["recorded"] and not v["sent"] for v in topics.values())) and DIAGNOSTICS in topics:
+        topics[DIAGNOSTICS]["pct"] = None
+    known = [v for v in topics.values() if v["sent"] and v["pct"] is not None]
+    total_sent = sum(v["sent"] for v in known)
+    total_pct = 100.0 * sum(v["recorded"] for v in known) / total_sent if total_sent else None
+    return {"total_pct": total_pct, "topics": topics}

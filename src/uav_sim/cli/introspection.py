@@ -1,0 +1,82 @@
+"""The commands that look at a running mission: topic list/echo/hz/info, node list, graph."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from uav_sim.config.scenario import ConfigError
+
+
+def _target(args: argparse.Namespace) -> Any:
+    from uav_sim.ros.introspect.live import resolve_target
+
+    return resolve_target(args.domain, args.run, args.discovery, args.discovery_server)
+
+
+def cmd_topic(args: argparse.Namespace) -> int:
+    from uav_sim.ros.introspect import live as ins
+
+    target = _target(args)
+    out = sys.stdout
+    with ins.inspector(target) as insp:
+        if args.topic_command == "list":
+            for name, types in ins.topics(insp, args.include_hidden):
+                print(f"{name} [{', '.join(types)}]" if args.show_types else name)
+        elif args.topic_command == "info":
+            print("\n".join(ins.topic_info(insp, args.topic, args.verbose, args.wait)).rstrip())
+        elif args.topic_command == "echo":
+            count = 1 if args.once else args.count
+            n = ins.echo(insp, args.topic, args.field, count, args.timeout, out.write, args.wait)
+            out.flush()
+            if count is not None and n < count:
+                print(f"uav-formation: {args.topic}: {n} of {count} messages before the timeout", file=sys.stderr)
+                return 1
+        else:  # hz
+            if args.window < 2:
+                raise ConfigError("--window", "", f"must be >= 2, got {args.window}")
+            st = ins.hz(insp, args.topic, args.window, args.duration, lambda t: (out.write(t), out.flush()),
+                        args.wait)
+            if st is None:
+                print(f"uav-formation: {args.topic}: fewer than 3 messages received", file=sys.stderr)
+                return 1
+    return 0
+
+
+def cmd_node(args: argparse.Namespace) -> int:
+    from uav_sim.ros.introspect import live as ins
+
+    with ins.inspector(_target(args)) as insp:
+        for name in ins.nodes(insp, args.include_hidden):
+            print(name)
+    return 0
+
+
+def cmd_graph(args: argparse.Namespace) -> int:
+    from uav_sim.config.options import Mode
+    from uav_sim.config.scenario import load_scenario
+    from uav_sim.core.plan import mission_plan
+    from uav_sim.ros.introspect import live as ins
+
+    target = _target(args)
+    mode = args.graph_mode
+    if args.config:
+        scenario = load_scenario(args.config)
+    elif target.run_dir is not None:
+        scenario = load_scenario(target.run_dir / "scenario.yaml")
+        info = json.loads((target.run_dir / "run.json").read_text())
+        mode = mode or info.get("mode")
+    else:
+        raise ConfigError("graph", "", f"no run directory of domain {target.domain} found; pass --config or --run")
+    mode = mode or Mode.LOCKSTEP.value
+    with ins.inspector(target, {p.name for p in mission_plan(scenario, mode)}) as insp:
+        diff = ins.compare_links(ins.expected_links(scenario, mode), ins.live_links(insp))
+    if args.json:
+        print(json.dumps({"domain": target.domain, "ok": diff.ok, "absent": diff.absent, "extra": diff.extra,
+                          "links": {u: {"heard": h, "missing": m, "unexpected": x} for u, h, m, x in diff.rows}},
+                         indent=2))
+    else:
+        print("\n".join(ins.format_graph(diff, target.domain)))
+    return 0 if diff.ok else 1
