@@ -1,4 +1,22 @@
-"""Shared fixtures: repository paths and scenario helpers."""
+"""What every test folder shares: paths, markers, running the CLI, a free ROS domain, clean-up.
+
+Folders: ``test/unit`` (no ROS graph; ``make test-fast`` runs ``-m "not slow and not ros"`` there),
+``test/graph`` (real rclpy nodes on a domain of their own) and ``test/system`` (faults, loss,
+several hosts, docker). Markers, registered in pyproject.toml: ``ros`` (starts ROS nodes or needs
+rclpy; every test under test/graph and test/system gets it here), ``slow`` (more than a few
+seconds) and ``root`` (network namespaces or nftables).
+
+One helper of each kind:
+
+- ``run_cli(args, capsys)`` calls ``uav_sim.cli.main`` in this process; ``run_cli_process(args)``
+  runs ``python -m uav_sim.cli`` (``CLI``) in a child. Both give a ``CliRun`` whose ``record`` is
+  the JSON that ``--json`` printed.
+- ``ros_domain``: a ROS_DOMAIN_ID no other run on this host holds (domain_coordinator), for a test
+  that passes ``--domain`` or starts ROS processes itself; ``domain_env`` sets it for a child.
+- ``no_strays``: kills whatever a run under the test's ``tmp_path`` left running and fails the
+  test for it only if the test has not failed already, so the first failure is the one reported.
+  Module-scoped fixtures, which have no test outcome to look at, use ``reaped(root)``.
+"""
 
 from __future__ import annotations
 
@@ -6,31 +24,106 @@ import contextlib
 import json
 import os
 import signal
+import subprocess
+import sys
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
+PAPER = CONFIG / "paper.yaml"  # the paper's six UAVs: 1,200 steps of 10 ms
+LINE3 = CONFIG / "examples" / "line3.yaml"  # three UAVs on a line: the shortest graph run
+CLI = [sys.executable, "-m", "uav_sim.cli"]  # the command line, as a user types `uav-formation`
 
+ROS_FOLDERS = ("graph", "system")  # every test here starts ROS processes (or sits beside those that do)
+_REPORTS = pytest.StashKey[dict]()
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m deselects: the folder's marker must be on the item by then
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark every test under test/graph and test/system `ros`."""
+    for item in items:
+        parts = item.path.relative_to(ROOT / "test").parts
+        if parts[0] in ROS_FOLDERS:
+            item.add_marker(pytest.mark.ros)
+
+
+@pytest.hookimpl(wrapper=True, tryfirst=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo) -> Iterator[None]:
+    """Keep each phase's report on the item, for fixtures that must know whether the test failed."""
+    report = yield
+    item.stash.setdefault(_REPORTS, {})[report.when] = report
+    return report
+
+
+def _has_failed(item: pytest.Item) -> bool:
+    return any(r.failed for r in item.stash.get(_REPORTS, {}).values())
+
+
+# --- the CLI ---------------------------------------------------------------------------------------
+
+class CliRun(NamedTuple):
+    """One CLI call: exit code, stdout, stderr (unpacks as ``code, out, err``)."""
+
+    code: int
+    out: str
+    err: str
+
+    @property
+    def record(self) -> Any:
+        """The JSON on stdout's last line (`--json` prints one record, or a list of them); None if stdout is empty."""
+        lines = self.out.strip().splitlines()
+        if not lines:
+            return None
+        try:
+            return json.loads(lines[-1])
+        except json.JSONDecodeError:
+            tail = f"stdout does not end in JSON: {lines[-1][:300]!r}\nstderr: {self.err[-800:]}"
+            raise AssertionError(tail) from None
+
+    def ok(self, *codes: int) -> CliRun:
+        """Assert the exit code is one of codes (default 0), showing stderr's tail if not; returns self."""
+        assert self.code in (codes or (0,)), f"exit {self.code}:\n{self.err[-1500:]}"
+        return self
+
+
+def run_cli(args: Sequence[str | os.PathLike], capsys: pytest.CaptureFixture) -> CliRun:
+    """Call `uav_sim.cli.main(args)` in this process; what it prints is captured with capsys."""
+    from uav_sim.cli import main
+
+    capsys.readouterr()  # what was printed before is not this call's
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return CliRun(code, out, err)
+
+
+def run_cli_process(args: Sequence[str | os.PathLike], timeout: float = 300, **kwargs: Any) -> CliRun:
+    """Run `python -m uav_sim.cli *args` as a child process (the way a user types it) and wait for it."""
+    r = subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, timeout=timeout, **kwargs)
+    return CliRun(r.returncode, r.stdout, r.stderr)
+
+
+# --- ROS domains -----------------------------------------------------------------------------------
 
 @pytest.fixture
-def paper_yaml() -> dict:
-    return yaml.safe_load((CONFIG / "paper.yaml").read_text())
+def ros_domain() -> Iterator[int]:
+    """A ROS_DOMAIN_ID reserved for this test alone (domain_coordinator); released afterwards."""
+    from domain_coordinator import domain_id
+
+    with domain_id() as domain:
+        yield domain
 
 
-@pytest.fixture
-def write_scenario(tmp_path):
-    """Write a scenario mapping to a YAML file inside tmp_path and return its path."""
+def domain_env(domain: int) -> dict[str, str]:
+    """This process's environment for a child on `domain`, with discovery kept on localhost."""
+    return {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
-    def _write(data: dict, name: str = "scenario.yaml") -> Path:
-        path = tmp_path / name
-        path.write_text(yaml.safe_dump(data, sort_keys=False))
-        return path
 
-    return _write
-
+# --- processes a run left behind ---------------------------------------------------------------------
 
 def alive(pid: int) -> bool:
     """The process exists and is not a zombie."""
@@ -55,10 +148,51 @@ def kill_strays(run_json: Path) -> list[int]:
     return strays
 
 
+def reap(root: Path) -> list[int]:
+    """Kill what every run under root (its `NAME.run/run.json`, at any depth) left running; returns the pids."""
+    return [pid for run_dir in sorted(root.rglob("*.run")) for pid in kill_strays(run_dir / "run.json")]
+
+
 @pytest.fixture
-def no_strays(tmp_path):
-    """Yield a bag path; afterwards assert no process of the run is left (and kill any)."""
-    bag = tmp_path / "bag"
-    yield bag
-    strays = kill_strays(bag.with_name("bag.run") / "run.json")
+def no_strays(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[Path]:
+    """Yield tmp_path / "bag"; afterwards kill every process a run under tmp_path left running.
+
+    Strays fail a test that passed (or skipped); a test that failed already keeps its own failure.
+    """
+    yield tmp_path / "bag"
+    strays = reap(tmp_path)
+    if strays and not _has_failed(request.node):
+        pytest.fail(f"processes left running: {strays}", pytrace=False)
+
+
+@contextlib.contextmanager
+def reaped(root: Path) -> Iterator[None]:
+    """`no_strays` for a module-scoped fixture: on leaving the block kill what the runs under root left
+    running, and raise for them only if the block itself raised nothing."""
+    try:
+        yield
+    except BaseException:
+        reap(root)
+        raise
+    strays = reap(root)
     assert not strays, f"processes left running: {strays}"
+
+
+# --- scenarios -------------------------------------------------------------------------------------
+
+@pytest.fixture
+def paper_yaml() -> dict:
+    """The paper scenario as a plain mapping, to change and write back."""
+    return yaml.safe_load(PAPER.read_text())
+
+
+@pytest.fixture
+def write_scenario(tmp_path):
+    """Write a scenario mapping to a YAML file inside tmp_path and return its path."""
+
+    def _write(data: dict, name: str = "scenario.yaml") -> Path:
+        path = tmp_path / name
+        path.write_text(yaml.safe_dump(data, sort_keys=False))
+        return path
+
+    return _write

@@ -9,12 +9,13 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import pytest
 
-from conftest import CONFIG, ROOT, kill_strays
+from conftest import LINE3, ROOT, reaped, run_cli
 from uav_sim.analysis.frames import load_bag
 from uav_sim.analysis.metrics import METRIC_KEYS
-from uav_sim.cli.commands import main, run_inproc
+from uav_sim.app.inproc import run_inproc
+from uav_sim.cli import main
 
-LINE3 = CONFIG / "examples" / "line3.yaml"
+pytestmark = pytest.mark.slow  # every test reads the module's two graph runs
 
 
 @pytest.fixture(scope="module")
@@ -22,15 +23,12 @@ def bags(tmp_path_factory) -> dict[str, Path]:
     """Two lockstep runs of the 3-UAV mission (ref_pd and no_ref), made once for the module."""
     runs = tmp_path_factory.mktemp("runs")
     out = {}
-    for variant in ("ref_pd", "no_ref"):
-        bag = runs / "line3" / f"{variant}-lockstep"
-        try:
-            code = main(["run", "--mode", "lockstep", "--config", str(LINE3), "--variant", variant, "--bag",
-                         str(bag), "--json"])
-        finally:
-            assert not kill_strays(bag.with_name(bag.name + ".run") / "run.json")
-        assert code == 0
-        out[variant] = bag
+    with reaped(runs):
+        for variant in ("ref_pd", "no_ref"):
+            bag = runs / "line3" / f"{variant}-lockstep"
+            assert main(["run", "--mode", "lockstep", "--config", str(LINE3), "--variant", variant, "--bag",
+                         str(bag), "--json"]) == 0
+            out[variant] = bag
     return out
 
 
@@ -46,9 +44,7 @@ def test_tables_are_tidy(bags):
 
 
 def test_score_of_a_bag_equals_the_run(bags, capsys):
-    capsys.readouterr()
-    assert main(["score", str(bags["ref_pd"]), "--json"]) == 0
-    scored = json.loads(capsys.readouterr().out)
+    scored = json.loads(run_cli(["score", bags["ref_pd"], "--json"], capsys).ok().out)  # one object, nothing more
     result = json.loads((bags["ref_pd"].with_name("ref_pd-lockstep.run") / "result.json").read_text())
     inproc = run_inproc(str(LINE3), "ref_pd", [], None)
     for key in METRIC_KEYS:

@@ -13,29 +13,25 @@ import os
 import re
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
-from conftest import CONFIG, kill_strays
+from conftest import CLI, PAPER, reaped, run_cli_process
 from uav_msgs_py.topics import LEADER_NODE, RECORDER_NODE, VIEW_NODE, all_topics, uav_name
 from uav_sim.config.scenario import ConfigError, load_scenario
 from uav_sim.ros.introspect import live as ins
-
-CLI = [sys.executable, "-m", "uav_sim.cli"]
-PAPER = CONFIG / "paper.yaml"
 
 
 @pytest.fixture(scope="module")
 def mission(tmp_path_factory):
     """A realtime mission in the background (600 s, interrupted after the tests): yields (domain, run dir, cwd)."""
-    from domain_coordinator import domain_id
+    from domain_coordinator import domain_id  # module-scoped: the function-scoped ros_domain fixture cannot serve
 
     tmp = tmp_path_factory.mktemp("inspect")
     bag = tmp / "runs" / "rt"
-    with domain_id() as domain:
+    with domain_id() as domain, reaped(tmp):
         proc = subprocess.Popen([*CLI, "run", "--config", str(PAPER), "--mode", "realtime", "--set", "duration=600",
                                  "--bag", str(bag), "--domain", str(domain)], cwd=tmp,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
@@ -54,7 +50,6 @@ def mission(tmp_path_factory):
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.communicate()
-            assert not kill_strays(run_dir / "run.json"), "mission processes were left running"
 
 
 def _started(run_dir: Path) -> bool:
@@ -65,87 +60,92 @@ def _started(run_dir: Path) -> bool:
         return False
 
 
-def cli(*args: str, cwd: Path | None = None, timeout: float = 60) -> subprocess.CompletedProcess:
-    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd)
-
-
+@pytest.mark.slow
 def test_topic_list_shows_every_topic_with_types(mission):
     domain, _, tmp = mission
-    r = cli("topic", "list", "-t", "--domain", str(domain), cwd=tmp)
-    assert r.returncode == 0, r.stderr
-    listed = dict(re.fullmatch(r"(\S+) \[(.+)\]", line).groups() for line in r.stdout.splitlines())
+    r = run_cli_process(["topic", "list", "-t", "--domain", str(domain)], timeout=60, cwd=tmp)
+    assert r.code == 0, r.err
+    listed = dict(re.fullmatch(r"(\S+) \[(.+)\]", line).groups() for line in r.out.splitlines())
     s = load_scenario(PAPER)
     for topic, type_name in all_topics(s.n, lockstep=False).items():
         assert listed.get(topic) == type_name, topic
     assert not any(ins.hidden(t) for t in listed)
 
 
+@pytest.mark.slow
 def test_domain_found_from_the_run_directory(mission):
     _, run_dir, tmp = mission
-    by_run = cli("topic", "list", "--run", str(run_dir))
-    newest = cli("topic", "list", cwd=tmp)  # no flag: the newest live run under ./runs
-    assert by_run.returncode == 0 and newest.returncode == 0, by_run.stderr + newest.stderr
-    assert "/uav_1/state" in by_run.stdout.split() and "/uav_6/maxdist" in newest.stdout.split()
+    by_run = run_cli_process(["topic", "list", "--run", str(run_dir)], timeout=60)
+    newest = run_cli_process(["topic", "list"], timeout=60, cwd=tmp)  # no flag: the newest live run under ./runs
+    assert by_run.code == 0 and newest.code == 0, by_run.err + newest.err
+    assert "/uav_1/state" in by_run.out.split() and "/uav_6/maxdist" in newest.out.split()
 
 
+@pytest.mark.slow
 def test_echo_once_prints_one_state_message(mission):
     domain, _, tmp = mission
-    r = cli("topic", "echo", "/uav_1/state", "--once", "--domain", str(domain), cwd=tmp)
-    assert r.returncode == 0, r.stderr
-    docs = [d for d in r.stdout.split("---\n") if d.strip()]
+    r = run_cli_process(["topic", "echo", "/uav_1/state", "--once", "--domain", str(domain)], timeout=60, cwd=tmp)
+    assert r.code == 0, r.err
+    docs = [d for d in r.out.split("---\n") if d.strip()]
     assert len(docs) == 1
     import yaml
 
     msg = yaml.safe_load(docs[0])
     assert msg["header"]["frame_id"] == "uav_1"
     assert set(msg["pose"]["pose"]["position"]) == {"x", "y", "z"}
-    field = cli("topic", "echo", "/uav_1/consensus", "--once", "--field", "position", "--domain", str(domain), cwd=tmp)
-    values = yaml.safe_load(field.stdout.split("---\n")[0])
-    assert field.returncode == 0 and len(values) == 6 and all(isinstance(v, float) for v in values)
+    field = run_cli_process(["topic", "echo", "/uav_1/consensus", "--once", "--field", "position", "--domain", domain],
+                            timeout=60, cwd=tmp)
+    values = yaml.safe_load(field.out.split("---\n")[0])
+    assert field.code == 0 and len(values) == 6 and all(isinstance(v, float) for v in values)
 
 
+@pytest.mark.slow
 def test_hz_reports_about_100_hz_in_realtime(mission):
     domain, _, tmp = mission
-    r = cli("topic", "hz", "/uav_1/state", "--duration", "4", "--domain", str(domain), cwd=tmp)
-    assert r.returncode == 0, r.stderr
-    rates = [float(x) for x in re.findall(r"average rate: ([0-9.]+)", r.stdout)]
-    assert rates, r.stdout
-    assert 80.0 < rates[-1] < 120.0, r.stdout
+    r = run_cli_process(["topic", "hz", "/uav_1/state", "--duration", "4", "--domain", domain], timeout=60, cwd=tmp)
+    assert r.code == 0, r.err
+    rates = [float(x) for x in re.findall(r"average rate: ([0-9.]+)", r.out)]
+    assert rates, r.out
+    assert 80.0 < rates[-1] < 120.0, r.out
 
 
+@pytest.mark.slow
 def test_info_counts_endpoints_and_shows_qos(mission):
     domain, _, tmp = mission
-    r = cli("topic", "info", "/leader/reference", "-v", "--domain", str(domain), cwd=tmp)
-    assert r.returncode == 0, r.stderr
+    r = run_cli_process(["topic", "info", "/leader/reference", "-v", "--domain", str(domain)], timeout=60, cwd=tmp)
+    assert r.code == 0, r.err
     s = load_scenario(PAPER)
     linked = int(s.graph.leader_links.astype(bool).sum())
     # subscribers: the linked UAVs and the recorder (the formation view reads the recorder's stream)
-    assert "Type: sensor_msgs/msg/JointState" in r.stdout
-    assert "Publisher count: 1" in r.stdout and f"Subscription count: {linked + 1}" in r.stdout
-    assert "Node name: virtual_leader" in r.stdout and "Reliability: RELIABLE" in r.stdout
+    assert "Type: sensor_msgs/msg/JointState" in r.out
+    assert "Publisher count: 1" in r.out and f"Subscription count: {linked + 1}" in r.out
+    assert "Node name: virtual_leader" in r.out and "Reliability: RELIABLE" in r.out
 
 
+@pytest.mark.slow
 def test_node_list_has_every_node(mission):
     domain, _, tmp = mission
-    r = cli("node", "list", "--domain", str(domain), cwd=tmp)
-    assert r.returncode == 0, r.stderr
+    r = run_cli_process(["node", "list", "--domain", str(domain)], timeout=60, cwd=tmp)
+    assert r.code == 0, r.err
     s = load_scenario(PAPER)
     expected = {f"/{uav_name(i)}" for i in range(s.n)} | {f"/{n}" for n in (LEADER_NODE, RECORDER_NODE, VIEW_NODE)}
-    assert set(r.stdout.split()) == expected
+    assert set(r.out.split()) == expected
 
 
+@pytest.mark.slow
 def test_graph_reports_the_scenarios_edges(mission):
     domain, _, tmp = mission
-    r = cli("graph", "--domain", str(domain), "--json", cwd=tmp)  # scenario and mode from ./runs/rt.run
-    assert r.returncode == 0, r.stdout + r.stderr
-    doc = json.loads(r.stdout)
+    # scenario and mode from ./runs/rt.run
+    r = run_cli_process(["graph", "--domain", domain, "--json"], timeout=60, cwd=tmp)
+    assert r.code == 0, r.out + r.err
+    doc = json.loads(r.out)
     s = load_scenario(PAPER)
     assert doc["ok"] and not doc["absent"] and not doc["extra"]
     expected = ins.expected_links(s, "realtime")
     assert {u: set(v["heard"]) for u, v in doc["links"].items()} == expected
-    text = cli("graph", "--domain", str(domain), "--config", str(PAPER), "--mode", "realtime")
+    text = run_cli_process(["graph", "--domain", str(domain), "--config", str(PAPER), "--mode", "realtime"], timeout=60)
     n_links = sum(len(v) for v in expected.values())
-    assert f"{n_links} in the scenario, {n_links} live, 0 missing, 0 unexpected" in text.stdout
+    assert f"{n_links} in the scenario, {n_links} live, 0 missing, 0 unexpected" in text.out
 
 
 # --- pure parts ---------------------------------------------------------------------------------
@@ -178,11 +178,12 @@ def test_field_paths_and_bad_fields():
         ins.field_of(data, "a.x")
 
 
+@pytest.mark.slow
 def test_target_errors_are_one_line_exit_2(tmp_path):
-    r = cli("topic", "list", "--domain", "999")
-    assert r.returncode == 2 and "0..232" in r.stderr and "Traceback" not in r.stderr
+    r = run_cli_process(["topic", "list", "--domain", "999"], timeout=60)
+    assert r.code == 2 and "0..232" in r.err and "Traceback" not in r.err
     env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
-    r = subprocess.run([*CLI, "node", "list"], capture_output=True, text=True, cwd=tmp_path, env=env, timeout=60)
-    assert r.returncode == 2 and "no running mission found" in r.stderr
-    r = cli("graph", "--run", str(tmp_path))
-    assert r.returncode == 2 and "no run.json" in r.stderr
+    r = run_cli_process(["node", "list"], timeout=60, cwd=tmp_path, env=env)
+    assert r.code == 2 and "no running mission found" in r.err
+    r = run_cli_process(["graph", "--run", str(tmp_path)], timeout=60)
+    assert r.code == 2 and "no run.json" in r.err

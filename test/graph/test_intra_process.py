@@ -15,17 +15,19 @@ from pathlib import Path
 
 import pytest
 
+from conftest import domain_env
+
 PROBE = Path(__file__).with_name("intra_process_probe.py")
+pytestmark = pytest.mark.slow  # the probe starts rclpy and Fast DDS in a process of its own, twice
 
 
 @pytest.fixture(scope="module", params=["events", "single"])
 def probe(request) -> dict:
-    from domain_coordinator import domain_id
+    from domain_coordinator import domain_id  # module-scoped: the function-scoped ros_domain fixture cannot serve
 
     with domain_id() as domain:
-        env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-        proc = subprocess.Popen([sys.executable, str(PROBE), request.param], env=env, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True, start_new_session=True)
+        proc = subprocess.Popen([sys.executable, str(PROBE), request.param], env=domain_env(domain),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
         try:
             out, err = proc.communicate(timeout=120)
         finally:

@@ -1,7 +1,7 @@
 """The ROS 2 node graph: real rclpy + Fast DDS processes, each test on its own domain.
 
 Every mission picks a free ROS_DOMAIN_ID (domain_coordinator) and keeps discovery on
-localhost; the `no_strays` fixture kills whatever a failed test left behind.
+localhost; the `no_strays` fixture kills whatever a test left behind.
 """
 
 from __future__ import annotations
@@ -10,37 +10,29 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import CONFIG
+from conftest import CLI, LINE3, PAPER, kill_strays, run_cli
 from uav_msgs_py.qos import history_depth
 from uav_msgs_py.topics import all_topics, expected_messages
+from uav_sim.analysis.bag_score import score_bag
 from uav_sim.analysis.metrics import METRIC_KEYS
-from uav_sim.cli.commands import main, run_inproc, sched_fifo_allowed
+from uav_sim.app.checks import sched_fifo_allowed
+from uav_sim.app.inproc import run_inproc
+from uav_sim.cli import main
 from uav_sim.config.variants import load_variant
 from uav_sim.engine.inproc import run
-from uav_sim.records.bagio import read_bag, score_bag
-
-LINE3 = CONFIG / "examples" / "line3.yaml"
-PAPER = CONFIG / "paper.yaml"
+from uav_sim.records.bagio import read_bag
 
 
-def run_graph(capsys, mode: str, config: Path, variant: str, bag: Path, *extra: str) -> dict:
-    code = main(["run", "--mode", mode, "--config", str(config), "--variant", variant, "--bag", str(bag),
-                 "--json", *extra])
-    out, err = capsys.readouterr()
-    assert code == 0, err
-    return json.loads(out.strip().splitlines()[-1])
-
-
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 def test_bag_has_every_topic_and_message(capsys, no_strays, mode):
-    record = run_graph(capsys, mode, LINE3, "ref_pd", no_strays)
+    record = run_cli(["run", "--mode", mode, "--config", LINE3, "--variant", "ref_pd", "--bag", no_strays, "--json"],
+                     capsys).ok().record
     s, _ = load_variant(LINE3, "ref_pd")
     expected = all_topics(s.n, lockstep=mode == "lockstep")
 
@@ -139,13 +131,15 @@ def test_a_refused_overwrite_keeps_the_previous_bag(capsys, tmp_path):
     assert (old / "scenario.yaml").read_text() == "a previous run's"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant,per_process", [("no_ref", "auto"), ("ref_pd", "auto"), ("ref_pd", "1")])
 def test_lockstep_equals_the_engine(capsys, no_strays, variant, per_process):
     """The proof that the graph implements the same algorithm: same trajectories, same metrics,
     with every node in one process (the default) and with a process per node."""
     args = ["duration=5.0"]
-    record = run_graph(capsys, "lockstep", PAPER, variant, no_strays, *sum((["--set", a] for a in args), []),
-                       "--nodes-per-process", per_process)
+    record = run_cli(["run", "--mode", "lockstep", "--config", PAPER, "--variant", variant, "--bag", no_strays,
+                      "--json", *sum((["--set", a] for a in args), []), "--nodes-per-process", per_process],
+                     capsys).ok().record
     s, _ = load_variant(PAPER, variant, args)
     engine = run(s, variant)
     bag = read_bag(no_strays)
@@ -156,8 +150,10 @@ def test_lockstep_equals_the_engine(capsys, no_strays, variant, per_process):
         assert record[key] == pytest.approx(inproc[key], abs=1e-9), key
 
 
+@pytest.mark.slow
 def test_nodes_packed_per_process_give_the_same_run(capsys, no_strays):
-    record = run_graph(capsys, "lockstep", LINE3, "ref_pd", no_strays, "--nodes-per-process", "3")
+    record = run_cli(["run", "--mode", "lockstep", "--config", LINE3, "--variant", "ref_pd", "--bag", no_strays,
+                      "--json", "--nodes-per-process", "3"], capsys).ok().record
     inproc = run_inproc(str(LINE3), "ref_pd", [], None)
     for key in METRIC_KEYS:
         assert record[key] == pytest.approx(inproc[key], abs=1e-12), key
@@ -165,11 +161,13 @@ def test_nodes_packed_per_process_give_the_same_run(capsys, no_strays):
     assert ["uav_1", "uav_2", "uav_3"] in info["nodes"].values()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("intra", ["on", "off"])
 def test_every_node_in_one_process_gives_the_same_run(capsys, no_strays, intra):
     """The default layout (auto, without faults or loss: all), with the nodes handing their
     messages over directly (the default) or through Fast DDS: the same lockstep run, a whole bag."""
-    record = run_graph(capsys, "lockstep", LINE3, "ref_pd", no_strays, "--intra-process", intra)
+    record = run_cli(["run", "--mode", "lockstep", "--config", LINE3, "--variant", "ref_pd", "--bag", no_strays,
+                      "--json", "--intra-process", intra], capsys).ok().record
     inproc = run_inproc(str(LINE3), "ref_pd", [], None)
     for key in METRIC_KEYS:
         assert record[key] == pytest.approx(inproc[key], abs=1e-12), key
@@ -188,29 +186,23 @@ def test_every_node_in_one_process_gives_the_same_run(capsys, no_strays, intra):
         assert stats["written"] == 0
 
 
-def test_compare_over_the_graph_runs_every_variant(capsys, tmp_path):
+@pytest.mark.slow
+def test_compare_over_the_graph_runs_every_variant(capsys, no_strays, tmp_path):
     """compare parses the graph options once per variant: every variant's lockstep run equals
     the engine's."""
-    runs = tmp_path / "runs"
-    try:
-        code = main(["compare", "--mode", "lockstep", "--config", str(LINE3), "--runs", str(runs),
-                     "--nodes-per-process", "3", "--json"])
-        out, err = capsys.readouterr()
-        assert code == 0, err
-        records = json.loads(out.strip().splitlines()[-1])  # a JSON list, one record per variant
-        assert [r["variant"] for r in records] == ["traditional", "no_ref", "ref_pd", "proposed", "leader_follower"]
-        for r in records:
-            assert r["J_total"] == pytest.approx(run_inproc(str(LINE3), r["variant"], [], None)["J_total"], abs=1e-9)
-    finally:
-        from conftest import kill_strays
-
-        for info in runs.glob("*.run/run.json"):
-            assert not kill_strays(info)
+    runs = tmp_path / "runs"  # under tmp_path: no_strays reaps every variant's run
+    records = run_cli(["compare", "--mode", "lockstep", "--config", LINE3, "--runs", runs, "--nodes-per-process", "3",
+                       "--json"], capsys).ok().record  # a JSON list, one record per variant
+    assert [r["variant"] for r in records] == ["traditional", "no_ref", "ref_pd", "proposed", "leader_follower"]
+    for r in records:
+        assert r["J_total"] == pytest.approx(run_inproc(str(LINE3), r["variant"], [], None)["J_total"], abs=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("per_process", ["1", "all"])  # all: one timer ticks every node of the process
 def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays, per_process):
-    record = run_graph(capsys, "realtime", PAPER, "ref_pd", no_strays, "--nodes-per-process", per_process)
+    record = run_cli(["run", "--mode", "realtime", "--config", PAPER, "--variant", "ref_pd", "--bag", no_strays,
+                      "--json", "--nodes-per-process", per_process], capsys).ok().record
     inproc = run_inproc(str(PAPER), "ref_pd", [], None)
     if record["missed_periods_pct"] > 5.0:  # late steps fly on older values: the runs part ways
         pytest.skip(f"this machine missed {record['missed_periods_pct']:.1f} % of the 100 Hz periods "
@@ -241,21 +233,24 @@ def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays, per_proce
     assert record["missed_periods_pct"] == pytest.approx(100 * missed / (7 * steps))
 
 
+@pytest.mark.slow
+@pytest.mark.root
 @pytest.mark.skipif(not hasattr(os, "SCHED_FIFO") or not sched_fifo_allowed(5),
                     reason="SCHED_FIFO needs root or CAP_SYS_NICE on this machine")
 def test_rt_priority_runs_every_node_process_under_sched_fifo(capsys, no_strays):
-    record = run_graph(capsys, "realtime", LINE3, "ref_pd", no_strays, "--rt-priority", "5")
+    record = run_cli(["run", "--mode", "realtime", "--config", LINE3, "--variant", "ref_pd", "--bag", no_strays,
+                      "--json", "--rt-priority", "5"], capsys).ok().record
     assert record["recorded_pct"] == 100.0
     reports = json.loads(no_strays.with_name("bag.run").joinpath("result.json").read_text())["reports"]
     assert reports and all(r["process_sched_fifo"] for r in reports)
     assert os.sched_getscheduler(0) != os.SCHED_FIFO  # the CLI tried it on itself, then changed back
 
 
-def test_sigint_mid_run_leaves_a_readable_bag(tmp_path):
-    bag = tmp_path / "bag"
-    proc = subprocess.Popen([sys.executable, "-m", "uav_sim.cli", "run", "--mode", "realtime", "--config", str(PAPER),
-                             "--variant", "ref_pd", "--bag", str(bag)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+@pytest.mark.slow
+def test_sigint_mid_run_leaves_a_readable_bag(no_strays):
+    bag = no_strays
+    proc = subprocess.Popen([*CLI, "run", "--mode", "realtime", "--config", str(PAPER), "--variant", "ref_pd",
+                             "--bag", str(bag)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     run_json = bag.with_name("bag.run") / "run.json"
     try:
         deadline = time.monotonic() + 120
@@ -269,9 +264,7 @@ def test_sigint_mid_run_leaves_a_readable_bag(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-        from conftest import kill_strays
-
-        strays = kill_strays(run_json)  # the nodes run in sessions of their own: kill them too
+    strays = kill_strays(run_json)  # as the CLI ended (the nodes run in sessions of their own)
     assert proc.returncode == 130, err
     assert "Traceback" not in err
     assert not strays, f"the interrupted CLI left {strays} running"

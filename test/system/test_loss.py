@@ -12,18 +12,14 @@ from __future__ import annotations
 import json
 import math
 import subprocess
-import sys
 
 import pytest
 
-from conftest import CONFIG, kill_strays
+from conftest import LINE3, run_cli, run_cli_process
 from uav_msgs_py.topics import all_topics, expected_messages
 from uav_sim.analysis.metrics import METRIC_KEYS
-from uav_sim.cli.commands import run_inproc
+from uav_sim.app.inproc import run_inproc
 from uav_sim.config.scenario import ConfigError, load_scenario
-
-LINE3 = CONFIG / "examples" / "line3.yaml"
-CLI = [sys.executable, "-m", "uav_sim.cli"]
 
 
 def _loss_unavailable() -> str | None:
@@ -44,42 +40,42 @@ def _namespaces() -> set[str]:
     return {line.split()[0] for line in out.splitlines() if line.strip()}
 
 
-def _run_lossy(tmp_path, mode: str, loss: int) -> dict:
+def _run_lossy(bag, mode: str, loss: int) -> dict:
+    """One run under `--loss`; checks what every lossy run must leave (or not leave) behind."""
     before = _namespaces()
-    bag = tmp_path / "bag"
-    try:
-        r = subprocess.run([*CLI, "run", "--config", str(LINE3), "--mode", mode, "--bag", str(bag),
-                            "--loss", str(loss), "--json"], capture_output=True, text=True, timeout=400)
-    finally:
-        assert not kill_strays(tmp_path / "bag.run" / "run.json")
-    assert r.returncode == 0, r.stderr[-800:]
-    assert "UDP transport and subnet discovery forced" in r.stderr
+    r = run_cli_process(["run", "--config", LINE3, "--mode", mode, "--bag", bag, "--loss", loss, "--json"], timeout=400)
+    r.ok()
+    assert "UDP transport and subnet discovery forced" in r.err
     assert _namespaces() == before, "the run left network namespaces behind"
-    record = json.loads(r.stdout.strip().splitlines()[-1])
-    run_info = json.loads((tmp_path / "bag.run" / "run.json").read_text())
+    record = r.record
+    run_info = json.loads((bag.with_name("bag.run") / "run.json").read_text())
     assert len(set(run_info["namespaces"].values())) == len(run_info["pids"])  # one namespace per process
     return record
 
 
+@pytest.mark.slow
+@pytest.mark.root
 @needs_loss
-def test_lockstep_under_20_percent_loss_flies_exactly_the_in_process_run(tmp_path):
+def test_lockstep_under_20_percent_loss_flies_exactly_the_in_process_run(no_strays):
     from rosbags.highlevel import AnyReader
 
-    record = _run_lossy(tmp_path, "lockstep", 20)
+    record = _run_lossy(no_strays, "lockstep", 20)
     assert 15.0 <= record["radio_dropped_pct"] <= 25.0, record["radio_dropped_pct"]  # measured by nftables
     assert record["radio_packets"] > 1000
     single = run_inproc(str(LINE3), "ref_pd", [], None)
     for key in METRIC_KEYS:
         assert record[key] == single[key], key  # reliable QoS resent every lost sample
     s = load_scenario(LINE3)
-    with AnyReader([tmp_path / "bag"]) as reader:
+    with AnyReader([no_strays]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert counts == {t: expected_messages(t, s.steps, s.n) for t in all_topics(s.n, lockstep=True)}
 
 
+@pytest.mark.slow
+@pytest.mark.root
 @needs_loss
-def test_realtime_under_20_percent_loss_completes_with_a_whole_bag(tmp_path):
-    record = _run_lossy(tmp_path, "realtime", 20)
+def test_realtime_under_20_percent_loss_completes_with_a_whole_bag(no_strays):
+    record = _run_lossy(no_strays, "realtime", 20)
     assert 15.0 <= record["radio_dropped_pct"] <= 25.0, record["radio_dropped_pct"]
     assert record["recorded_pct"] == 100.0  # the ground links (recorder, clock) are not lossy
     assert math.isfinite(record["final_task_error_m"]) and math.isfinite(record["J_total"])
@@ -87,20 +83,16 @@ def test_realtime_under_20_percent_loss_completes_with_a_whole_bag(tmp_path):
 
 @pytest.mark.parametrize("loss, message", [("101", "a percentage 0..100"), ("-1", "a percentage 0..100")])
 def test_bad_loss_values_exit_2(loss, message, capsys, tmp_path):
-    from uav_sim.cli.commands import main
-
-    assert main(["run", "--config", str(LINE3), "--mode", "lockstep", "--bag", str(tmp_path / "bag"),
-                 "--loss", loss]) == 2
-    err = capsys.readouterr().err
+    code, _, err = run_cli(["run", "--config", LINE3, "--mode", "lockstep", "--bag", tmp_path / "bag", "--loss", loss],
+                           capsys)
+    assert code == 2
     assert message in err and len(err.strip().splitlines()) == 1
 
 
 def test_loss_without_root_is_refused_in_one_line(monkeypatch, capsys, tmp_path):
-    from uav_sim.cli.commands import main
-
     monkeypatch.setattr("os.geteuid", lambda: 1000)
-    assert main(["run", "--config", str(LINE3), "--mode", "lockstep", "--bag", str(tmp_path / "b"),
-                 "--loss", "10"]) == 2
-    err = capsys.readouterr().err
+    code, _, err = run_cli(["run", "--config", LINE3, "--mode", "lockstep", "--bag", tmp_path / "b", "--loss", "10"],
+                           capsys)
+    assert code == 2
     assert "run as root" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "b").exists() and not (tmp_path / "b.run").exists()  # refused before anything

@@ -18,19 +18,16 @@ import os
 import shutil
 import signal
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from conftest import CONFIG, kill_strays
+from conftest import CLI, PAPER, run_cli
 from uav_msgs_py.topics import all_topics, expected_messages
 from uav_sim.analysis.metrics import METRIC_KEYS
-from uav_sim.cli.commands import run_inproc
+from uav_sim.app.inproc import run_inproc
 from uav_sim.records.bagio import read_bag
 
-PAPER = CONFIG / "paper.yaml"
-CLI = [sys.executable, "-m", "uav_sim.cli"]
 PARTS = {"a": ["--only", "uav_1,uav_2,uav_3"], "b": ["--only", "uav_4,uav_5,uav_6"],
          "c": ["--role", "leader,clock,recorder"]}
 
@@ -71,7 +68,9 @@ def namespaces():
 
 
 def _run_parts(commands: dict[str, list[str]], tmp_path: Path, timeout: float = 400) -> dict[str, tuple]:
-    """Start every part at once; wait for all; on any failure kill them all. -> {part: (rc, out, err)}."""
+    """Start every part at once; wait for all; on any failure kill them all. -> {part: (rc, out, err)}.
+
+    What the parts' runs left running is for the test's `no_strays` (every run lies under tmp_path)."""
     procs = {k: subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                  start_new_session=True, cwd=tmp_path) for k, cmd in commands.items()}
     results = {}
@@ -84,8 +83,6 @@ def _run_parts(commands: dict[str, list[str]], tmp_path: Path, timeout: float = 
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.communicate()
-        for run_json in tmp_path.glob("*.run/run.json"):
-            assert not kill_strays(run_json), f"processes left running by {run_json.parent.name}"
     return results
 
 
@@ -101,15 +98,14 @@ def _check_bag_and_metrics(bag: Path, record: dict) -> None:
         assert record[key] == single[key], key
 
 
-def test_three_namespaces_fly_the_paper_mission_over_udp(namespaces, tmp_path):
-    from domain_coordinator import domain_id
-
-    with domain_id() as domain:
-        commands = {k: ["ip", "netns", "exec", ns, *CLI, "run", "--config", str(PAPER), "--mode", "lockstep",
-                        "--domain", str(domain), "--discovery", "subnet", "--transport", "udp",
-                        "--bag", str(tmp_path / f"part_{k}"), "--json", *PARTS[k]]
-                    for k, ns in namespaces.items()}
-        results = _run_parts(commands, tmp_path)
+@pytest.mark.slow
+@pytest.mark.root
+def test_three_namespaces_fly_the_paper_mission_over_udp(namespaces, ros_domain, no_strays, tmp_path):
+    commands = {k: ["ip", "netns", "exec", ns, *CLI, "run", "--config", str(PAPER), "--mode", "lockstep",
+                    "--domain", str(ros_domain), "--discovery", "subnet", "--transport", "udp",
+                    "--bag", str(tmp_path / f"part_{k}"), "--json", *PARTS[k]]
+                for k, ns in namespaces.items()}
+    results = _run_parts(commands, tmp_path)
     failed = {k: err[-600:] for k, (rc, _, err) in results.items() if rc != 0}
     assert not failed, f"parts failed: {failed}"
     parts = {k: json.loads(out.strip().splitlines()[-1]) for k, (_, out, _) in results.items()}
@@ -117,17 +113,15 @@ def test_three_namespaces_fly_the_paper_mission_over_udp(namespaces, tmp_path):
     _check_bag_and_metrics(tmp_path / "part_c", parts["c"])
 
 
-def test_two_parts_join_through_a_discovery_server(tmp_path):
-    from domain_coordinator import domain_id
-
+@pytest.mark.slow
+def test_two_parts_join_through_a_discovery_server(ros_domain, no_strays, tmp_path):
     port = 11811 + os.getpid() % 2000
     server = f"127.0.0.1:{port}"
-    with domain_id() as domain:
-        base = [*CLI, "run", "--config", str(PAPER), "--mode", "lockstep", "--domain", str(domain),
-                "--discovery-server", server, "--json"]
-        results = _run_parts({"uavs": [*base, "--role", "uav", "--bag", str(tmp_path / "uavs")],
-                              "rest": [*base, "--role", "leader,clock,recorder", "--start-discovery-server",
-                                       "--bag", str(tmp_path / "rest")]}, tmp_path)
+    base = [*CLI, "run", "--config", str(PAPER), "--mode", "lockstep", "--domain", str(ros_domain),
+            "--discovery-server", server, "--json"]
+    results = _run_parts({"uavs": [*base, "--role", "uav", "--bag", str(tmp_path / "uavs")],
+                          "rest": [*base, "--role", "leader,clock,recorder", "--start-discovery-server",
+                                   "--bag", str(tmp_path / "rest")]}, tmp_path)
     failed = {k: err[-600:] for k, (rc, _, err) in results.items() if rc != 0}
     assert not failed, f"parts failed: {failed}"
     record = json.loads(results["rest"][1].strip().splitlines()[-1])
@@ -136,33 +130,27 @@ def test_two_parts_join_through_a_discovery_server(tmp_path):
     assert info["discovery_server"] == server and "discovery_server" in info["pids"]
 
 
-def test_a_node_in_two_parts_is_refused(tmp_path):
-    from domain_coordinator import domain_id
-
-    with domain_id() as domain:
-        base = [*CLI, "run", "--config", str(PAPER), "--mode", "lockstep", "--domain", str(domain)]
-        results = _run_parts({"x": [*base, "--role", "uav", "--bag", str(tmp_path / "x")],
-                              "y": [*base, "--only", "uav_1", "--role", "leader,clock,recorder",
-                                    "--bag", str(tmp_path / "y")]}, tmp_path, timeout=200)
+@pytest.mark.slow
+def test_a_node_in_two_parts_is_refused(ros_domain, no_strays, tmp_path):
+    base = [*CLI, "run", "--config", str(PAPER), "--mode", "lockstep", "--domain", str(ros_domain)]
+    results = _run_parts({"x": [*base, "--role", "uav", "--bag", str(tmp_path / "x")],
+                          "y": [*base, "--only", "uav_1", "--role", "leader,clock,recorder",
+                                "--bag", str(tmp_path / "y")]}, tmp_path, timeout=200)
     errors = [err for rc, _, err in results.values() if rc != 0]
     assert errors and any("uav_1 (also in" in e for e in errors), results
 
 
-def test_partial_run_needs_a_domain_and_valid_names(capsys, tmp_path):
-    from domain_coordinator import domain_id
-
-    from uav_sim.cli.commands import main
-
-    bag = str(tmp_path / "bag")  # refused before anything starts; were it not, nothing leaves tmp_path
-    assert main(["run", "--config", str(PAPER), "--mode", "lockstep", "--only", "uav_1", "--bag", bag]) == 2
-    assert "needs --domain" in capsys.readouterr().err
-    with domain_id() as domain:  # a reserved domain, so a wrongly started part could hear no other run
-        assert main(["run", "--config", str(PAPER), "--mode", "lockstep", "--only", "uav_9", "--domain", str(domain),
-                     "--bag", bag]) == 2
-        assert "no node 'uav_9'" in capsys.readouterr().err
-        assert main(["run", "--config", str(PAPER), "--mode", "realtime", "--role", "clock", "--domain",
-                     str(domain), "--bag", bag]) == 2
-        assert "only in lockstep" in capsys.readouterr().err
-    assert main(["run", "--config", str(PAPER), "--mode", "lockstep", "--discovery-server", "nohost",
-                 "--bag", bag]) == 2
-    assert "HOST:PORT" in capsys.readouterr().err
+def test_partial_run_needs_a_domain_and_valid_names(capsys, ros_domain, no_strays):
+    bag = no_strays  # refused before anything starts; were it not, nothing leaves tmp_path
+    code, _, err = run_cli(["run", "--config", PAPER, "--mode", "lockstep", "--only", "uav_1", "--bag", bag], capsys)
+    assert code == 2 and "needs --domain" in err
+    # on a reserved domain, so that a wrongly started part could hear no other run
+    code, _, err = run_cli(["run", "--config", PAPER, "--mode", "lockstep", "--only", "uav_9", "--domain", ros_domain,
+                            "--bag", bag], capsys)
+    assert code == 2 and "no node 'uav_9'" in err
+    code, _, err = run_cli(["run", "--config", PAPER, "--mode", "realtime", "--role", "clock", "--domain", ros_domain,
+                            "--bag", bag], capsys)
+    assert code == 2 and "only in lockstep" in err
+    code, _, err = run_cli(["run", "--config", PAPER, "--mode", "lockstep", "--discovery-server", "nohost",
+                            "--bag", bag], capsys)
+    assert code == 2 and "HOST:PORT" in err

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import copy
-import subprocess
-import sys
 
 import pytest
 
-from uav_sim.cli.commands import main
+from conftest import run_cli, run_cli_process
+from uav_sim.cli import main
 
 
 def mutate(data: dict, path: str, value) -> dict:
@@ -54,12 +53,6 @@ CASES = [
 ]
 
 
-def run_cli(args: list[str], capsys) -> tuple[int, str, str]:
-    code = main(args)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 @pytest.mark.parametrize("label,path,value,key,problem", CASES, ids=[c[0] for c in CASES])
 def test_bad_scenario_exits_2_with_one_line(label, path, value, key, problem, paper_yaml, write_scenario,
                                             capsys):
@@ -97,13 +90,13 @@ def test_bad_overrides(capsys):
     assert code == 2 and "/no/such.yaml" in err
 
 
+@pytest.mark.slow
 def test_console_script_gives_no_traceback(tmp_path, paper_yaml, write_scenario):
     cfg = write_scenario(mutate(paper_yaml, "graph.edges", [[1, 1]]))
-    proc = subprocess.run([sys.executable, "-m", "uav_sim.cli", "run", "--config", str(cfg)],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2
-    assert "Traceback" not in proc.stderr
-    assert proc.stderr.count("\n") == 1 and "self-loop on UAV 1" in proc.stderr
+    proc = run_cli_process(["run", "--config", cfg], timeout=120)
+    assert proc.code == 2
+    assert "Traceback" not in proc.err
+    assert proc.err.count("\n") == 1 and "self-loop on UAV 1" in proc.err
 
 
 def test_a_mission_the_machine_cannot_hold_is_refused_before_it_starts():

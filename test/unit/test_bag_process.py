@@ -9,6 +9,8 @@ from uav_sim.records.bag_process import BagProcessError, PipedBagWriter
 from uav_sim.records.splitbag import METADATA, Topic, recover
 from uav_sim.ros.nodes.recorder import bag_qos
 
+pytestmark = pytest.mark.ros  # the recorder module imports rclpy
+
 STORE = get_typestore(Stores.ROS2_JAZZY)
 CLOCK = "rosgraph_msgs/msg/Clock"
 

@@ -13,6 +13,8 @@ from sensor_msgs.msg import JointState
 from uav_msgs_py import cdr, convert
 from uav_msgs_py.topics import CORRECTION_NAMES, XI_NAMES, ZETA_NAMES
 
+pytestmark = pytest.mark.ros  # rclpy's serializer is the reference
+
 TYPES = get_typestore(Stores.ROS2_JAZZY)
 RNG = np.random.default_rng(7)
 

@@ -5,13 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import CONFIG
+from conftest import PAPER
 from uav_sim.analysis.metrics import METRIC_KEYS, score_scenario
-from uav_sim.cli.commands import run_inproc
+from uav_sim.app.inproc import run_inproc
 from uav_sim.config.variants import load_variant
 from uav_sim.engine.delayed import run_delayed
-
-PAPER = CONFIG / "paper.yaml"
 
 
 def _score(s, r) -> dict:
@@ -27,6 +25,7 @@ def test_without_delay_it_is_the_engine_to_the_last_bit():
         assert got[key] == want[key], key
 
 
+@pytest.mark.slow
 def test_late_messages_used_as_they_are_fly_and_moved_along_their_rates_diverge():
     """20 ms late links at the default kappa 5: the formation flies and lags (task error grows
     with the delay); moving each late xi_j forward along xi_j' instead diverges at 10 ms."""

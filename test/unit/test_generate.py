@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from uav_sim.cli.commands import main
+from uav_sim.cli import main
 from uav_sim.config.generate import GRAPHS, SHAPES, manoeuvre, new_scenario
 from uav_sim.config.scenario import load_scenario
 
@@ -19,6 +19,7 @@ def _write(tmp_path, *args: str) -> tuple[int, str]:
     return code, out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape, graph", list(itertools.product(SHAPES, GRAPHS)))
 def test_every_shape_and_graph_loads_connected_and_spaced(shape, graph, tmp_path, capsys):
     for n in (1, 2, 7, 24):
@@ -44,10 +45,11 @@ def test_the_roll_is_stretched_for_large_formations_but_still_90_degrees():
     assert duration == pytest.approx(14.0)
 
 
+@pytest.mark.slow
 def test_where_the_plain_law_diverges_auto_stabilises_it_and_it_flies(tmp_path, capsys):
     """A 24-UAV line joined as a ring: the paper's discrete law diverges (spectral radius
     1.045, J 9e20 in process); the file leaves the weight to `auto`, which stabilises it."""
-    from uav_sim.cli.commands import run_inproc
+    from uav_sim.app.inproc import run_inproc
 
     code, out = _write(tmp_path, "--n", "24", "--shape", "line", "--graph", "ring")
     assert code == 0 and "rate_self_weight auto" in capsys.readouterr().out
@@ -66,7 +68,7 @@ def test_seeds_reproduce_and_differ():
 
 
 def test_a_generated_formation_flies(tmp_path):
-    from uav_sim.cli.commands import run_inproc
+    from uav_sim.app.inproc import run_inproc
 
     code, out = _write(tmp_path, "--n", "12", "--shape", "circle", "--graph", "random")
     assert code == 0

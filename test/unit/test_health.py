@@ -6,21 +6,17 @@ from __future__ import annotations
 import functools
 import inspect
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from conftest import CONFIG, ROOT
+from conftest import CONFIG, PAPER, ROOT, run_cli, run_cli_process
 from uav_reference_ctrl.qp import STATUS_FAILED, STATUS_RELAXED, STATUS_SLOWED, STATUS_SOLVED, STATUS_UNCERTIFIED
 from uav_sim.config.scenario import ConfigError, load_scenario, parse_scenario, scenario_to_dict
 from uav_sim.config.variants import VARIANTS, load_variant
 from uav_sim.core import health as H
 
-PAPER = CONFIG / "paper.yaml"
 DIVERGING = ROOT / "test" / "data" / "diverging_grid9.yaml"
-CLI = [sys.executable, "-m", "uav_sim.cli"]
 DT = 0.01
 LIMITS = H.HealthLimits(max_error_m=5.0, max_spread_m=5.0)
 
@@ -38,7 +34,7 @@ def unstable_ok(f) -> dict:
 @functools.cache
 def cli_unstable_flag() -> tuple[str, ...]:
     """--allow-unstable when `uav-formation run --help` lists it."""
-    out = subprocess.run([*CLI, "run", "--help"], capture_output=True, text=True).stdout
+    out = run_cli_process(["run", "--help"]).out
     return ("--allow-unstable",) if "--allow-unstable" in out else ()
 
 
@@ -187,6 +183,7 @@ def test_default_bounds_come_from_the_formation_and_a_scenario_may_set_them(pape
             parse_scenario({**paper_yaml, "health": bad}, "x", CONFIG)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_the_engine_finds_the_paper_scenario_healthy(variant):
     from uav_sim.engine.inproc import run
@@ -209,32 +206,31 @@ def test_the_engine_finds_a_diverging_scenario_unhealthy():
     assert H.estimate_spread(traj.xi[-1], H.formation_radius(s.formation)) > 10 * H.limits_for(s).max_spread_m
 
 
+@pytest.mark.slow
 def test_an_unhealthy_run_warns_once_prints_its_metrics_and_exits_1():
-    r = subprocess.run([*CLI, "run", "--config", str(DIVERGING), "--variant", "ref_pd", "--mode", "inproc",
-                        *cli_unstable_flag()], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 1, r.stderr
-    lines = r.stderr.strip().splitlines()
+    r = run_cli_process(["run", "--config", DIVERGING, "--variant", "ref_pd", "--mode", "inproc", *cli_unstable_flag()])
+    assert r.code == 1, r.err
+    lines = r.err.strip().splitlines()
     assert len(lines) == 1, lines
     assert lines[0].startswith("uav-formation: warning: unhealthy run (ref_pd): formation error ")
-    table = dict(line.split(None, 1) for line in r.stdout.strip().splitlines() if len(line.split(None, 1)) == 2)
+    table = dict(line.split(None, 1) for line in r.out.strip().splitlines() if len(line.split(None, 1)) == 2)
     assert table["healthy"] == "no" and float(table["J_total"]) > 0 and "max_error_m" in table
     assert table["health"] == lines[0].split("): ", 1)[1]  # the same reasons
 
 
+@pytest.mark.slow
 def test_a_healthy_run_exits_0_without_a_warning():
-    r = subprocess.run([*CLI, "run", "--config", str(PAPER), "--variant", "ref_pd", "--mode", "inproc", "--json"],
-                       capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    assert "warning" not in r.stderr
-    record = json.loads(r.stdout)
+    r = run_cli_process(["run", "--config", PAPER, "--variant", "ref_pd", "--mode", "inproc", "--json"])
+    assert r.code == 0, r.err
+    assert "warning" not in r.err
+    record = json.loads(r.out)
     assert record["healthy"] is True and record["health"] == ""
 
 
+@pytest.mark.slow
 def test_compare_warns_for_each_unhealthy_variant(capsys):
-    from uav_sim.cli.commands import main
-
-    code = main(["compare", "--config", str(DIVERGING), "--mode", "inproc", "--quiet", *cli_unstable_flag()])
-    out, err = capsys.readouterr()
+    code, out, err = run_cli(["compare", "--config", DIVERGING, "--mode", "inproc", "--quiet", *cli_unstable_flag()],
+                             capsys)
     assert code == 1, err
     warned = [line.split("(")[1].split(")")[0] for line in err.strip().splitlines()]
     assert warned == ["no_ref", "ref_pd", "proposed"]  # traditional and leader_follower use other laws
@@ -244,55 +240,16 @@ def test_compare_warns_for_each_unhealthy_variant(capsys):
     assert [rows[v][col] for v in VARIANTS] == ["yes", "no", "no", "no", "yes"]
 
 
+@pytest.mark.slow
 def test_exit_codes_are_documented():
-    from uav_sim.cli import commands as cli
+    from uav_sim.cli import parser as cli
 
     text = cli.build_parser().format_help()
     for code in ("0", "1", "2", "130"):
         assert f"\n  {code} " in text and f"\n  {code} " in cli.__doc__
-    run_help = subprocess.run([*CLI, "run", "--help"], capture_output=True, text=True).stdout
+    run_help = run_cli_process(["run", "--help"]).out
     assert "Exit codes:" in run_help and "unhealthy" in run_help
     doc = (ROOT / "docs" / "cli.md").read_text()
     assert "## Exit codes" in doc and "| 130 |" in doc
     assert "docs/cli.md" in (ROOT / "README.md").read_text()
 
-
-def test_a_lockstep_paper_run_is_healthy_and_its_bag_scores_alike(capsys, no_strays, tmp_path):
-    """One short lockstep run: every UAV node and the virtual leader report their own health,
-    the record joins them with the bag's, and `score` of the bag says the same; the same bag
-    with tight bounds in its scenario is unhealthy for `score` (exit 1, one warning line naming
-    the run by its bag, as no run.json lies beside the copy)."""
-    import shutil
-
-    import yaml
-
-    from test_ros_graph import run_graph
-    from uav_sim.cli.commands import main
-
-    record = run_graph(capsys, "lockstep", PAPER, "ref_pd", no_strays, "--set", "duration=5.0")
-    assert record["healthy"] is True and record["health"] == "", record["health"]
-    reports = json.loads((no_strays.with_name("bag.run") / "result.json").read_text())["reports"]
-    mission = {r["node"]: r["health"] for r in reports if r["role"] in ("uav", "leader")}
-    assert set(mission) == {*(f"uav_{i}" for i in range(1, 7)), "virtual_leader"}
-    assert all(h == {"healthy": True, "reasons": []} for h in mission.values()), mission
-
-    assert main(["score", str(no_strays), "--json"]) == 0
-    out, err = capsys.readouterr()
-    assert json.loads(out)["healthy"] is True and "warning" not in err
-
-    tight = tmp_path / "tight"
-    shutil.copytree(no_strays, tight)
-    doc = yaml.safe_load((tight / "scenario.yaml").read_text())
-    doc["health"] = {"max_error_m": 1e-4, "max_spread_m": None}
-    (tight / "scenario.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
-    assert main(["score", str(tight), "--json"]) == 1
-    out, err = capsys.readouterr()
-    assert json.loads(out)["healthy"] is False
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("uav-formation: warning: unhealthy run (tight): formation error")
-    assert main(["report", str(no_strays), str(tight), "--out", str(tmp_path / "report")]) == 0
-    capsys.readouterr()
-    md = (tmp_path / "report" / "report.md").read_text()
-    header = next(line for line in md.splitlines() if line.startswith("| variant |"))
-    assert "healthy" in [c.strip() for c in header.split("|")]
-    assert "- `ref_pd`: healthy" in md and "- `tight`: **unhealthy**: formation error" in md

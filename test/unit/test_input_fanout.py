@@ -13,6 +13,8 @@ from uav_msgs_py.topics import XI_NAMES  # noqa: E402
 from uav_sim.ros.nodes.mission_node import InputFanout, decode_input  # noqa: E402
 from uav_sim.ros.nodes.uav_node import consensus_parser  # noqa: E402
 
+pytestmark = pytest.mark.ros  # the nodes' input path imports rclpy
+
 DT_NS = 10_000_000
 TOPIC = "/uav_2/consensus"
 

@@ -12,6 +12,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from uav_consensus.frames import rotation
 from uav_msgs_py import markers
 
+pytestmark = pytest.mark.ros  # rclpy's serializer is the reference
+
 RNG = np.random.default_rng(3)
 TYPES = get_typestore(Stores.ROS2_JAZZY)
 MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"

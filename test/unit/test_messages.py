@@ -14,6 +14,8 @@ from uav_msgs_py.qos import DATA_QOS, qos_for
 from uav_msgs_py.topics import CLOCK, LEADER_REFERENCE, MARKERS, UAV_KINDS, all_topics, uav_name, uav_topic
 from uav_sim.ros.transport.qos_profiles import profile_for
 
+pytestmark = pytest.mark.ros  # rclpy messages and QoS profiles
+
 rng = np.random.default_rng(7)
 
 

@@ -16,6 +16,8 @@ from uav_sim.config.scenario import load_scenario, merge_overrides, parse_scenar
 from uav_sim.config.variants import read_tuned
 from uav_sim.engine.inproc import run
 
+pytestmark = pytest.mark.slow  # about 40 flights of drawn scenarios: a minute or more in all
+
 ROOT = Path(__file__).resolve().parents[2]
 REGRESSION = Path(__file__).resolve().parents[1] / "data" / "regression"
 TUNED = read_tuned(ROOT / "config" / "tuned" / "paper.yaml")

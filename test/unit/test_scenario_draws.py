@@ -39,6 +39,7 @@ def _demand(s: Scenario) -> float:
     return float((peak / authority).max())
 
 
+@pytest.mark.slow
 def test_every_drawn_scenario_loads_as_written(parsed):
     seen = {"shape": set(), "graph": set(), "preset": set()}
     for doc, meta, s in parsed:
@@ -51,6 +52,7 @@ def test_every_drawn_scenario_loads_as_written(parsed):
     assert seen == {"shape": set(SHAPES), "graph": set(GRAPHS), "preset": set(PRESETS)}
 
 
+@pytest.mark.slow
 def test_the_reference_ends_at_rest_with_time_to_settle(parsed):
     for _, _, s in parsed:
         assert max(seg.t_to for seg in s.reference.segments) <= s.duration - 3.0 + 1e-9
@@ -58,12 +60,14 @@ def test_the_reference_ends_at_rest_with_time_to_settle(parsed):
         assert np.abs(v_end).max() < 1e-9 and np.abs(a_end).max() == 0.0
 
 
+@pytest.mark.slow
 def test_demand_ratio_is_the_requested_one(parsed):
     for doc, meta, s in parsed:
         assert 0.5 <= meta["demand"] <= 5.0
         assert _demand(s) == pytest.approx(meta["demand"], rel=0.1), doc["name"]
 
 
+@pytest.mark.slow
 def test_a_fixed_demand_is_met_for_every_shape():
     for shape in SHAPES:
         doc, meta = draw_scenario(np.random.default_rng(3), demand=(3.0, 3.0), shapes=(shape,))

@@ -1,20 +1,19 @@
-"""Acceptance of issue 2 on every shipped scenario: ref_pd keeps the limits, no_ref does not."""
+"""Every shipped scenario: ref_pd keeps the limits, no_ref does not; the CLI's run and compare output."""
 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
 
-from conftest import CONFIG
+from conftest import CONFIG, PAPER, run_cli_process
 from uav_sim.analysis.metrics import METRIC_KEYS
-from uav_sim.cli.commands import run_inproc
+from uav_sim.app.inproc import run_inproc
 
 SCENARIOS = ["paper.yaml", "thesis.yaml", "examples/cube8_yaw_pitch.yaml", "examples/grid9_pitch.yaml"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("config", SCENARIOS)
 def test_reference_controller_keeps_the_formation_inside_the_limits(config):
     ref = run_inproc(str(CONFIG / config), "ref_pd", [], None)
@@ -33,12 +32,14 @@ def test_paper_variants_order_as_in_the_paper():
     assert r["ref_pd"]["max_interval_error_m"] < r["no_ref"]["max_interval_error_m"]
 
 
+@pytest.mark.slow
 def test_proposed_without_a_tuned_file_is_ref_pd():
     cfg = str(CONFIG / "thesis.yaml")  # no `tuned:` key
     a, b = run_inproc(cfg, "proposed", [], None), run_inproc(cfg, "ref_pd", [], None)
     assert a["J_total"] == b["J_total"] and a["tuned"] is None
 
 
+@pytest.mark.slow
 def test_shipped_tuned_file_beats_hand_gains_on_the_tuning_objective():
     from uav_sim.tuning.search import objective
 
@@ -48,6 +49,7 @@ def test_shipped_tuned_file_beats_hand_gains_on_the_tuning_objective():
     assert objective(proposed) < objective(ref)
 
 
+@pytest.mark.slow
 def test_proposed_reads_a_tuned_file(tmp_path):
     tuned = tmp_path / "tuned.yaml"
     tuned.write_text("params:\n  consensus.kappa: 8.0\n  reference_ctrl.kp: 2.0\n")
@@ -58,12 +60,10 @@ def test_proposed_reads_a_tuned_file(tmp_path):
     assert a["J_total"] == b["J_total"]
 
 
+@pytest.mark.slow
 def test_run_json_prints_exactly_one_object():
-    proc = subprocess.run([sys.executable, "-m", "uav_sim.cli", "run", "--config", str(CONFIG / "paper.yaml"),
-                           "--variant", "ref_pd", "--mode", "inproc", "--json"],
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    lines = proc.stdout.strip().splitlines()
+    proc = run_cli_process(["run", "--config", PAPER, "--variant", "ref_pd", "--mode", "inproc", "--json"]).ok()
+    lines = proc.out.strip().splitlines()
     assert len(lines) == 1
     record = json.loads(lines[0])
     for key in (*METRIC_KEYS, "variant", "mode", "n_uavs", "steps", "wall_s"):
@@ -75,11 +75,9 @@ def test_run_json_prints_exactly_one_object():
         assert record[key] == pytest.approx(inproc[key], abs=1e-12), key
 
 
+@pytest.mark.slow
 def test_compare_prints_the_table_with_paper_columns():
-    proc = subprocess.run([sys.executable, "-m", "uav_sim.cli", "compare", "--config", str(CONFIG / "paper.yaml"),
-                           "--quiet"], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    out = proc.stdout
+    out = run_cli_process(["compare", "--config", PAPER, "--quiet"]).ok().out
     for v in ("traditional", "no_ref", "ref_pd", "proposed", "leader_follower"):
         assert f"| {v} |" in out
     assert "paper whole (s)" in out and "| 10 | 2.98 | 0.65 |" in out
@@ -106,8 +104,9 @@ def test_scenario_round_trips_through_its_canonical_file(tmp_path, variant):
     assert (run(again).pos == run(s).pos).all()
 
 
+@pytest.mark.slow
 def test_tuned_file_does_not_lose_more_elsewhere_than_it_gains():
-    """Acceptance of issue 5: tuned on the paper scenario only; on scenarios it never saw it
+    """The shipped tuned file was tuned on the paper scenario only; on scenarios it never saw it
     may lose, but by less than it gains on its own."""
     from pathlib import Path
 

@@ -60,6 +60,7 @@ def _simulated_growth(g: FormationGraph, kappa: float, dt: float, weight: float,
     return (norms[-1] / norms[half]) ** (1.0 / (len(norms) - 1 - half))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("weight_rule", ["plain", "auto"])
 def test_spectral_radius_predicts_what_the_simulated_law_does(weight_rule):
     """Divergence exactly where the simulation diverges: the simulated growth per step equals
@@ -81,6 +82,7 @@ def test_spectral_radius_predicts_what_the_simulated_law_does(weight_rule):
         assert diverging == 0
 
 
+@pytest.mark.slow
 def test_auto_is_stable_and_never_worse_than_the_paper_law():
     for g in _graphs(seed=11, count=20):
         for kappa in (2.0, 5.0, 20.0):
@@ -126,7 +128,7 @@ def test_the_default_is_auto_and_a_stable_explicit_weight_is_kept():
 def test_the_cli_refuses_an_unstable_setting_and_flies_it_with_allow_unstable(tmp_path, capsys):
     import yaml
 
-    from uav_sim.cli.commands import main
+    from uav_sim.cli import main
 
     path = tmp_path / "grid9.yaml"
     path.write_text(yaml.safe_dump(_grid9(rate_self_weight=0)))
@@ -140,13 +142,13 @@ def test_the_cli_refuses_an_unstable_setting_and_flies_it_with_allow_unstable(tm
     assert '"spectral_radius": 1.0156' in out.out and "the consensus diverges" in out.err
 
 
+@pytest.mark.slow
 def test_check_prints_what_a_user_needs_before_flying(capsys):
     import json
-    from pathlib import Path
 
-    from uav_sim.cli.commands import main
+    from conftest import PAPER as paper
+    from uav_sim.cli import main
 
-    paper = Path(__file__).resolve().parents[2] / "config" / "paper.yaml"
     assert main(["check", str(paper), "--json"]) == 0
     f = json.loads(capsys.readouterr().out)
     assert f["spectral_radius"] == pytest.approx(0.98339, abs=1e-5) and f["rate_self_weight"] == 0.0

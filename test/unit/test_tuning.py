@@ -5,11 +5,10 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from conftest import CONFIG
-from uav_sim.cli.commands import main, run_inproc
+from conftest import LINE3
+from uav_sim.app.inproc import run_inproc
+from uav_sim.cli import main
 from uav_sim.tuning.search import SPACE, objective, to_params
-
-LINE3 = str(CONFIG / "examples" / "line3.yaml")
 
 
 def test_objective_and_penalties():
@@ -28,29 +27,31 @@ def test_search_space_maps_to_scenario_keys():
     assert lows["reference_ctrl.weights"] == pytest.approx([0.1] * 6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("optimizer", ["aasca", "aasca-robust", "de", "cmaes", "random"])
 def test_tiny_tune_writes_a_file_that_proposed_loads(tmp_path, capsys, optimizer):
     out = tmp_path / "tuned.yaml"
-    code = main(["tune", "--config", LINE3, "--optimizer", optimizer, "--budget", "12", "--pop-size", "6",
+    code = main(["tune", "--config", str(LINE3), "--optimizer", optimizer, "--budget", "12", "--pop-size", "6",
                  "--seed", "3", "--workers", "1", "--out", str(out), "--quiet"])
     assert code == 0, capsys.readouterr().err
     doc = yaml.safe_load(out.read_text())
     t = doc["tuning"]
-    assert t["optimizer"] == optimizer and t["rollouts"] <= 12 and t["configs"] == [LINE3]
+    assert t["optimizer"] == optimizer and t["rollouts"] <= 12 and t["configs"] == [str(LINE3)]
     assert "\n# Made by: uav-formation tune --config " in out.read_text()
-    proposed = run_inproc(LINE3, "proposed", [], str(out))
+    proposed = run_inproc(str(LINE3), "proposed", [], str(out))
     assert proposed["tuned"] == str(out)
     sets = [f"{k}={v}" for k, v in doc["params"].items()]
-    same = run_inproc(LINE3, "ref_pd", sets, None)
+    same = run_inproc(str(LINE3), "ref_pd", sets, None)
     assert proposed["J_total"] == same["J_total"]
     assert t["objective"] == pytest.approx(objective(same), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_parallel_workers_give_the_same_result(tmp_path, capsys):
     docs = []
     for workers in ("1", "2"):
         out = tmp_path / f"t{workers}.yaml"
-        assert main(["tune", "--config", LINE3, "--budget", "16", "--pop-size", "8", "--seed", "5",
+        assert main(["tune", "--config", str(LINE3), "--budget", "16", "--pop-size", "8", "--seed", "5",
                      "--workers", workers, "--out", str(out), "--quiet"]) == 0
         docs.append(yaml.safe_load(out.read_text())["params"])
     assert docs[0] == docs[1]
@@ -61,7 +62,7 @@ def test_parallel_workers_give_the_same_result(tmp_path, capsys):
     (["--workers", "0"], "--workers"),
 ])
 def test_bad_tune_input_exits_2(tmp_path, capsys, args, message):
-    code = main(["tune", "--config", LINE3, "--out", str(tmp_path / "x.yaml"), "--quiet", *args])
+    code = main(["tune", "--config", str(LINE3), "--out", str(tmp_path / "x.yaml"), "--quiet", *args])
     assert code == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "x.yaml").exists()

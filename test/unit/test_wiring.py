@@ -50,6 +50,7 @@ def run_message_passing(s):
     return pos
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_per_uav_stepping_equals_the_engine(variant):
     s, _ = load_variant(CONFIG / "paper.yaml", variant, ["duration=3.0"])
