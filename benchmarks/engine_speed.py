@@ -1,4 +1,4 @@
-"""Real-time factor of the in-process engine (issue 2 target: >= 100x for the paper scenario).
+"""Real-time factor of the in-process engine (target: >= 100x for the paper scenario).
 
 Each variant is run once to warm up (numba cache, OSQP set-up), then `--repeat` times;
 the table reports the median and the spread of the stepping wall time (scoring excluded).

@@ -1,4 +1,4 @@
-"""The reference controller's QP: OSQP against the other solvers of `qpsolvers` (issue 8).
+"""The reference controller's QP: OSQP against the other solvers of `qpsolvers`.
 
     python benchmarks/qp_solvers.py [--config config/paper.yaml] [--repeat 3] [--out FILE]
 

@@ -1,4 +1,4 @@
-"""One table of every speed target of issue 8 next to what `make bench` measured, with the machine.
+"""One table of every speed target of the project next to what `make bench` measured, with the machine.
 
     python benchmarks/summary.py [--results benchmarks/results] [--out FILE]
 
@@ -134,7 +134,7 @@ def main() -> int:
     qp = json.loads((res / "qp_solvers.json").read_text()) if (res / "qp_solvers.json").exists() else {}
     floor = json.loads((res / "delivery_floor.json").read_text()) if (res / "delivery_floor.json").exists() else {}
     lines = [f"# Benchmarks ({date.today().isoformat()})", "", f"Machine: {machine()}.", "",
-             "Made by `make bench` (40-65 min on 2 cores). Targets of issue 8; the figures come from "
+             "Made by `make bench` (40-65 min on 2 cores). The project's speed targets; the figures come from "
              "[scale.md](scale.md) (engine, lockstep graph, realtime, recorder; ping-pong floor "
              f"{scale.get('pingpong_floor_us', float('nan')):.0f} us per round trip in the same run) and "
              "[qp_solvers.md](qp_solvers.md); [engine_speed.md](engine_speed.md) and "

@@ -1,4 +1,4 @@
-"""Tuner comparison on the tuning objective at equal budget (issue 5): AASCA (paper and
+"""Tuner comparison on the tuning objective at equal budget: AASCA (paper and
 robust), differential evolution, CMA-ES and random search, several seeds each.
 
     python benchmarks/tuners.py [--config config/paper.yaml] [--budget 300] [--seeds 3] [--out FILE]

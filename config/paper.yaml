@@ -21,4 +21,4 @@ reference:
     - [4, 5, [0, 0, 0, 1.5707963267948966, 0, 0]]
     - [5, 6, [0, 0, 0, -1.5707963267948966, 0, 0]]
     - [8, 10, [0, 0, -1.5, 0, 0, 0]]
-tuned: tuned/paper.yaml   # parameters of --variant proposed (uav-formation tune, see README)
+tuned: tuned/paper.yaml   # parameters of --variant proposed (uav-formation tune, see docs/tuning.md)

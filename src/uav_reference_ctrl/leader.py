@@ -31,7 +31,7 @@ BRAKE_QP_MAX_ITER = 400  # the braking governor certifies whatever the QP gives:
 
 @dataclass(frozen=True)
 class ReferenceCtrlSettings:
-    """Gains and options of the reference controller (see config/README in docs)."""
+    """Gains and options of the reference controller (keys and defaults: docs/scenarios.md)."""
 
     enabled: bool = True
     kp: np.ndarray = field(default_factory=lambda: np.full(6, 4.0))
