@@ -6,7 +6,7 @@ CLI    := $(VENV)/bin/uav-formation
 STAMP  := $(VENV)/.installed-stamp
 PYTEST_ARGS ?=
 
-.PHONY: setup system-deps demo test lint bench bench-optimizers bench-tuners bench-faults bench-robustness bench-delay lock clean
+.PHONY: setup system-deps demo test test-fast lint bench bench-optimizers bench-tuners bench-faults bench-robustness bench-delay lock clean
 
 setup: system-deps $(STAMP)
 
@@ -32,11 +32,18 @@ demo: system-deps $(STAMP)
 	@echo "Report: runs/paper-line6/report/report.md"
 
 test: system-deps $(STAMP)
-	$(PY) -m ruff check src test benchmarks notebooks
+	$(PY) -m ruff check src test benchmarks notebooks examples
+	$(VENV)/bin/lint-imports
 	$(PY) -m pytest $(PYTEST_ARGS)
 
+# The quick loop while editing: the unit tests that need no ROS and take under a few seconds each
+# (under a minute in all). `make test` stays the whole suite, the one CI runs.
+test-fast: $(STAMP)
+	$(PY) -m pytest test/unit -m "not slow and not ros" $(PYTEST_ARGS)
+
 lint: $(STAMP)
-	$(PY) -m ruff check src test benchmarks notebooks
+	$(PY) -m ruff check src test benchmarks notebooks examples
+	$(VENV)/bin/lint-imports
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[ros,dev,bench]"
