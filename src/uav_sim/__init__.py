@@ -1,7 +1,7 @@
 """The formation stack around the algorithms: scenarios, vehicle model, engines, ROS graph, bags, scoring and the CLI.
 
-Layers (each imports only those before it): config, core, engine, records, analysis, tuning, app, cli;
-uav_sim.ros holds the rclpy adapters.
+Layers, each importing only those before it (an import-linter contract): config, core, engine,
+records, analysis, tuning, ros, app, cli. uav_sim.ros holds the rclpy adapters.
 """
 
 __version__ = "0.1.0"
