@@ -32,8 +32,8 @@ _EXPORTS = {
     "RunRecord": "record",
 }
 _OPTIONS = ("MissionOptions", "Mode", "Layout", "Role", "Discovery", "Executor", "Transport")
-_ELSEWHERE = {**dict.fromkeys(_OPTIONS, "uav_sim.config.options"), "ConfigError": "uav_sim.config.scenario", "MissionError": "uav_sim.ros.launch.orchestrator",
-              "MissionStopped": "uav_sim.ros.launch.orchestrator"}
+_ELSEWHERE = {**dict.fromkeys(_OPTIONS, "uav_sim.config.options"), "ConfigError": "uav_sim.config.scenario",
+              "MissionError": "uav_sim.ros.launch.orchestrator", "MissionStopped": "uav_sim.ros.launch.orchestrator"}
 
 __all__ = ["ConfigError", "Discovery", "Executor", "Layout", "MissionError", "MissionOptions", "MissionPlan",
            "MissionStopped", "Mode", "Role", "RunRecord", "RunningMission", "Transport", "check", "run",

@@ -87,15 +87,7 @@ def stop_workers(workers: list[Worker], events: queue.Queue) -> tuple[list[str],
     for w in workers:
         if w.proc.poll() is None:
             w.send(Command.STOP)
-    deadline = time.monotonic() + STOP_TIMEOUT_S
-    killed = []
-    for w in workers:
-        try:
-            w.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            kill_group(w.proc, signal.SIGKILL)
-            w.proc.wait()
-            killed.append(w)
+    killed = _wait_or_kill(workers)
     # the reports still queued, and any error a worker had while stopping (a bag its recorder
     # could not finish)
     errors = []
@@ -118,19 +110,27 @@ def stop_workers(workers: list[Worker], events: queue.Queue) -> tuple[list[str],
     return [w.name for w in killed if w.reported], errors
 
 
-def terminate_workers(workers: list[Worker]) -> None:
-    """Clean-up on failure or interrupt: SIGTERM (recorders close their bag), then SIGKILL."""
-    for w in workers:
-        if w.proc.poll() is None:
-            w.send(Command.STOP)
-            kill_group(w.proc, signal.SIGTERM)
+def _wait_or_kill(workers: list[Worker]) -> list[Worker]:
+    """Wait up to STOP_TIMEOUT_S in all for the workers to exit; SIGKILL the rest, and return them."""
     deadline = time.monotonic() + STOP_TIMEOUT_S
+    killed = []
     for w in workers:
         try:
             w.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
             kill_group(w.proc, signal.SIGKILL)
             w.proc.wait()
+            killed.append(w)
+    return killed
+
+
+def terminate_workers(workers: list[Worker]) -> None:
+    """Clean-up on failure or interrupt: SIGTERM (recorders close their bag), then SIGKILL."""
+    for w in workers:
+        if w.proc.poll() is None:
+            w.send(Command.STOP)
+            kill_group(w.proc, signal.SIGTERM)
+    _wait_or_kill(workers)
     for w in workers:
         kill_group(w.proc, signal.SIGKILL)  # anything the worker itself started
 
