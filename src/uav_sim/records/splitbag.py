@@ -23,6 +23,7 @@ import yaml
 METADATA = "metadata.yaml"
 SPLIT_S = 2.0
 CHUNK_BYTES = 128 * 1024  # smaller chunks: less is lost with the open split
+MAX_LOG_NS = 2**64 - 1  # MCAP log and publish times are uint64 nanoseconds
 
 
 def qos_yaml(profiles: list[dict[str, Any]]) -> str:
@@ -111,8 +112,12 @@ class SplitBagWriter:
             self._open(t_ns)
 
     def write(self, topic: str, t_ns: int, data: bytes | memoryview) -> None:
+        """Add one message at log time t_ns; ValueError, before anything is written, for a
+        time that is no uint64 (an MCAP log time), so the file stays whole."""
         if self.closed:
             return
+        if not 0 <= t_ns <= MAX_LOG_NS:
+            raise ValueError(f"log time {t_ns} ns is outside 0..2^64-1")
         if self._writer is None or t_ns >= self._window_end:
             self._open(t_ns)
         self._writer.add_message(channel_id=self._channels[topic], log_time=t_ns, publish_time=t_ns,

@@ -8,7 +8,11 @@ tick in progress, taken in batches; `uav-formation bag recover` repairs such a b
 with the message definitions and offered QoS of every topic, and scenario.yaml, the
 resolved scenario the mission ran, so a bag scores on its own. Log times are the
 messages' header stamps (mission time k dt), as `ros2 bag record --use-sim-time` would
-write them.
+write them. A stamp outside the mission (negative, after its end plus STAMP_SLACK_S, a
+nanosec of 1e9 or more) is replaced by the receive time, and a message over
+MAX_MESSAGE_BYTES is skipped; the report counts both per topic and reason (`retimed`,
+`skipped`). A bag writer that fails does not end the mission: its bag is repaired at close
+and the report's health says why (uav_sim.records.bag_process).
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from uav_sim.ros.transport.message_types import message_class
 from uav_sim.ros.transport.qos_profiles import profile_for
 
 SCENARIO_FILE = "scenario.yaml"
+STAMP_SLACK_S = 1.0  # a log time may be this much after the mission's last step; later ones are absurd
 _STAMP = struct.Struct("<iI")
 _ZERO = {"sec": 0, "nsec": 0}
 
@@ -114,7 +119,8 @@ class RecorderNode(Node):
         """Start the bag: its writer, one entry per topic, and the scenario file beside the chunks."""
         typestore = get_typestore(Stores.ROS2_JAZZY)
         # the files are written by a child process (uav_sim.records.bag_process), on another core
-        self.writer = PipedBagWriter(self.bag, float(self.get_parameter("split_s").value))
+        end_ns = self.scenario.steps * convert.dt_ns(self.scenario.dt) + int(STAMP_SLACK_S * 1e9)
+        self.writer = PipedBagWriter(self.bag, float(self.get_parameter("split_s").value), max_log_ns=end_ns)
         for topic, type_name in self.topics.items():
             msgdef, _ = typestore.generate_msgdef(type_name, ros_version=2)
             self.writer.add_topic(Topic(topic, type_name, msgdef, typestore.hash_rihs01(type_name),
@@ -141,12 +147,15 @@ class RecorderNode(Node):
             bus.after_drain(self._take_local)
 
     def _on_message(self, topic: str, data: bytes) -> None:
-        """A message from DDS: anyone may have sent it, so its frame_id must name the owner."""
+        """A message from DDS: anyone may have sent it, so its frame_id must name the owner.
+
+        One the writer could not take as it came (an absurd stamp: retimed; oversized:
+        skipped) is no owner's either: counted by the writer and as foreign, never drawn."""
         if self.closed:
             return
-        self.writer.write(topic, header_stamp_ns(data, topic), data)
+        odd = self.writer.write_stamped(topic, (data,), stamp_offset(topic))  # checks stamp and size
         owner = self._owner_id.get(topic)
-        if owner is not None and not self._from_owner(topic, data, owner):
+        if odd or (owner is not None and not self._from_owner(topic, data, owner)):
             self.foreign[topic] = self.foreign.get(topic, 0) + 1
             return  # recorded as evidence; neither counted nor drawn
         tap = self.taps.get(topic)
@@ -271,7 +280,15 @@ class RecorderNode(Node):
             self.writer.close()
 
     def report(self) -> dict[str, Any]:
+        """What was recorded; retimed / skipped: messages not written as they came (topic -> reason
+        -> count); a failed bag writer makes the recorder unhealthy, with its reason."""
         self._take_local()
-        return {"node": self.get_name(), "role": self.role, "bag": str(self.bag), "recorded": dict(self.counts),
-                "foreign": dict(self.foreign), "dropped": sorted(self.dropped),
-                "bag_writer_cpu_s": self.writer.cpu_s}  # the writer process's, not in process_cpu_s
+        w = self.writer
+        out = {"node": self.get_name(), "role": self.role, "bag": str(self.bag), "recorded": dict(self.counts),
+               "foreign": dict(self.foreign), "dropped": sorted(self.dropped),
+               "retimed": {t: dict(r) for t, r in w.retimed.items()},
+               "skipped": {t: dict(r) for t, r in w.skipped.items()},
+               "bag_writer_cpu_s": w.cpu_s}  # the writer process's, not in process_cpu_s
+        if w.error is not None:
+            out["health"] = {"healthy": False, "reasons": [f"bag writer failed: {w.error}"]}
+        return out
