@@ -14,7 +14,8 @@ from uav_sim.records.bagio import bag_health, read_bag
 
 def score_bag(bag: str | Path, lost: set[int] = frozenset()) -> dict:
     """The metrics of uav_sim.analysis.metrics for a recorded mission (over the UAVs not `lost`), and
-    its health (bag_health) under "health"."""
+    its health (bag_health) under "health", and the messages read_bag rejected (topic -> reason -> count)
+    under "bag_rejected"."""
     r = read_bag(bag, lost)
     if not lost:
         out = score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
@@ -25,6 +26,7 @@ def score_bag(bag: str | Path, lost: set[int] = frozenset()) -> dict:
     # respawned UAV came back, which the formation metrics above leave out
     out["final_task_error_per_uav_m"] = np.linalg.norm(r.pos[-1] - r.r_d[-1], axis=1).tolist()
     out["health"] = bag_health(r, lost)
+    out["bag_rejected"] = r.rejected
     return out
 
 

@@ -6,13 +6,14 @@
     frames.accel     # one row per (t, point, axis): required acceleration and its limits
     frames.metrics   # the run's metrics (uav_sim.analysis.metrics, the same numbers `score` prints)
     frames.health    # did it fail? (uav_sim.core.health: healthy, reasons)
+    frames.rejected  # recorded messages the nodes would not have used: topic -> reason -> count
 
 Reads with the pure-Python rosbags reader, so it works without a ROS install.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,7 @@ class BagFrames:
     accel: pd.DataFrame
     metrics: dict
     health: Health
+    rejected: dict[str, dict[str, int]] = field(default_factory=dict)  # BagRecord.rejected
 
     @property
     def name(self) -> str:
@@ -90,7 +92,8 @@ def load_bag(bag: str | Path) -> BagFrames:
     """Every table of one bag (BagError with a one-line reason when it is unusable)."""
     r = read_bag(bag)
     metrics = score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
-    return BagFrames(Path(bag), r.scenario, uav_frame(r), leader_frame(r), accel_frame(r), metrics, bag_health(r))
+    return BagFrames(Path(bag), r.scenario, uav_frame(r), leader_frame(r), accel_frame(r), metrics, bag_health(r),
+                     r.rejected)
 
 
 def variant_of(bag: Path) -> str:

@@ -80,6 +80,8 @@ class RunRecord:
     killed: list[str] | None = None
     scored_uavs: int | None = None
     respawned: dict[str, dict[str, Any]] | None = None  # node -> rejoin_step, state_from_step, final error
+    # recorded messages the scoring did not read (records.bag_checks): topic -> reason -> count; not a failure
+    bag_rejected: dict[str, dict[str, int]] | None = None
     # the evidence result.json carries besides the record (not compared, not in to_dict)
     delivery: dict[str, Any] | None = field(default=None, compare=False, repr=False)
     reports: list[dict[str, Any]] = field(default_factory=list, compare=False, repr=False)
@@ -117,6 +119,8 @@ class RunRecord:
             keys += _FAULT_KEYS
         if self.respawned is not None:
             keys.append("respawned")
+        if self.bag_rejected is not None:
+            keys.append("bag_rejected")
         out.update({k: self._value(k) for k in keys})
         return out
 

@@ -53,7 +53,7 @@ def cmd_score(args: argparse.Namespace) -> int:
     metrics = score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
     record = {"bag": str(args.bag), "variant": variant_of(Path(args.bag)), "scenario": r.scenario.name,
               "n_uavs": r.scenario.n, "steps": r.scenario.steps, **{k: metrics[k] for k in METRIC_KEYS},
-              **record_fields(bag_health(r))}
+              **record_fields(bag_health(r)), "bag_rejected": r.rejected}
     print_record(record, args.json)
     return warn_unhealthy([record])
 

@@ -14,6 +14,7 @@ import numpy as np
 from uav_msgs_py.topics import LEADER_CORRECTION, LEADER_DESIRED, LEADER_REFERENCE, uav_topic
 from uav_sim.config.scenario import ConfigError, Scenario, load_scenario
 from uav_sim.core.health import Health, assess, connected_to_leader
+from uav_sim.records.bag_checks import VALUE_REASONS, check_message
 
 SCENARIO_FILE = "scenario.yaml"
 
@@ -38,10 +39,12 @@ class BagRecord:
     ddxi_c: np.ndarray
     c_a: np.ndarray
     qp_status: np.ndarray
-    counts: dict[str, int]  # accepted messages per topic
-    skipped: dict[str, int] = field(default_factory=dict)  # not from the topic's owner, or non-finite
-    # topic -> steps the owner sent only non-finite values for (left NaN in the arrays)
+    counts: dict[str, int]  # accepted messages per topic (each fills one step: the first wins)
+    skipped: dict[str, int] = field(default_factory=dict)  # rejected messages per topic (the sums of `rejected`)
+    # topic -> steps the owner sent only non-finite or out-of-bounds values for (left NaN in the arrays)
     nonfinite: dict[str, list[int]] = field(default_factory=dict)
+    # topic -> reason -> messages rejected (records.bag_checks: what the nodes would not have used)
+    rejected: dict[str, dict[str, int]] = field(default_factory=dict)
 
     @property
     def pos(self) -> np.ndarray:
@@ -50,6 +53,10 @@ class BagRecord:
 
 def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
     """Load every project topic of a bag into per-step arrays (BagError when incomplete).
+
+    Only what the nodes would accept is read (records.bag_checks: sender, sizes, finite values,
+    bounds, a step within the mission, the first message of a step); the rest is counted in
+    BagRecord.rejected, so messages mixed in by a second publisher change no metric.
 
     lost: 0-based UAVs that dropped out of the mission (a fault): their topics may end
     early (the missing steps stay NaN) and do not make the bag incomplete.
@@ -64,7 +71,8 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
     n, K = scenario.n, scenario.steps
     steps = _StepArrays.empty(n, K)
     where = _topic_index(n)
-    counts, skipped, bad_values = _read_messages(bag, where, steps, int(round(scenario.dt * 1e9)), K)
+    counts, rejected, bad_values = _read_messages(bag, where, steps, int(round(scenario.dt * 1e9)), K)
+    skipped = {t: sum(r.values()) for t, r in rejected.items()}
     nonfinite = _only_nonfinite(bad_values, where, steps)
     missing = [t for t in where if counts.get(t, 0) + len(nonfinite.get(t, ())) < K + 1 and where[t][1] not in lost]
     if missing:
@@ -74,7 +82,8 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
     t = np.arange(K + 1) * scenario.dt
     lead = steps.lead
     return BagRecord(scenario, t, steps.state, steps.r_d, steps.xi, steps.zeta, lead["xi_r"], lead["xi_c"],
-                     lead["dxi_c"], lead["ddxi_c"], lead["c_a"], steps.qp_status, counts, skipped, nonfinite)
+                     lead["dxi_c"], lead["ddxi_c"], lead["c_a"], steps.qp_status, counts, skipped, nonfinite,
+                     rejected)
 
 
 @dataclass
@@ -114,65 +123,72 @@ def _topic_index(n: int) -> dict[str, tuple[str, int | None]]:
 
 
 def _read_messages(bag: Path, where: dict[str, tuple[str, int | None]], steps: _StepArrays, dt_ns: int,
-                   K: int) -> tuple[dict[str, int], dict[str, int], dict[str, set[int]]]:
-    """Fill `steps` from the bag: (accepted per topic, skipped per topic, steps of the owner's non-finite values)."""
+                   K: int) -> tuple[dict[str, int], dict[str, dict[str, int]], dict[str, set[int]]]:
+    """Fill `steps` from the bag with what the nodes would accept (records.bag_checks): (accepted per
+    topic, rejected per topic and reason, steps the owner sent only non-finite or out-of-bounds values for)."""
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.serde import SerdeError
     from rosbags.typesys import Stores, get_typestore
 
-    from uav_msgs_py.fields import correction_arrays, odometry_to_state, point_array
     from uav_msgs_py.topics import expected_sender
 
     counts: dict[str, int] = {}
-    skipped: dict[str, int] = {}
-    bad_values: dict[str, set[int]] = {t: set() for t in where}  # steps of non-finite messages by the owner
+    rejected: dict[str, dict[str, int]] = {}
+    bad_values: dict[str, set[int]] = {t: set() for t in where}
     owner = {t: expected_sender(t) for t in where}
-    state, r_d, xi, zeta, lead, qp_status = steps.state, steps.r_d, steps.xi, steps.zeta, steps.lead, steps.qp_status
+    filled = {t: np.zeros(K + 1, dtype=bool) for t in where}  # first wins (bag_checks)
     try:
         with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
             conns = [c for c in reader.connections if c.topic in where]
             for conn, _, raw in reader.messages(connections=conns):
+                topic = conn.topic
                 try:
                     msg = reader.deserialize(raw, conn.msgtype)
                 except (AnyReaderError, SerdeError):  # malformed bytes someone published: recorded, not read
-                    skipped[conn.topic] = skipped.get(conn.topic, 0) + 1
+                    _count(rejected, topic, "wrong_size")
                     continue
-                kind, i = where[conn.topic]
-                k = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) // dt_ns
-                if not 0 <= k <= K:
+                kind, i = where[topic]
+                taken = filled[topic]
+                reason, k, value = check_message(msg, kind, owner[topic], dt_ns, K, taken.__getitem__)
+                if reason is not None:
+                    _count(rejected, topic, reason)
+                    if reason in VALUE_REASONS:  # by the owner's name; a finite value may still come
+                        bad_values[topic].add(int(k))
                     continue
-                # what the nodes accept, the analysis reads: the owner's finite values only
-                if msg.header.frame_id != owner[conn.topic] or not _finite(msg):
-                    skipped[conn.topic] = skipped.get(conn.topic, 0) + 1
-                    if msg.header.frame_id == owner[conn.topic]:
-                        bad_values[conn.topic].add(int(k))
-                    continue
-                counts[conn.topic] = counts.get(conn.topic, 0) + 1
-                if kind == "state":
-                    state[k, i] = odometry_to_state(msg)
-                elif kind == "desired":
-                    r_d[k, i] = point_array(msg)
-                elif kind == "consensus":
-                    xi[k, i] = msg.position
-                elif kind == "maxdist":
-                    zeta[k, i] = msg.position
-                elif kind == "leader_desired":
-                    lead["xi_r"][k] = msg.position
-                elif kind == "leader_reference":
-                    lead["xi_c"][k], lead["dxi_c"][k], lead["ddxi_c"][k] = msg.position, msg.velocity, msg.effort
-                else:
-                    lead["c_a"][k], _, qp_status[k] = correction_arrays(msg)
+                taken[k] = True
+                counts[topic] = counts.get(topic, 0) + 1
+                _store(steps, kind, i, k, value)
     except BagError:
         raise
     except Exception as exc:  # rosbags raises several types for damaged files
         reason = " ".join(str(exc).split())  # the readers' messages can span lines: one line here
         raise BagError(f"{bag}: cannot read the bag ({type(exc).__name__}: {reason})") from None
-    return counts, skipped, bad_values
+    return counts, rejected, bad_values
+
+
+def _count(rejected: dict[str, dict[str, int]], topic: str, reason: str) -> None:
+    per_topic = rejected.setdefault(topic, {})
+    per_topic[reason] = per_topic.get(reason, 0) + 1
+
+
+def _store(steps: _StepArrays, kind: str, i: int | None, k: int, value) -> None:
+    """Put an accepted message's value (bag_checks.check_value) into its step."""
+    if kind in ("state", "desired", "maxdist"):
+        steps.of(kind)[k, i] = value
+    elif kind == "consensus":
+        steps.xi[k, i] = value[0]
+    elif kind == "leader_desired":
+        steps.lead["xi_r"][k] = value[0]
+    elif kind == "leader_reference":
+        lead = steps.lead
+        lead["xi_c"][k], lead["dxi_c"][k], lead["ddxi_c"][k] = value
+    else:
+        steps.lead["c_a"][k], _, steps.qp_status[k] = value
 
 
 def _only_nonfinite(bad_values: dict[str, set[int]], where: dict[str, tuple[str, int | None]],
                     steps: _StepArrays) -> dict[str, list[int]]:
-    """topic -> the steps its owner sent only non-finite values for.
+    """topic -> the steps its owner sent only non-finite or out-of-bounds values for.
 
     Such a step is there, as NaN (a run that blew up is unhealthy, not an incomplete bag); one
     with a finite value too was someone else's.
@@ -185,18 +201,6 @@ def _only_nonfinite(bad_values: dict[str, set[int]], where: dict[str, tuple[str,
         if only_bad:
             nonfinite[t] = only_bad
     return nonfinite
-
-
-def _finite(msg) -> bool:
-    if hasattr(msg, "position") and not hasattr(msg, "pose"):  # JointState
-        return bool(np.isfinite(msg.position).all() and np.isfinite(msg.velocity).all()
-                    and np.isfinite(msg.effort).all())
-    if hasattr(msg, "pose"):  # Odometry
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        v, w = msg.twist.twist.linear, msg.twist.twist.angular
-        return bool(np.isfinite([p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z]).all())
-    pt = msg.point  # PointStamped
-    return bool(np.isfinite([pt.x, pt.y, pt.z]).all())
 
 
 def bag_health(r: BagRecord, lost: set[int] = frozenset()) -> Health:

@@ -1,0 +1,78 @@
+"""What a bag reader accepts of a recorded message: the checks the nodes make, and the step rules of a bag.
+
+The recorder writes whatever it hears, whoever sent it (a second publisher, a forged name,
+garbage). The analysis must read only what the mission's nodes would have used, so each
+recorded message passes the checks of uav_msgs_py.validation that the nodes run on their
+inputs (sender, sizes, finite values, physical bounds) and these rules of a finished mission:
+
+- its step (header stamp // dt) lies within the mission's steps 0..K: "future_step" past K
+  (validation.check_step, as the nodes reject steps the clock cannot have reached), and
+  "before_start" for a negative stamp;
+- the first accepted message of a step wins; a later one is "duplicate_step". Each owner
+  publishes a step once, and a lockstep node computes as soon as it holds a step's inputs,
+  so the first message is the one the mission flew on. Last-wins would let anyone rewrite a
+  step after the fact by publishing late.
+
+The rejected messages are counted per topic and reason (BagRecord.rejected).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+from uav_msgs_py.fields import correction_arrays, odometry_to_state, point_array, vector_arrays
+from uav_msgs_py.validation import BOUNDS, check_extent, check_sender, check_state, check_step, check_vector
+
+BEFORE_START = "before_start"
+DUPLICATE_STEP = "duplicate_step"
+VALUE_REASONS = ("non_finite", "out_of_bounds")  # the owner's own values gone bad: a run that blew up
+STATUS_BOUND = 1000  # QP status codes are small integers (uav_reference_ctrl.qp)
+
+
+def _within(values: Any, limit: float) -> str | None:
+    """None when every |value| <= limit, else non_finite / out_of_bounds (as validation names them)."""
+    vals = [float(v) for v in values]
+    if all(abs(v) <= limit for v in vals):
+        return None
+    return "non_finite" if not all(map(math.isfinite, vals)) else "out_of_bounds"
+
+
+def check_value(kind: str, msg: Any) -> tuple[str | None, Any]:
+    """(reason or None, the value read_bag stores) of a deserialized message of a topic kind."""
+    if kind == "state":
+        s = odometry_to_state(msg)
+        return check_state(s), s
+    if kind == "desired":
+        p = point_array(msg)
+        return _within(p, BOUNDS.position_m), p
+    if kind == "maxdist":
+        zeta, _, _ = vector_arrays(msg)
+        return check_extent(zeta), zeta
+    if kind == "leader_correction":
+        pos, vel, eff = vector_arrays(msg)
+        if len(pos) != 7 or len(vel) != 7 or len(eff) not in (0, 7):
+            return "wrong_size", None
+        reason = _within(pos[:6], BOUNDS.acceleration_m_s2) or _within(vel[:6], BOUNDS.acceleration_m_s2) \
+            or _within(pos[6:], STATUS_BOUND)
+        return reason, (None if reason else correction_arrays(msg))
+    xi, dxi, ddxi = vector_arrays(msg)  # consensus, leader_desired, leader_reference
+    return check_vector(xi, dxi, ddxi), (xi, dxi, ddxi)
+
+
+def check_message(msg: Any, kind: str, owner: str, dt_ns: int, K: int,
+                  filled: Callable[[int], bool]) -> tuple[str | None, int, Any]:
+    """(reason or None, step, value) of one recorded message; `filled`: is its step taken already
+    (a callable of the step, asked only once the step is known to be in range)."""
+    stamp = msg.header.stamp
+    k = (stamp.sec * 1_000_000_000 + stamp.nanosec) // dt_ns
+    reason = check_sender(msg.header.frame_id, owner)  # exact: "uav_2\0" is not uav_2
+    if reason is None:
+        reason = check_step(k, K) or (BEFORE_START if k < 0 else None)
+    if reason is None and filled(k):
+        reason = DUPLICATE_STEP
+    if reason is not None:
+        return reason, k, None
+    reason, value = check_value(kind, msg)
+    return reason, k, value

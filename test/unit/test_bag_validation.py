@@ -1,0 +1,206 @@
+"""Scoring trusts only what the nodes would trust: read_bag, score and load_bag check every recorded message.
+
+A clean lockstep bag is recorded once; a copy gets bad messages mixed in (wrong sizes, NaN, huge values,
+forged and wrong senders, steps out of range, a second message for a step already filled). The copy
+must give the clean bag's metrics exactly, and count each rejection under its topic and reason.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from conftest import LINE3, reaped
+from uav_msgs_py.topics import LEADER_NODE
+from uav_sim.analysis.metrics import METRIC_KEYS
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]  # the clean bag is recorded by the ROS graph
+
+STORE = get_typestore(Stores.ROS2_JAZZY)
+JOINT = "sensor_msgs/msg/JointState"
+ODOM = "nav_msgs/msg/Odometry"
+CONS = "/uav_2/consensus"
+STATE = "/uav_1/state"
+REF = "/leader/reference"
+
+
+@pytest.fixture(scope="module")
+def clean_bag(tmp_path_factory) -> Path:
+    """A lockstep bag of the 3-UAV mission, recorded by the ROS graph as today's code writes it."""
+    from uav_sim.cli import main
+
+    runs = tmp_path_factory.mktemp("runs")
+    bag = runs / "line3"
+    with reaped(runs):
+        assert main(["run", "--mode", "lockstep", "--config", str(LINE3), "--variant", "ref_pd", "--set",
+                     "duration=2.0", "--bag", str(bag), "--json"]) == 0
+    result = json.loads((runs / "line3.run" / "result.json").read_text())
+    assert result["bag_rejected"] == {}  # the run record carries the counts: none in a clean run
+    return bag
+
+
+def _stamp(t_ns: int):
+    Time = STORE.types["builtin_interfaces/msg/Time"]
+    return Time(sec=t_ns // 10**9, nanosec=t_ns % 10**9)  # floor: a negative time has sec < 0
+
+
+def joint(frame_id: str, t_ns: int, values: list[float], rates: list[float] | None = None) -> bytes:
+    """A serialized JointState vector (value / rate / acceleration in position / velocity / effort)."""
+    Header = STORE.types["std_msgs/msg/Header"]
+    rates = values if rates is None else rates
+    msg = STORE.types[JOINT](header=Header(stamp=_stamp(t_ns), frame_id=frame_id), name=[],
+                             position=np.array(values, dtype=float), velocity=np.array(rates, dtype=float),
+                             effort=np.array(rates, dtype=float))
+    return bytes(STORE.serialize_cdr(msg, JOINT))
+
+
+def odometry_like(raw: bytes, x: float) -> bytes:
+    """A recorded Odometry with its x position replaced (same sender, same stamp)."""
+    msg = STORE.deserialize_cdr(raw, ODOM)
+    msg.pose.pose.position.x = x
+    return bytes(STORE.serialize_cdr(msg, ODOM))
+
+
+def mixed_copy(clean: Path, dst: Path, extra: list[tuple[str, int, bytes]],
+               drop: tuple[str, int] | None = None) -> Path:
+    """The clean bag rewritten with the project's writer, `extra` (topic, log time ns, bytes) mixed in
+    and the message of (topic, log time) `drop` left out."""
+    from uav_sim.records.splitbag import SplitBagWriter, Topic
+
+    with AnyReader([clean], default_typestore=STORE) as reader:
+        conns = reader.connections
+        messages = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages() if (c.topic, t) != drop]
+        topics = {c.topic: Topic(c.topic, c.msgtype, c.msgdef.data, c.digest, []) for c in conns}
+    w = SplitBagWriter(dst, split_s=100.0)
+    for t in topics.values():
+        w.add_topic(t)
+    for topic, t_ns, data in sorted(messages + extra, key=lambda m: m[1]):  # stable: ties keep clean-first order
+        w.write(topic, t_ns, data)
+    w.close()
+    for f in clean.iterdir():
+        if not f.name.endswith((".mcap", "metadata.yaml")):
+            shutil.copy(f, dst / f.name)  # scenario.yaml: the bag scores on its own
+    return dst
+
+
+def bad_messages(clean: Path) -> tuple[list[tuple[str, int, bytes]], dict[str, dict[str, int]]]:
+    """The bad messages, and what read_bag must count of them (topic -> reason -> n)."""
+    from uav_sim.config.scenario import load_scenario
+
+    s = load_scenario(clean / "scenario.yaml")
+    dt_ns, K = int(round(s.dt * 1e9)), s.steps
+    with AnyReader([clean], default_typestore=STORE) as reader:
+        conn = next(c for c in reader.connections if c.topic == STATE)
+        state_raw = [bytes(raw) for _, t, raw in reader.messages(connections=[conn]) if t == dt_ns][0]  # step 1
+    six = [0.1] * 6
+    k = 50 * dt_ns
+    before = k - 1  # logged before the step's real message: a rejection must not use up the step
+    extra = [
+        (CONS, before, joint("uav_2", k, [0.1] * 5)),  # the 5-element message of the issue
+        (CONS, before, joint("uav_2", k, [math.nan] + six[1:])),
+        (CONS, before, joint("uav_2", k, [1e30] + six[1:])),
+        (CONS, before, joint("uav_2\0", k, six)),  # forged: a trailing NUL is not uav_2
+        (CONS, before, joint("uav_3", k, six)),  # another UAV's name on uav_2's topic
+        (CONS, before, joint("uav_2", (K + 5) * dt_ns, six)),  # after the mission's last step
+        (CONS, 0, joint("uav_2", -dt_ns, six)),  # before its first
+        (CONS, k + dt_ns // 2, joint("uav_2", k, [5.0] * 6)),  # a second message for step 50: the first wins
+        (STATE, dt_ns - 1, odometry_like(state_raw, math.inf)),  # step 1, logged just before the real one
+        (REF, before, joint(LEADER_NODE, k, [0.0] * 7)),
+    ]
+    rejected = {CONS: {"wrong_size": 1, "non_finite": 1, "out_of_bounds": 1, "unexpected_sender": 2,
+                       "future_step": 1, "before_start": 1, "duplicate_step": 1},
+                STATE: {"non_finite": 1}, REF: {"wrong_size": 1}}
+    return extra, rejected
+
+
+@pytest.fixture(scope="module")
+def mixed_bag(clean_bag, tmp_path_factory) -> tuple[Path, dict]:
+    extra, rejected = bad_messages(clean_bag)
+    return mixed_copy(clean_bag, tmp_path_factory.mktemp("mixed") / "line3", extra), rejected
+
+
+def test_a_bag_from_before_this_change_still_loads_and_rejects_nothing(clean_bag):
+    from uav_sim.records.bagio import read_bag
+
+    r = read_bag(clean_bag)
+    assert r.rejected == {}
+    assert all(c == r.scenario.steps + 1 for c in r.counts.values())
+
+
+def test_bad_messages_are_counted_per_topic_and_reason(mixed_bag):
+    from uav_sim.records.bagio import read_bag
+
+    bag, rejected = mixed_bag
+    r = read_bag(bag)
+    assert r.rejected == rejected
+    assert r.skipped == {t: sum(v.values()) for t, v in rejected.items()}
+    assert all(c == r.scenario.steps + 1 for c in r.counts.values())  # every step filled once
+
+
+def test_mixed_in_bad_messages_leave_the_arrays_and_metrics_of_the_clean_bag(clean_bag, mixed_bag):
+    from uav_sim.analysis.bag_score import score_bag
+    from uav_sim.analysis.frames import load_bag
+    from uav_sim.records.bagio import read_bag
+
+    bag, _ = mixed_bag
+    a, b = read_bag(clean_bag), read_bag(bag)
+    for name in ("state", "r_d", "xi", "zeta", "xi_r", "xi_c", "dxi_c", "ddxi_c", "c_a", "qp_status"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    clean, mixed = score_bag(clean_bag), score_bag(bag)
+    assert {k: clean[k] for k in METRIC_KEYS} == {k: mixed[k] for k in METRIC_KEYS}
+    assert clean["health"] == mixed["health"] and mixed["bag_rejected"] == mixed_bag[1]
+    fa, fb = load_bag(clean_bag), load_bag(bag)
+    assert {k: fa.metrics[k] for k in METRIC_KEYS} == {k: fb.metrics[k] for k in METRIC_KEYS}
+    assert fb.rejected == mixed_bag[1] and fa.rejected == {}
+
+
+def test_score_of_the_mixed_bag_exits_0_with_the_clean_metrics_and_the_counts(clean_bag, mixed_bag, capsys):
+    from conftest import run_cli
+
+    bag, rejected = mixed_bag
+    clean = run_cli(["score", clean_bag, "--json"], capsys)
+    mixed = run_cli(["score", bag, "--json"], capsys)
+    assert clean.code == 0 and mixed.code == 0, mixed.err
+    assert {k: clean.record[k] for k in METRIC_KEYS} == {k: mixed.record[k] for k in METRIC_KEYS}
+    assert mixed.record["bag_rejected"] == rejected and clean.record["bag_rejected"] == {}
+    assert mixed.record["healthy"] is True  # a rejection is counted, not a failure
+    table = run_cli(["score", bag], capsys)
+    assert table.code == 0 and "bag_rejected" in table.out
+
+
+def test_report_of_the_mixed_bag_exits_0(mixed_bag, tmp_path, capsys):
+    from conftest import run_cli
+
+    r = run_cli(["report", mixed_bag[0], "--out", tmp_path / "report"], capsys)
+    assert r.code == 0, r.err
+    assert (tmp_path / "report" / "report.md").is_file()
+
+
+@pytest.mark.parametrize("value, reason", [(math.nan, "non_finite"), (1e30, "out_of_bounds")])
+def test_a_step_the_owner_sent_only_a_bad_value_for_is_there_as_nan(clean_bag, tmp_path, value, reason):
+    """A run that blew up: the owner's own garbage leaves the step NaN (unhealthy), not the bag incomplete."""
+    from uav_sim.records.bagio import read_bag
+
+    s = read_bag(clean_bag).scenario
+    k = 60 * int(round(s.dt * 1e9))
+    extra = [(CONS, k, joint("uav_2", k, [value] + [0.1] * 5))]
+    r = read_bag(mixed_copy(clean_bag, tmp_path / "bag", extra, drop=(CONS, k)))
+    assert r.rejected == {CONS: {reason: 1}} and r.nonfinite == {CONS: [60]}
+    assert np.isnan(r.xi[60, 1]).all() and not np.isnan(r.xi[59, 1]).any()
+
+
+def test_a_step_only_a_foreign_sender_filled_leaves_the_bag_incomplete(clean_bag, tmp_path):
+    from uav_sim.records.bagio import BagError, read_bag
+
+    s = read_bag(clean_bag).scenario
+    k = 60 * int(round(s.dt * 1e9))
+    bag = mixed_copy(clean_bag, tmp_path / "bag", [(CONS, k, joint("uav_3", k, [0.1] * 6))], drop=(CONS, k))
+    with pytest.raises(BagError, match=f"{CONS} has {s.steps} of {s.steps + 1} steps"):
+        read_bag(bag)
