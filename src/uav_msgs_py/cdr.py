@@ -57,7 +57,7 @@ def _string_end(data: bytes | memoryview, o: int, u32: struct.Struct) -> int:
     if o + 4 > len(data):
         raise CdrError("truncated")
     (n,) = u32.unpack_from(data, o)
-    if n == 0 or o + 4 + n > len(data):
+    if n == 0 or o + 4 + n > len(data) or data[o + 3 + n] != 0:  # a CDR string ends in its NUL
         raise CdrError("bad string")
     return o + 4 + n
 

@@ -84,7 +84,11 @@ def test_bad_messages_are_dropped_counted_and_change_nothing(impostor, no_strays
     # endpoints to be discovered (all in one process it stepped in 1.6 s, and a hearer
     # sometimes saw none of its messages)
     record = run_cli_process(["run", "--config", PAPER, "--mode", "lockstep", "--variant", "ref_pd", "--bag", bag,
-                              "--domain", impostor, "--json", "--nodes-per-process", "1"]).ok().record
+                              "--domain", impostor, "--json", "--nodes-per-process", "1"]).ok(1).record
+    # a second publisher on a UAV's input topics: the run is unhealthy, and says why at the top
+    # and that is the only reason: no injected value reached an estimate, here or in the bag
+    assert record["healthy"] is False
+    assert all(r.startswith("second publisher on /uav_2/") for r in record["health"].split("; ")), record["health"]
     single = run_inproc(str(PAPER), "ref_pd", [], None)
     for key in METRIC_KEYS:  # the injected values never reached the algorithms
         assert record[key] == single[key], key

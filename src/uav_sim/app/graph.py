@@ -8,6 +8,7 @@ the faults that happened.
 from __future__ import annotations
 
 import threading
+from collections.abc import Collection
 from typing import TYPE_CHECKING, Any
 
 from uav_sim.app.record import RunRecord, metric_keys
@@ -35,32 +36,69 @@ def run_graph(plan: MissionPlan, cancel: threading.Event | None = None) -> RunRe
     return record
 
 
-def node_health(reports: list[dict]) -> dict[str, Health]:
-    """What each node said of its own health at the end of a graph run (its report's "health")."""
+def node_health(reports: list[dict], killed: Collection[str] = ()) -> dict[str, Health]:
+    """What each node said of its own health at the end of a graph run (its report's "health"),
+    unhealthy too when another process published on one of its inputs (second_publishers)."""
     from uav_sim.core.health import Health
 
-    return {r["node"]: Health.from_dict(r["health"]) for r in reports if isinstance(r.get("health"), dict)}
+    out = {}
+    for r in reports:
+        if isinstance(r.get("health"), dict):
+            h = Health.from_dict(r["health"])
+            intruders = second_publishers([r], killed)
+            out[r["node"]] = Health(False, (*intruders, *h.reasons)) if intruders else h
+    return out
+
+
+def second_publishers(reports: list[dict], killed: Collection[str] = ()) -> tuple[str, ...]:
+    """One reason per UAV input topic that had a publisher besides its owner (seen by any node).
+    A killed node's endpoint stays in the DDS graph until its lease runs out, so on the topics
+    of a `killed` owner (a respawn publishes them again) one extra publisher is expected."""
+    from uav_msgs_py.topics import expected_sender
+
+    seen: dict[str, int] = {}
+    for r in reports:
+        for topic, n in (r.get("extra_publishers") or {}).items():
+            seen[topic] = max(seen.get(topic, 0), int(n) - (expected_sender(topic) in killed))
+    return tuple(f"second publisher on {t} ({n} besides its owner): another process claims its name"
+                 for t, n in sorted(seen.items()) if n > 0)
+
+
+def run_health(offline: Health, reports: list[dict], killed: Collection[str] = ()) -> Health:
+    """The run's verdict (core.health.merge of the offline one and the nodes'), with every second
+    publisher on a UAV input topic first among the reasons, however many others there are."""
+    from uav_sim.core.health import Health, merge
+
+    merged = merge(offline, node_health(reports, killed))
+    intruders = second_publishers(reports, killed)
+    rest = tuple(r for r in merged.reasons if not any(r.endswith(i) for i in intruders))
+    return Health(merged.healthy and not intruders, (*intruders, *rest))
+
+
+def killed_nodes(out: dict[str, Any]) -> set[str]:
+    """The nodes a fault killed during the mission (run_mission's "faults")."""
+    return {n for f in out.get("faults", []) if f["fault"] == "kill" for n in f.get("nodes", [])}
 
 
 def partial_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
     """This host ran a part without the recorder: the record of its nodes (the recorder's host scores the bag)."""
-    from uav_sim.core.health import Health, merge, record_fields
+    from uav_sim.core.health import Health, record_fields
 
     o, s, timing = plan.options, plan.scenario, out["timing"]
     return RunRecord(variant=o.variant, mode=o.mode, scenario=s.name, part=sorted(plan.part), steps=s.steps,
                      wall_s=timing.get("mission_wall_s"), startup_s=timing.get("startup_s"), domain=out["domain"],
-                     reports=out["reports"], **record_fields(merge(Health(), node_health(out["reports"]))))
+                     reports=out["reports"], **record_fields(run_health(Health(), out["reports"], killed_nodes(out))))
 
 
 def graph_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
     """The record of a mission whose bag this host holds: scored, with delivery, faults and timing."""
     from uav_sim.analysis import latency
     from uav_sim.analysis.bag_score import score_bag
-    from uav_sim.core.health import merge, record_fields
+    from uav_sim.core.health import record_fields
 
     o, s, timing, reports = plan.options, plan.scenario, out["timing"], out["reports"]
     dropped = dict(next((r.get("dropped") or {} for r in reports if r.get("role") == Role.CLOCK), {}))
-    killed = {n for f in out.get("faults", []) if f["fault"] == "kill" for n in f.get("nodes", [])}
+    killed = killed_nodes(out)
     lost = {int(n.split("_")[1]) - 1 for n in set(dropped) | killed if n.startswith("uav_")}
     metrics = score_bag(o.bag, lost)
     delivery = recorded_vs_sent(reports, s, o.mode, killed)
@@ -69,8 +107,9 @@ def graph_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
         wall_s=timing.get("stepping_wall_s", timing.get("mission_wall_s")), startup_s=timing.get("startup_s"),
         bag=str(o.bag), domain=out["domain"], tuned=str(plan.tuned_used) if plan.tuned_used else None,
         metrics={k: metrics[k] for k in metric_keys()},
-        **record_fields(merge(metrics["health"], node_health(reports))),
-        recorded_pct=delivery["total_pct"], killed_in_teardown=out.get("killed_in_teardown"),
+        **record_fields(run_health(metrics["health"], reports, killed)),
+        recorded_pct=delivery["total_pct"], bag_rejected=metrics["bag_rejected"],
+        killed_in_teardown=out.get("killed_in_teardown"),
         delivery=delivery, reports=reports, fault_events=out.get("faults", []))
     if o.mode is Mode.REALTIME:  # how well the wall clock was kept, and how fast messages went
         missed, planned = latency.missed_periods(reports, s.steps)

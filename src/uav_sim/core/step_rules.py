@@ -22,12 +22,32 @@ import time
 from collections import defaultdict, deque
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager, nullcontext
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
-from uav_msgs_py.validation import check_step
+import numpy as np
+
+from uav_msgs_py.validation import KinematicLimits, KinematicTrack, check_step
 from uav_sim.core.inbox import STALE_STEPS, Inbox
 
-__all__ = ["STALE_STEPS", "DelayLine", "Faults", "StepHost", "StepLogLike", "StepRules", "tick_all", "tick_steps"]
+if TYPE_CHECKING:
+    from uav_sim.config.model import Scenario
+
+__all__ = ["STALE_STEPS", "DelayLine", "Faults", "StepHost", "StepLogLike", "StepRules", "kinematic_limits",
+           "tick_all", "tick_steps"]
+
+KINEMATIC_MARGIN = 2.0  # the bound's factor over the fastest the leader can move (docs/DESIGN.md)
+
+
+def kinematic_limits(s: Scenario) -> KinematicLimits:
+    """The kinematic check of a scenario's consensus messages: the leader's |xi''| is bounded
+    by KINEMATIC_MARGIN times the larger of the vehicle's acceleration authority (what the
+    leader's QP keeps its reference within) and the uncorrected reference's own peak (the
+    no_ref variant flies it as it is); docs/DESIGN.md derives it."""
+    v = s.vehicle
+    authority = max(v.gravity * float(np.tan(max(v.tilt_max))), v.f_max / v.mass - v.gravity, v.gravity)
+    _, _, ddxi_r = s.reference.sample(np.arange(s.steps + 1) * s.dt)
+    return KinematicLimits(dt=s.dt, accel=KINEMATIC_MARGIN * max(authority, float(np.abs(ddxi_r).max())),
+                           max_gap=STALE_STEPS)
 
 Verdict = tuple[int, Any, str | None]  # (step, payload, reason to reject it or None) of a decoded input
 
@@ -113,6 +133,7 @@ class StepRules:
         self.inbox = Inbox()
         self.received: dict[str, int] = defaultdict(int)
         self.rejected: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))  # topic -> reason -> n
+        self.kinematic: dict[str, KinematicTrack] = {}  # consensus inputs: their sender's last accepted estimate
         self.received_log = received_log  # realtime: per topic and step, the message's age when heard
         self.dropped_sources: dict[str, int] = {}
         self.source_events: list[tuple[int, str, str]] = []
@@ -132,6 +153,16 @@ class StepRules:
     def add_input(self, topic: str, owner: str) -> None:
         """An input topic that node `owner` publishes."""
         self.inbox.add(topic, owner)
+
+    def check_kinematics(self, topic: str, limits: KinematicLimits) -> None:
+        """Reject (reason "kinematic") a message of this consensus input that jumps from its sender's last one."""
+        self.kinematic[topic] = KinematicTrack(limits)
+
+    def forget_senders(self, nodes: set[str]) -> None:
+        """A respawn, a rejoin or a drop: the next message of these nodes re-seeds their kinematic check."""
+        for topic, track in self.kinematic.items():
+            if self.inbox.owner[topic] in nodes:
+                track.reset()
 
     # --- inputs ---------------------------------------------------------------------------
     def newest_possible_step(self, now_ns: int | None = None) -> int:
@@ -155,6 +186,8 @@ class StepRules:
         step, payload, reason = verdict
         if reason is None:
             reason = check_step(step, self.newest_possible_step(now_ns))
+        if reason is None and topic in self.kinematic:
+            reason = self.kinematic[topic].check(step, payload[0], payload[1])
         if reason is not None:
             self.rejected[topic][reason] += 1
             return
@@ -185,6 +218,7 @@ class StepRules:
                 self.source_events.append((k, n, "dropped"))
         if not mine:
             return
+        self.forget_senders(mine)
         self.inbox.park(mine)
         self.host.warn(f"dropped {', '.join(sorted(mine))} at step {k} (the clock timed out on it)")
         self.host.on_sources_dropped(mine)
@@ -198,6 +232,7 @@ class StepRules:
         if not back:
             return
         self._rejoined_sources |= back  # once: a node that fails again stays out
+        self.forget_senders(back)
         self.inbox.unpark(back, k)
         for n in sorted(back):
             del self.dropped_sources[n]
@@ -209,6 +244,7 @@ class StepRules:
         """realtime: before step k, leave out the neighbours whose newest message is STALE_STEPS old."""
         stale = self.inbox.stale(k, self.dropped_sources)
         if stale:
+            self.forget_senders(stale)
             for owner in sorted(stale):
                 self.dropped_sources[owner] = k
                 self.source_events.append((k, owner, "dropped"))

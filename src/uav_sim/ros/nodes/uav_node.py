@@ -19,6 +19,7 @@ from uav_msgs_py.topics import XI_NAMES, ZETA_NAMES, uav_name, uav_topic
 from uav_msgs_py.validation import check_extent, check_state, check_vector
 from uav_sim.core.agents import UavGroup
 from uav_sim.core.local_world import LocalWorld
+from uav_sim.core.step_rules import kinematic_limits
 from uav_sim.core.wiring import uav_group, uav_wiring
 from uav_sim.ros.nodes.mission_node import MissionNode
 
@@ -69,8 +70,11 @@ class UavNode(MissionNode):
         self.world = LocalWorld(s, self.wiring)
         self._spread_rows = self._heard_rows()
         parsers = {"consensus": consensus_parser, "maxdist": maxdist_parser, "state": lambda: _parse_state}
+        limits = kinematic_limits(s)
         for topic, (_, kind) in self.world.row_of_topic.items():
             self.input(Odometry if kind == "state" else JointState, topic, parsers[kind]())
+            if kind == "consensus":  # an estimate must follow on from its sender's last one
+                self.rules.check_kinematics(topic, limits)
         self.pub_consensus = self.output(JointState, uav_topic(i, "consensus"))
         self.pub_maxdist = self.output(JointState, uav_topic(i, "maxdist"))
         self.pub_desired = self.output(PointStamped, uav_topic(i, "desired"))
