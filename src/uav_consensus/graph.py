@@ -13,7 +13,7 @@ import numpy as np
 
 
 class GraphError(ValueError):
-    """The graph cannot be used (self-loop, id out of range, UAV not reachable from the VL)."""
+    """The graph cannot be used (self-loop, id out of range, an edge given twice, UAV not reachable from the VL)."""
 
 
 @dataclass(frozen=True)
@@ -37,7 +37,10 @@ class FormationGraph:
 
     @classmethod
     def from_edges(cls, n: int, edges: list[tuple[int, int]], leader: list[int]) -> FormationGraph:
-        """Build from 0-based undirected edges and the 0-based UAVs linked to the VL."""
+        """Build from 0-based undirected edges and the 0-based UAVs linked to the VL.
+
+        An edge given twice ([1, 2] and [1, 2] or [2, 1]) is an error: the weights are 0/1, so
+        the second would be merged silently, and a file listing it twice likely meant another."""
         a = np.zeros((n, n))
         for i, j in edges:
             if i == j:
@@ -45,6 +48,8 @@ class FormationGraph:
             for k in (i, j):
                 if not 0 <= k < n:
                     raise GraphError(f"UAV id {k + 1} out of range 1..{n}")
+            if a[i, j]:
+                raise GraphError(f"edge {min(i, j) + 1}-{max(i, j) + 1} given twice")
             a[i, j] = a[j, i] = 1.0
         b = np.zeros(n)
         for i in leader:

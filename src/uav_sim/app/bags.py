@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+import tempfile
 from pathlib import Path
 
 from uav_sim.config.scenario import ConfigError
@@ -32,13 +33,28 @@ def check_output_dir(out: str | Path, flag: str = "--out") -> None:
         raise ConfigError(flag, "", f"{path} is a file; give a folder")
 
 
+def check_writable(path: Path, flag: str) -> None:
+    """A folder can be made at `path`: tried in its nearest existing parent, with a temporary
+    folder removed at once (permissions alone do not say it: root may write nowhere in /proc)."""
+    parent = next((p for p in path.absolute().parents if p.exists()), None)
+    if parent is None:
+        return
+    try:
+        Path(tempfile.mkdtemp(prefix=".uav-formation-", dir=parent)).rmdir()
+    except OSError as exc:
+        raise ConfigError(flag, "", f"cannot write {path}: {parent} is not writable "
+                          f"({exc.strerror or type(exc).__name__})") from None
+
+
 def check_bag(bag: str | Path, overwrite: bool) -> list[Path]:
     """The bag directory and its .run folder that `overwrite` may replace (ConfigError if it
-    may not): only what a previous run of ours wrote there (our scenario.yaml, run.json)."""
+    may not): only what a previous run of ours wrote there (our scenario.yaml, run.json).
+    A bag that cannot be written where it is asked for is refused too."""
     check_output_dir(bag, "--bag")
     path = Path(bag)
     run_dir = run_directory(path)
     if not path.exists() and not run_dir.exists():
+        check_writable(path, "--bag")
         return []
     if not overwrite:
         raise ConfigError("--bag", "", f"{path} exists already (give --overwrite to replace it)")

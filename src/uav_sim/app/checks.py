@@ -49,9 +49,12 @@ def check(options: MissionOptions) -> MissionPlan:
 
 
 def refuse_graph_options_inproc(options: MissionOptions) -> None:
-    """Options that act on the ROS 2 graph are an error in mode inproc, not ignored."""
+    """Options that act on the ROS 2 graph are an error in mode inproc, not ignored; so is
+    --bag (the in-process engine records no bag)."""
     if options.mode is not Mode.INPROC:
         return
+    if options.bag is not None:
+        raise ConfigError("--bag", "", "--mode inproc records no bag: give --mode lockstep or realtime, or no --bag")
     given = [flag for name, flag in GRAPH_ONLY.items() if getattr(options, name)]  # unset: None, False, 0, ()
     if given:
         raise ConfigError(given[0], "", "acts on the ROS 2 node graph: give --mode lockstep or realtime")
@@ -60,6 +63,7 @@ def refuse_graph_options_inproc(options: MissionOptions) -> None:
 def check_graph(options: MissionOptions) -> MissionPlan:
     """Check a lockstep or realtime mission; the plan holds the resolved node layout."""
     from uav_sim.config.variants import load_variant
+    from uav_sim.ros.launch.layout import check_cpu
     from uav_sim.ros.launch.orchestrator import check_capacity, node_groups
 
     o = options
@@ -80,7 +84,11 @@ def check_graph(options: MissionOptions) -> MissionPlan:
     faults = check_faults(o, scenario)
     check_loss(o, part)
     check_rt_priority(o)
-    check_capacity(len(node_groups(scenario, o.mode, o.nodes_per_process, part)))
+    groups = node_groups(scenario, o.mode, o.nodes_per_process, part)
+    check_capacity(len(groups))
+    uavs = sum(name.startswith("uav_") for g in groups for name in g)
+    check_cpu(uavs, o.nodes_per_process, len(groups), mode=o.mode, dt=scenario.dt, duration=scenario.duration,
+              force=o.force)
     return MissionPlan(o, scenario, tuned_used, part, faults)
 
 

@@ -198,6 +198,9 @@ def graph_options(p: argparse.ArgumentParser) -> None:
                         "per node")
     p.add_argument("--domain", type=int, help="ROS_DOMAIN_ID (default: a free one)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing bag of a previous run")
+    p.add_argument("--force", action="store_true",
+                   help="fly a mission the CPU estimate refuses (realtime: more CPU per step than the period "
+                        "gives; lockstep: stepping estimated over 5x the mission time)")
     p.add_argument("--discovery", choices=DISCOVERY, default=Discovery.LOCALHOST.value,
                    help="DDS discovery range (default localhost, so parallel runs never cross-talk)")
     p.add_argument("--rt-priority", type=int, metavar="P",

@@ -105,6 +105,7 @@ class MissionOptions:
     rt_priority: int | None = None  # SCHED_FIFO priority of the node processes
     node_timeout_s: float = 2.0  # lockstep: the clock drops a node silent this long
     only: tuple[str, ...] = ()  # a partial run: these nodes here ("uav_1,uav_2" allowed)
+    force: bool = False  # fly a mission the CPU estimate refuses (uav_sim.ros.launch.layout.check_cpu)
     roles: tuple[str, ...] = ()  # a partial run: the nodes of these roles here
 
     def __post_init__(self) -> None:

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
-import yaml
-
 from uav_sim.config.model import ConfigError
+from uav_sim.config.reader import load_text, short
 
 
 def set_path(data: dict, dotted: str, value: Any, source: str = "--set") -> None:
@@ -21,7 +20,7 @@ def set_path(data: dict, dotted: str, value: Any, source: str = "--set") -> None
         if node is data and k == "vehicle" and isinstance(node[k], str):
             node[k] = {"preset": node[k]}  # override fields of a named preset
         if not isinstance(node[k], dict):
-            raise ConfigError(source, dotted, f"{k!r} is not a mapping")
+            raise ConfigError(source, dotted, f"{short(k)} is not a mapping")
         node = node[k]
     node[keys[-1]] = value
 
@@ -32,9 +31,9 @@ def parse_override(text: str) -> tuple[str, Any]:
         raise ConfigError("--set", text, "expected key.path=value")
     key, _, raw = text.partition("=")
     try:
-        value = yaml.safe_load(raw)
-    except yaml.YAMLError:
-        raise ConfigError("--set", key, f"cannot parse value {raw!r}") from None
+        value = load_text(raw, "--set")  # the limits of a scenario file (aliases, depth, size)
+    except ConfigError as exc:
+        raise ConfigError("--set", key, f"cannot parse value {short(raw)}: {exc.problem}") from None
     return key.strip(), value
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from uav_sim.config.model import ConfigError
-from uav_sim.config.reader import Reader, load_yaml
+from uav_sim.config.reader import Reader, load_yaml, short
 from uav_sim.config.vehicle_params import VehicleParams
 
 PRESETS = files("uav_sim.config") / "presets"  # vehicle presets shipped as package data
@@ -37,11 +37,11 @@ def available_presets(scenario_dir: Path) -> list[str]:
 
 def _read_preset(r: Reader, name: Any, scenario_dir: Path, key: str) -> dict[str, Any]:
     if not isinstance(name, str):
-        r.fail(f"expected a preset name, got {name!r}", key)
+        r.fail(f"expected a preset name, got {short(name)}", key)
     path = _preset_path(name, scenario_dir)
     if path is None:
         known = ", ".join(available_presets(scenario_dir)) or "none"
-        raise ConfigError(r.source, key, f"unknown vehicle preset {name!r} (known: {known})")
+        raise ConfigError(r.source, key, f"unknown vehicle preset {short(name)} (known: {known})")
     data = load_yaml(path)
     if not isinstance(data, dict):
         raise ConfigError(str(path), "", "expected a mapping")

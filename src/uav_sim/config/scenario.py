@@ -33,7 +33,8 @@ from uav_reference_ctrl.trajectory import AccelSegment, ReferenceTrajectory
 from uav_sim.config.model import ConfigError, HealthSettings, Scenario, ScoringSettings
 from uav_sim.config.overrides import merge_overrides, parse_override, set_path
 from uav_sim.config.presets import PRESETS, available_presets, read_vehicle
-from uav_sim.config.reader import Reader, check_number, check_vector, load_raw, load_yaml
+from uav_sim.config.reader import Reader, check_number, check_vector, load_raw, load_yaml, short
+from uav_sim.config.vehicle_params import VehicleParams
 
 __all__ = [
     "CONSENSUS_LAWS", "MAX_STEPS", "PRESETS", "ConfigError", "HealthSettings", "Scenario", "ScoringSettings",
@@ -42,6 +43,7 @@ __all__ = [
 ]
 
 MAX_STEPS = 1_000_000  # steps of a mission: the engine's record holds all of them
+REACH_MARGIN = 10.0  # reference accelerations up to this many times f_max / mass are accepted
 CONSENSUS_LAWS = ("ren", "first_order", "leader_follower")
 
 
@@ -59,7 +61,7 @@ def _formation(r: Reader) -> np.ndarray:
 
 def _uav_id(r: Reader, key: str, value: Any, n: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        r.fail(f"expected a UAV id (integer), got {value!r}", key)
+        r.fail(f"expected a UAV id (integer), got {short(value)}", key)
     if not 1 <= value <= n:
         r.fail(f"UAV id {value} out of range 1..{n}", key)
     return value - 1
@@ -74,7 +76,7 @@ def _graph(r: Reader, n: int) -> FormationGraph:
     for k, e in enumerate(edges_raw):
         key = f"edges[{k}]"
         if not isinstance(e, (list, tuple)) or len(e) != 2:
-            g.fail(f"expected a pair [i, j], got {e!r}", key)
+            g.fail(f"expected a pair [i, j], got {short(e)}", key)
         i, j = (_uav_id(g, key, v, n) for v in e)
         if i == j:
             g.fail(f"self-loop on UAV {i + 1}", key)
@@ -90,8 +92,29 @@ def _graph(r: Reader, n: int) -> FormationGraph:
         raise ConfigError(r.source, "graph", str(exc)) from None
 
 
-def _reference(r: Reader, duration: float) -> ReferenceTrajectory:
+def _check_reach(ref: Reader, key: str, accel: np.ndarray, vehicle: VehicleParams, radius: float) -> None:
+    """Refuse a reference acceleration no vehicle of this scenario could follow.
+
+    A UAV's thrust gives it at most f_max / mass of acceleration, so a formation whose reference
+    accelerates faster cannot be tracked by any UAV of it; a UAV at distance r from the formation's
+    origin also needs |alpha| r for an angular acceleration alpha. Up to REACH_MARGIN times that
+    is accepted (the reference controller and its governor exist to slow a demand beyond the
+    limits, and `check` reports it); beyond, the value is a typo or hostile (1e12 flew silently).
+    """
+    reach = vehicle.f_max / vehicle.mass
+    lin = float(np.linalg.norm(accel[:3]))
+    if lin > REACH_MARGIN * reach:
+        ref.fail(f"linear acceleration {lin:.3g} m/s^2 is beyond any UAV's reach: more than {REACH_MARGIN:g} "
+                 f"x f_max / mass = {REACH_MARGIN * reach:.3g} m/s^2", key)
+    ang = float(np.linalg.norm(accel[3:]))
+    if radius > 1e-9 and ang * radius > REACH_MARGIN * reach:
+        ref.fail(f"angular acceleration {ang:.3g} rad/s^2 moves a UAV {radius:.3g} m out at {ang * radius:.3g} "
+                 f"m/s^2: more than {REACH_MARGIN:g} x f_max / mass = {REACH_MARGIN * reach:.3g} m/s^2", key)
+
+
+def _reference(r: Reader, duration: float, vehicle: VehicleParams, formation: np.ndarray) -> ReferenceTrajectory:
     ref = r.sub("reference", required=True)
+    radius = float(np.linalg.norm(formation, axis=1).max())
     start = ref.vector("start", 6)
     segs_raw = ref.raw("accel", required=True)
     if not isinstance(segs_raw, list):
@@ -100,12 +123,22 @@ def _reference(r: Reader, duration: float) -> ReferenceTrajectory:
     for k, seg in enumerate(segs_raw):
         key = f"accel[{k}]"
         if not isinstance(seg, (list, tuple)) or len(seg) != 3:
-            ref.fail(f"expected [t_from, t_to, [6 values]], got {seg!r}", key)
+            ref.fail(f"expected [t_from, t_to, [6 values]], got {short(seg)}", key)
         t0 = check_number(ref, f"{key}[0]", seg[0], nonneg=True)
         t1 = check_number(ref, f"{key}[1]", seg[1], nonneg=True)
         if t1 <= t0:
             ref.fail(f"t_to ({t1}) must be after t_from ({t0})", key)
-        segments.append(AccelSegment(t0, t1, check_vector(ref, f"{key}[2]", seg[2], 6)))
+        accel = check_vector(ref, f"{key}[2]", seg[2], 6)
+        _check_reach(ref, f"{key}[2]", accel, vehicle, radius)
+        segments.append(AccelSegment(t0, t1, accel))
+    # overlapping segments add: their sum is bounded too (ends sort before starts at one time)
+    events = sorted([(s.t_from, 1, k) for k, s in enumerate(segments)]
+                    + [(s.t_to, 0, k) for k, s in enumerate(segments)])
+    total = np.zeros(6)
+    for t, starts, k in events:
+        total = total + segments[k].accel if starts else total - segments[k].accel
+        if starts:
+            _check_reach(ref, f"accel (the segments at t = {t:g} together)", total, vehicle, radius)
     ref.finish()
     return ReferenceTrajectory(start, segments)
 
@@ -144,7 +177,7 @@ def _scoring(r: Reader, n: int) -> ScoringSettings:
         for k, p in enumerate(pairs_raw):
             key = f"adjacent_pairs[{k}]"
             if not isinstance(p, (list, tuple)) or len(p) != 2:
-                s.fail(f"expected a pair [i, j], got {p!r}", key)
+                s.fail(f"expected a pair [i, j], got {short(p)}", key)
             pairs.append(tuple(_uav_id(s, key, v, n) for v in p))
         pairs = tuple(pairs)
     out = ScoringSettings(
@@ -209,7 +242,7 @@ def parse_scenario(data: Any, source: str, scenario_dir: Path | None = None, *,
     name = r.string("name")
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}", name) or ".." in name:
         # it names folders (compare writes runs/<name>/...): no path may lead out of them
-        r.fail(f"{name!r}: letters, digits, '.', '_' and '-' only (it names the run folder)", "name")
+        r.fail(f"{short(name)}: letters, digits, '.', '_' and '-' only (it names the run folder)", "name")
     vehicle = read_vehicle(r, scenario_dir)
     duration = r.number("duration", positive=True, required=True)
     dt = r.number("dt", positive=True, required=True)
@@ -222,7 +255,7 @@ def parse_scenario(data: Any, source: str, scenario_dir: Path | None = None, *,
         r.fail(f"duration {duration} is not a whole number of dt = {dt} steps", "duration")
     formation = _formation(r)
     graph = _graph(r, formation.shape[0])
-    reference = _reference(r, duration)
+    reference = _reference(r, duration, vehicle, formation)
     sim = r.sub("sim")
     substeps = sim.integer("substeps", 4)
     sim.finish()

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from uav_sim.config.reader import short
 from uav_sim.config.scenario import ConfigError, Scenario, load_raw, load_scenario
 
 VARIANTS = ("traditional", "no_ref", "ref_pd", "proposed", "leader_follower")
@@ -33,7 +34,7 @@ def tuned_path(config: Path, raw: dict, explicit: str | None) -> Path | None:
     if value is None:
         return None
     if not isinstance(value, str):
-        raise ConfigError(str(config), "tuned", f"expected a file path, got {value!r}")
+        raise ConfigError(str(config), "tuned", f"expected a file path, got {short(value)}")
     return config.parent / value
 
 

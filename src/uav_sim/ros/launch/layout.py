@@ -15,6 +15,16 @@ from uav_sim.config.scenario import ConfigError, Scenario
 WORKER_MEMORY_MB = 100.0  # proportional set size of one worker process (measured: 92-104 MB)
 ALL_IN_ONE = Layout.ALL  # every node of the mission in one process
 
+# CPU time of a mission step, ms: a N + b N^2 for N UAV nodes, from benchmarks/results/scale.md
+# (lockstep, EventsExecutor, "CPU ms per step (all processes)"). a by layout: every node in one
+# process, the "all" rows of N = 24 and 48 (2.37 and 6.39 ms) fit with b; K = 8 nodes per process,
+# 0.91-1.01 ms per node (N = 24, 48); one process per node, 1.6-2.2 ms per node (N = 12, 24): the
+# largest. b: that fit's growth, taken for every layout.
+NODE_STEP_CPU_MS = {"all": 0.064, "packed": 1.0, "single": 2.2}
+NODE_STEP_CPU_GROWTH_MS = 0.00143
+LOCKSTEP_SLOWDOWN = 5.0  # lockstep: refused beyond this many times the mission time ...
+LOCKSTEP_MIN_WALL_S = 60.0  # ... when that is also longer than this (a short mission is only waited for)
+
 
 def check_capacity(processes: int, available_mb: float | None = None, max_processes: int | None = None) -> None:
     """Refuse, before anything starts, a mission this machine cannot hold (ConfigError).
@@ -39,6 +49,38 @@ def check_capacity(processes: int, available_mb: float | None = None, max_proces
     if max_processes is not None and processes + 16 > max_processes:
         raise ConfigError("scenario", "", f"{processes} worker processes exceed the process limit "
                           f"({max_processes}, ulimit -u); pack UAV nodes with --nodes-per-process K")
+
+
+def cpu_ms_per_step(n: int, nodes_per_process: int | str) -> float:
+    """Estimated CPU time, all processes together, of one step of N UAV nodes (ms)."""
+    layout = "all" if nodes_per_process == ALL_IN_ONE or int(nodes_per_process) >= n else \
+        "single" if int(nodes_per_process) == 1 else "packed"
+    return NODE_STEP_CPU_MS[layout] * n + NODE_STEP_CPU_GROWTH_MS * n * n
+
+
+def check_cpu(n: int, nodes_per_process: int | str, processes: int, *, mode: str, dt: float, duration: float,
+              cores: int | None = None, force: bool = False) -> None:
+    """Refuse, before anything starts, a mission this machine's CPU cannot fly (ConfigError), unless force.
+
+    A worker process runs its nodes in one Python thread, so the mission has min(cores,
+    processes) cores. Realtime: refused when a step needs more CPU than a period of dt gives
+    those cores (every node would fall behind). Lockstep: refused when the estimated wall time
+    exceeds LOCKSTEP_SLOWDOWN times the mission time and LOCKSTEP_MIN_WALL_S.
+    """
+    if force or n == 0:
+        return
+    cores = cores or len(os.sched_getaffinity(0))
+    usable = max(1, min(cores, processes))
+    wall_ms = cpu_ms_per_step(n, nodes_per_process) / usable  # per step
+    est = f"about {wall_ms * usable:.3g} ms of CPU per step for {n} UAV nodes on {usable} core(s)"
+    if mode == Mode.REALTIME and wall_ms > dt * 1000:
+        raise ConfigError("scenario", "", f"{est}, more than the {dt * 1000:g} ms period: realtime would fall "
+                          "behind; pack nodes (--nodes-per-process all), fly lockstep, or give --force")
+    wall_s = wall_ms / 1000 * duration / dt
+    if mode == Mode.LOCKSTEP and wall_s > max(LOCKSTEP_SLOWDOWN * duration, LOCKSTEP_MIN_WALL_S):
+        raise ConfigError("scenario", "", f"{est}: about {wall_s:.0f} s of stepping for {duration:g} s of "
+                          f"mission (more than {LOCKSTEP_SLOWDOWN:g}x); pack nodes (--nodes-per-process all), "
+                          "use fewer UAVs, or give --force")
 
 
 def node_groups(s: Scenario, mode: str, nodes_per_process: int | str,
