@@ -166,6 +166,21 @@ def no_strays(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[Path]:
 
 
 @contextlib.contextmanager
+def foreign_publisher(code: str, domain: int, *args: str) -> Iterator[int]:
+    """Run `code` (a Python program that prints "ready" once its publishers exist) as a second
+    rclpy process on `domain`, the way an intruder on the mission's domain would; yields the
+    domain, and kills the process group afterwards whatever happened."""
+    proc = subprocess.Popen([sys.executable, "-c", code, *args], env=domain_env(domain), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        assert proc.stdout.readline().strip() == "ready", proc.stderr.read()
+        yield domain
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+
+
+@contextlib.contextmanager
 def reaped(root: Path) -> Iterator[None]:
     """`no_strays` for a module-scoped fixture: on leaving the block kill what the runs under root left
     running, and raise for them only if the block itself raised nothing."""

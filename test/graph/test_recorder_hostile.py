@@ -8,15 +8,11 @@ makes it unhealthy (exit 1) for that reason alone; nothing says the bag failed.
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
 import textwrap
 
 import pytest
 
-from conftest import LINE3, domain_env, run_cli
+from conftest import LINE3, foreign_publisher, run_cli
 from uav_sim.analysis.metrics import METRIC_KEYS
 from uav_sim.app.inproc import run_inproc
 
@@ -47,14 +43,8 @@ STAMPER = textwrap.dedent("""
 @pytest.fixture
 def stamper(ros_domain):
     """A publisher of absurd stamps on a reserved domain; yields the domain; always killed afterwards."""
-    proc = subprocess.Popen([sys.executable, "-c", STAMPER], env=domain_env(ros_domain), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
-    try:
-        assert proc.stdout.readline().strip() == "ready", proc.stderr.read()
-        yield ros_domain
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.communicate()
+    with foreign_publisher(STAMPER, ros_domain) as domain:
+        yield domain
 
 
 @pytest.mark.slow

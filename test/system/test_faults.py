@@ -14,13 +14,12 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import textwrap
 import time
 
 import pytest
 
-from conftest import CLI, LINE3, PAPER, domain_env, kill_strays, run_cli, run_cli_process
+from conftest import CLI, LINE3, PAPER, foreign_publisher, kill_strays, run_cli, run_cli_process
 from uav_msgs_py.topics import all_topics, expected_messages
 from uav_sim.analysis.metrics import METRIC_KEYS
 from uav_sim.app.inproc import run_inproc
@@ -66,15 +65,8 @@ INJECTOR = textwrap.dedent("""
 def impostor(ros_domain):
     """Start an injector on a reserved domain; yields the domain; always killed afterwards."""
     s = load_scenario(PAPER)
-    proc = subprocess.Popen([sys.executable, "-c", INJECTOR, str(round(s.dt * 1e9)), str(s.steps)],
-                            env=domain_env(ros_domain), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
-    try:
-        assert proc.stdout.readline().strip() == "ready", proc.stderr.read()
-        yield ros_domain
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.communicate()
+    with foreign_publisher(INJECTOR, ros_domain, str(round(s.dt * 1e9)), str(s.steps)) as domain:
+        yield domain
 
 
 @pytest.mark.slow
