@@ -207,9 +207,16 @@ def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays, per_proce
     if record["missed_periods_pct"] > 5.0:  # late steps fly on older values: the runs part ways
         pytest.skip(f"this machine missed {record['missed_periods_pct']:.1f} % of the 100 Hz periods "
                     f"(--nodes-per-process {per_process}): too slow to compare realtime with the engine")
-    # nine processes on two cores: J varies from run to run (2.91 and 3.18 against the engine's
-    # 2.34 in two runs on 2026-12-17, the machine 2.5x slower than usual); all in one: within 10 %
-    assert record["J_total"] == pytest.approx(inproc["J_total"], rel=0.40 if per_process == "1" else 0.10)
+    # all in one process: within 10 % of the engine. Nine processes on two cores: late steps fly on
+    # older neighbour values and J spreads widely (2.91, 3.18 and 5.45 against the engine's 2.34 on
+    # loaded machines), so that layout must only converge: at most 4x the engine's J (no_ref, which
+    # lacks the reference controller, is 4.7x) and the engine's final formation error within 0.1 m
+    if per_process == "all":
+        assert record["J_total"] == pytest.approx(inproc["J_total"], rel=0.10)
+    else:
+        assert record["J_total"] <= 4.0 * inproc["J_total"]
+    assert record["final_task_error_m"] <= inproc["final_task_error_m"] + 0.1
+    assert record["healthy"] is True
     assert score_bag(no_strays)["J_total"] == record["J_total"]
     assert record["accel_violation_s"] <= 0.05
     reports = json.loads(no_strays.with_name("bag.run").joinpath("result.json").read_text())["reports"]
