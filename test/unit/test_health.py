@@ -201,7 +201,9 @@ def test_the_engine_finds_a_diverging_scenario_unhealthy():
     h = traj.health
     assert not h.healthy
     kinds = [r.split(" ")[0] + " " + r.split(" ")[1] for r in h.reasons]
-    assert kinds == ["formation error", "frame estimates"], h.reasons
+    assert kinds[:2] == ["formation error", "frame estimates"], h.reasons
+    # flying apart, two UAVs may cross paths (uav_3 and uav_7 at 0.13 m without a safety layer)
+    assert all("(separation floor)" in r for r in h.reasons[2:]), h.reasons
     # the estimates run away exponentially: past the bound by far by the end
     assert H.estimate_spread(traj.xi[-1], H.formation_radius(s.formation)) > 10 * H.limits_for(s).max_spread_m
 
@@ -253,3 +255,85 @@ def test_exit_codes_are_documented():
     assert "## Exit codes" in doc and "| 130 |" in doc
     assert "docs/cli.md" in (ROOT / "README.md").read_text()
 
+
+
+# --- separation: two UAVs closer than scoring.separation_floor ---------------------------
+
+def closing(k1: int = 201, n: int = 4, closest: float = 0.05, at: int = 130) -> np.ndarray:
+    """(k1, n, 12) states 1 m apart on a line, where UAVs 1 and 2 (0-based) close to `closest` m
+    at step `at` and part again."""
+    state = np.zeros((k1, n, 12))
+    state[:, :, 0] = np.arange(n)
+    gap = 1.0 - (1.0 - closest) * np.clip(1.0 - np.abs(np.arange(k1) - at) / 60.0, 0.0, 1.0)
+    state[:, 2, 0] = 1.0 + gap
+    return state
+
+
+def test_uavs_closer_than_the_floor_are_named_with_the_time_and_the_distance():
+    state = closing()
+    m = H.HealthMonitor(LIMITS, DT, 1.0, separation_floor_m=0.2)
+    m.separation(np.arange(201), state)
+    h = m.health
+    assert not h.healthy
+    assert h.reasons == ("uav_2 and uav_3 0.05 m apart < 0.2 m (separation floor) at t = 1.3 s",)
+    step = H.HealthMonitor(LIMITS, DT, 1.0, separation_floor_m=0.2)
+    for k in range(201):  # one step at a time, as a node does
+        step.separation(k, state[k])
+    assert step.health == h
+    ids = H.HealthMonitor(LIMITS, DT, 1.0, separation_floor_m=0.2)
+    ids.separation(np.arange(201), state, uav_ids=[0, 2, 4, 5])  # the UAVs scored: their own names
+    assert ids.health.reasons == ("uav_3 and uav_5 0.05 m apart < 0.2 m (separation floor) at t = 1.3 s",)
+
+
+def test_separation_at_or_above_the_floor_and_a_zero_floor_are_healthy():
+    for closest, floor in ((0.21, 0.2), (0.05, 0.0)):
+        m = H.HealthMonitor(LIMITS, DT, 1.0, separation_floor_m=floor)
+        m.separation(np.arange(201), closing(closest=closest))
+        assert m.health.healthy, (closest, floor)
+    at_floor = np.zeros((2, 12))
+    at_floor[1, 1] = 0.2  # exactly on the floor: kept it
+    m = H.HealthMonitor(LIMITS, DT, 1.0, separation_floor_m=0.2)
+    m.separation(0, at_floor)
+    assert m.health.healthy
+    m = H.HealthMonitor(LIMITS, DT, 1.0)  # no floor given: not checked
+    m.separation(np.arange(201), closing())
+    assert m.health.healthy
+    nan = closing()
+    nan[:, 1, :3] = np.nan  # a UAV with no position (the non-finite check reports it) is no pair
+    m = H.HealthMonitor(LIMITS, DT, 1.0, separation_floor_m=0.2)
+    m.separation(np.arange(201), nan)
+    assert m.health.healthy
+    np.testing.assert_allclose(H.min_separation(closing()[:, :, :3])[130], 0.05)
+
+
+def paper_run(s, k1: int = 201) -> dict:
+    """The paper formation flying still on its desired positions, estimates agreeing."""
+    state = np.zeros((k1, s.n, 12))
+    state[:, :, :3] = s.formation
+    xi = np.zeros((k1, s.n, 6))
+    ref = (np.zeros((k1, 6)), np.zeros((k1, 6)), np.zeros((k1, 6)))
+    return {"state": state, "r_d": state[:, :, :3].copy(), "xi": xi, "ref": ref, "qp": np.full(k1, STATUS_SOLVED)}
+
+
+def test_assess_and_the_bag_scorer_check_the_scenario_separation_floor(paper_yaml):
+    from types import SimpleNamespace
+
+    from uav_sim.records.bagio import bag_health
+
+    s = load_scenario(PAPER)
+    run = paper_run(s)
+    h = H.assess(s, run["state"], run["r_d"], run["xi"], run["ref"], run["qp"])
+    assert h.healthy, h
+    mid = (s.formation[1] + s.formation[2]) / 2
+    run["state"][100:, 1, :3] = mid + [0.06, 0, 0]  # uav_2 and uav_3 0.12 m apart from t = 1 s
+    run["state"][100:, 2, :3] = mid - [0.06, 0, 0]
+    run["r_d"] = run["state"][:, :, :3].copy()  # the formation error check stays out of it
+    h = H.assess(s, run["state"], run["r_d"], run["xi"], run["ref"], run["qp"])
+    assert h.reasons == ("uav_2 and uav_3 0.12 m apart < 0.2 m (separation floor) at t = 1 s",)
+    bag = SimpleNamespace(scenario=s, state=run["state"], r_d=run["r_d"], xi=run["xi"], xi_c=run["ref"][0],
+                          dxi_c=run["ref"][1], ddxi_c=run["ref"][2], qp_status=run["qp"])
+    assert bag_health(bag) == h  # the offline scorer says the same
+    assert bag_health(bag, lost={0}) == h  # named as themselves when another UAV is left out
+    assert bag_health(bag, lost={1}).healthy  # uav_2 not scored: nobody too close
+    loose = parse_scenario({**paper_yaml, "scoring": {"separation_floor": 0.1}}, "x", CONFIG)
+    assert H.assess(loose, run["state"], run["r_d"], run["xi"], run["ref"], run["qp"]).healthy

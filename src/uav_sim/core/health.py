@@ -10,7 +10,10 @@ A run is unhealthy when any of these happened:
 - a non-finite value in the UAV states, desired positions, estimates or the leader's
   reference;
 - a governor step that failed (`uav_reference_ctrl.qp.governor_failed`: the correction
-  broke the limits, or had no certified way to stop).
+  broke the limits, or had no certified way to stop);
+- separation: two of the UAVs scored closer than the scenario's `scoring.separation_floor`
+  (0.2 m by default; 0 switches the check off), the floor that the `separation_ok` metric
+  is judged against. The reason names the pair, the time and the distance of the closest pass.
 
 The bounds default to max(DEFAULT_FLOOR_M, DEFAULT_DIAMETERS x the formation's diameter),
 20 m for the paper's 4 m line. Its fault runs stay inside: a UAV whose only neighbour was
@@ -25,6 +28,9 @@ The checks themselves, numba kernels over arrays, are in uav_sim.core.health_che
 names are re-exported here). `HealthMonitor` is the incremental form: a node feeds it one
 step at a time. `assess` is the offline form over recorded arrays (time first); it feeds the
 same monitor many steps at once, so both forms run the same code and give the same reasons.
+The separation check needs the positions of every UAV scored, which no single node has: in a
+ROS 2 run it is the recorded bag's check (uav_sim.records.bagio.bag_health, through assess),
+which is the same code the in-process engine runs on its own record.
 """
 
 from __future__ import annotations
@@ -36,11 +42,14 @@ from typing import Any
 
 import numpy as np
 
+from uav_msgs_py.topics import uav_name
 from uav_reference_ctrl.qp import governor_failed
 from uav_sim.core.health_checks import (
+    closest_pair,
     connected_to_leader,
     estimate_spread,
     formation_error,
+    min_separation,
     nonfinite,
     one_uav_step,
     warm_up,
@@ -48,9 +57,9 @@ from uav_sim.core.health_checks import (
 
 __all__ = [
     "CHUNK_STEPS", "DEFAULT_DIAMETERS", "DEFAULT_FLOOR_M", "HEALTHY", "NONFINITE_KINDS", "Health", "HealthLimits",
-    "HealthMonitor", "assess", "connected_to_leader", "default_limits", "estimate_spread", "formation_diameter",
-    "formation_error", "formation_radius", "limits_for", "merge", "monitor_for", "nonfinite", "one_uav_step",
-    "record_fields", "warm_up",
+    "HealthMonitor", "assess", "closest_pair", "connected_to_leader", "default_limits", "estimate_spread",
+    "formation_diameter", "formation_error", "formation_radius", "limits_for", "merge", "min_separation",
+    "monitor_for", "nonfinite", "one_uav_step", "record_fields", "warm_up",
 ]
 
 DEFAULT_FLOOR_M = 20.0
@@ -145,6 +154,27 @@ class _Finding:
             self.first = first if self.first is None else min(self.first, first)
 
 
+@dataclass
+class _Closest:
+    """The closest pass of two UAVs so far, and the steps below the separation floor."""
+
+    distance: float = math.inf
+    step: int | None = None
+    pair: tuple[int, int] = (-1, -1)  # UAV indices of the whole formation
+    below: int = 0  # steps below the floor
+
+    def note(self, ks: int | np.ndarray, pos: np.ndarray, floor: float, uav_ids: Sequence[int] | None) -> None:
+        """Steps ks of positions pos ((n, 3) or (K, n, 3); states too); uav_ids: the UAVs' indices."""
+        d, i, j = closest_pair(pos)
+        w = int(np.argmin(d)) if d.ndim else 0
+        dist = float(d.flat[w])
+        self.below += int(np.count_nonzero(d < floor))
+        if dist < self.distance:
+            ids = range(np.shape(pos)[-2]) if uav_ids is None else uav_ids
+            self.distance, self.step = dist, int(np.ravel(ks)[w])
+            self.pair = (int(ids[int(i.flat[w])]), int(ids[int(j.flat[w])]))
+
+
 NONFINITE_KINDS = ("state", "desired position", "estimate", "reference")
 _GOVERNOR_FAILED: dict[int, bool] = {}  # status -> governor_failed(status)
 CHUNK_STEPS = 4096  # assess feeds the monitor this many steps at a time (bounded memory)
@@ -163,7 +193,9 @@ class HealthMonitor:
     dt: float
     radius: float
     error_armed: bool = True  # False: the error check waits until the error is first within its bound
+    separation_floor_m: float = 0.0  # scoring.separation_floor; 0: separation is not checked
     findings: dict[str, _Finding] = field(default_factory=dict)
+    closest: _Closest = field(default_factory=_Closest)
 
     def _finding(self, key: str) -> _Finding:
         f = self.findings.get(key)
@@ -200,6 +232,13 @@ class HealthMonitor:
         bad = nonfinite(a, value_dims)
         if isinstance(bad, np.ndarray) or bad:  # one finite step: nothing to note
             self._finding(f"nonfinite {kind}").note(k, bad)
+
+    def separation(self, k: int | np.ndarray, pos: np.ndarray, uav_ids: Sequence[int] | None = None) -> None:
+        """The closest pass of two UAVs: positions (or states) of one step ((n, 3)) or of many
+        ((K, n, 3)); uav_ids: the formation index of each UAV given (default 0, 1, ...), for
+        the reason's names."""
+        if self.separation_floor_m > 0:
+            self.closest.note(k, pos, self.separation_floor_m, uav_ids)
 
     def governor(self, k: int | np.ndarray, status: int | np.ndarray) -> None:
         """A failed governor step (uav_reference_ctrl.qp.governor_failed)."""
@@ -254,6 +293,11 @@ class HealthMonitor:
         if g is not None and g.first is not None:
             steps = "step" if g.count == 1 else "steps"
             reasons.append(f"governor failed on {g.count} {steps} from t = {t(g.first)} s")
+        c = self.closest
+        if c.distance < self.separation_floor_m and c.step is not None:
+            a, b = (uav_name(i) for i in c.pair)
+            reasons.append(f"{a} and {b} {c.distance:.3g} m apart < {self.separation_floor_m:.3g} m "
+                           f"(separation floor) at t = {t(c.step)} s")
         return Health(not reasons, tuple(reasons))
 
     def _t(self, k: int) -> str:
@@ -261,19 +305,22 @@ class HealthMonitor:
 
 
 def monitor_for(s: Any) -> HealthMonitor:
-    """A monitor with a Scenario's bounds (limits_for), time step and formation radius."""
-    return HealthMonitor(limits_for(s), s.dt, formation_radius(s.formation))
+    """A monitor with a Scenario's bounds (limits_for), time step, formation radius and
+    separation floor (scoring.separation_floor)."""
+    return HealthMonitor(limits_for(s), s.dt, formation_radius(s.formation),
+                         separation_floor_m=float(s.scoring.separation_floor))
 
 
 # --- offline form ------------------------------------------------------------------------
 
 def assess(s: Any, state: np.ndarray, r_d: np.ndarray, xi: np.ndarray,
            reference: Iterable[np.ndarray] = (), qp_status: np.ndarray | None = None,
-           spread_of: Sequence[int] | None = None) -> Health:
+           spread_of: Sequence[int] | None = None, uav_ids: Sequence[int] | None = None) -> Health:
     """Health of a recorded run of Scenario `s`: arrays with time first, (K+1, n, 12)
     states, (K+1, n, 3) desired positions and (K+1, n, 6) estimates of the UAVs scored (all,
     or those that flew to the end), (K+1, 6) leader reference arrays, (K+1,) governor status.
-    spread_of: the UAVs (indices into those arrays) whose estimates must agree (default all)."""
+    spread_of: the UAVs (indices into those arrays) whose estimates must agree (default all);
+    uav_ids: the formation index of each UAV in the arrays (default 0, 1, ...)."""
     m = monitor_for(s)
     state, r_d, xi = np.asarray(state), np.asarray(r_d), np.asarray(xi)
     reference = [np.asarray(a) for a in reference]
@@ -286,6 +333,7 @@ def assess(s: Any, state: np.ndarray, r_d: np.ndarray, xi: np.ndarray,
         m.finite(ks, "estimate", xi[c], 2)
         m.error(ks, state[c, :, :3], r_d[c])
         m.spread(ks, xi[c][:, agree])
+        m.separation(ks, state[c], uav_ids)
         for a in reference:
             m.finite(ks, "reference", a[c], 1)
         if qp_status is not None:

@@ -49,6 +49,20 @@ def _spread_at(xi, radius) -> float:
 
 
 @njit(cache=True)
+def _closest_at(pos) -> tuple[float, int, int]:
+    """(distance, i, j) of the two UAVs closest to each other in one step (inf, -1, -1 for
+    fewer than two); a pair with a NaN position is no pair (the non-finite check reports it)."""
+    best, bi, bj = math.inf, -1, -1
+    for i in range(pos.shape[0]):
+        for j in range(i + 1, pos.shape[0]):
+            d0, d1, d2 = pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1], pos[i, 2] - pos[j, 2]
+            v = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            if v < best:
+                best, bi, bj = v, i, j
+    return best, bi, bj
+
+
+@njit(cache=True)
 def _finite_at(a) -> bool:
     for v in a.flat:  # noqa: SIM110  (numba compiles no generator into all())
         if not math.isfinite(v):
@@ -66,6 +80,12 @@ def _error_kernel(pos, r_d, out) -> None:
 def _spread_kernel(xi, radius, out) -> None:
     for t in range(xi.shape[0]):
         out[t] = _spread_at(xi[t], radius)
+
+
+@njit(cache=True)
+def _closest_kernel(pos, out, out_i, out_j) -> None:
+    for t in range(pos.shape[0]):
+        out[t], out_i[t], out_j[t] = _closest_at(pos[t])
 
 
 @njit(cache=True)
@@ -108,6 +128,22 @@ def estimate_spread(xi: np.ndarray, radius: float) -> np.ndarray | float:
     return out.reshape(lead) if lead else out[0]
 
 
+def closest_pair(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The smallest distance between two UAVs and the pair (i < j, indices into the UAV axis)
+    of each step: (..., n, 3) positions, or states (..., n, 12), -> three (...) arrays. inf and
+    (-1, -1) where fewer than two UAVs have a finite position."""
+    shape = np.shape(pos)
+    p, lead = _stacked(np.asarray(pos)[..., :3], (shape[-2], 3))
+    out, out_i, out_j = np.empty(p.shape[0]), np.empty(p.shape[0], np.int64), np.empty(p.shape[0], np.int64)
+    _closest_kernel(p, out, out_i, out_j)
+    return out.reshape(lead), out_i.reshape(lead), out_j.reshape(lead)
+
+
+def min_separation(pos: np.ndarray) -> np.ndarray:
+    """min over pairs i < j of |r_i - r_j| of each step: (..., n, 3) (or states) -> (...)."""
+    return closest_pair(pos)[0]
+
+
 def nonfinite(a: np.ndarray, value_dims: int) -> np.ndarray | bool:
     """True where a value is NaN or infinite; the last `value_dims` axes are one value."""
     a = np.asarray(a, dtype=float)
@@ -142,4 +178,5 @@ def warm_up() -> None:
     formation_error(np.zeros((1, 3)), np.zeros((1, 3)))
     estimate_spread(np.zeros((2, 6)), 1.0)
     nonfinite(np.zeros(3), 1)
+    closest_pair(np.zeros((2, 3)))
     one_uav_step(np.zeros((1, 12)), np.zeros((1, 3)), np.zeros((1, 6)), np.zeros((2, 6)), 1.0)

@@ -211,4 +211,4 @@ def bag_health(r: BagRecord, lost: set[int] = frozenset()) -> Health:
     keep = [i for i in range(s.n) if i not in lost]
     linked = connected_to_leader(s.graph.adjacency, s.graph.leader_links, keep)
     return assess(s, r.state[:, keep], r.r_d[:, keep], r.xi[:, keep], (r.xi_c, r.dxi_c, r.ddxi_c), r.qp_status,
-                  spread_of=[keep.index(i) for i in linked])
+                  spread_of=[keep.index(i) for i in linked], uav_ids=keep)
