@@ -23,6 +23,7 @@ from uav_sim.analysis.metrics import METRIC_KEYS
 from uav_sim.app.checks import sched_fifo_allowed
 from uav_sim.app.inproc import run_inproc
 from uav_sim.cli import main
+from uav_sim.config.scenario import load_scenario
 from uav_sim.config.variants import load_variant
 from uav_sim.engine.inproc import run
 from uav_sim.records.bagio import read_bag
@@ -148,6 +149,19 @@ def test_lockstep_equals_the_engine(capsys, no_strays, variant, per_process):
     inproc = run_inproc(str(PAPER), variant, args, None)
     for key in METRIC_KEYS:
         assert record[key] == pytest.approx(inproc[key], abs=1e-9), key
+
+
+@pytest.mark.slow
+def test_lockstep_with_the_safety_filter_acting_equals_the_engine(capsys, no_strays):
+    """Ds just under the line's 0.8 m spacing: the filter corrects the UAVs in the roll, and the
+    nodes, hearing every UAV's /uav_j/state, correct them as the engine does, to the last bit."""
+    acting = ["safety.radius_m=0.74"]
+    record = run_cli(["run", "--mode", "lockstep", "--config", LINE3, "--variant", "ref_pd", "--bag", no_strays,
+                      "--json", *(f for a in acting for f in ("--set", a))], capsys).ok().record
+    inproc = run_inproc(str(LINE3), "ref_pd", acting, None)
+    for key in METRIC_KEYS:
+        assert record[key] == pytest.approx(inproc[key], abs=1e-12), key
+    assert run(load_scenario(LINE3, acting)).safety_active_steps > 0
 
 
 @pytest.mark.slow

@@ -11,10 +11,14 @@ from conftest import CONFIG
 from uav_sim.config.scenario import load_scenario
 from uav_sim.core.vehicle import (
     P_FMAX,
+    P_G,
+    P_MASS,
     VehicleParams,
+    control_corrected,
     control_inputs,
     hover_state,
     limits_at,
+    nominal_accel,
     step_vehicles,
 )
 
@@ -107,3 +111,26 @@ def test_presets_match_their_sources():
     assert thesis.f_max == pytest.approx(5.2245)
     a_pos, a_neg = limits_at(np.zeros(3), paper)  # at rest: g tan(0.05) either way horizontally
     assert a_pos[0] == pytest.approx(0.4904, abs=1e-4) and a_neg[0] == pytest.approx(-0.4904, abs=1e-4)
+
+
+@pytest.mark.parametrize("config", PRESETS)
+def test_a_safety_correction_is_added_to_the_saturated_command(config):
+    """da = 0 leaves every bit of control_inputs; da shifts the commanded acceleration by da."""
+    params = vehicle_of(config)
+    p = params.packed()
+    rng = np.random.default_rng(3)
+    u0, c0, u1, c1, a0 = np.zeros(4), np.zeros(3), np.zeros(4), np.zeros(3), np.zeros(3)
+    for _ in range(500):
+        s = rng.normal(0.0, [5, 5, 5, 3, 3, 3, 0.03, 0.03, 0.3, 2, 2, 2])
+        r_d, v_d, a_d = rng.normal(0, 0.3, 3), rng.normal(0, 0.3, 3), rng.normal(0, 0.3, 3)
+        control_inputs(s, r_d, v_d, a_d, p, u0, c0)
+        control_corrected(s, r_d, v_d, a_d, p, np.zeros(3), u1, c1)
+        assert u1.tobytes() == u0.tobytes() and c1.tobytes() == c0.tobytes()
+        nominal_accel(s, r_d, v_d, a_d, p, a0)
+        assert a0[0] == pytest.approx(p[P_G] * c0[1]) and a0[1] == pytest.approx(-p[P_G] * c0[0])
+        da = np.array([0.01, -0.02, 0.3])
+        control_corrected(s, r_d, v_d, a_d, p, da, u1, c1)
+        tilt = np.cos(s[7]) * np.cos(s[6])
+        want_theta = np.clip(c0[1] + da[0] / p[P_G], -params.tilt_max[0], params.tilt_max[0])
+        assert c1[1] == pytest.approx(want_theta, abs=1e-15)
+        assert u1[0] == pytest.approx(np.clip(u0[0] + p[P_MASS] * da[2] / tilt, 0, p[P_FMAX]))

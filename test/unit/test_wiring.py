@@ -12,6 +12,7 @@ import pytest
 from conftest import CONFIG
 from uav_sim.config.variants import VARIANTS, load_variant
 from uav_sim.core.agents import LeaderAgent
+from uav_sim.core.plan import uav_subscriptions
 from uav_sim.core.wiring import uav_group, uav_wiring
 from uav_sim.engine.inproc import run
 
@@ -59,11 +60,23 @@ def test_per_uav_stepping_equals_the_engine(variant):
 
 
 def test_wiring_of_the_paper_graph():
-    s, _ = load_variant(CONFIG / "paper.yaml", "ref_pd")
+    off = ["safety.enabled=false"]  # the consensus graph alone; the safety filter hears every UAV
+    s, _ = load_variant(CONFIG / "paper.yaml", "ref_pd", off)
     w1 = uav_wiring(s, 0)
     assert w1.world == (0, 1, 2, 5, 6) and w1.hears_leader and w1.uav_inputs == (1, 2, 5)
     w5 = uav_wiring(s, 4)
     assert w5.world == (4, 3) and not w5.hears_leader
-    lf, _ = load_variant(CONFIG / "paper.yaml", "leader_follower")
+    lf, _ = load_variant(CONFIG / "paper.yaml", "leader_follower", off)
     w5lf = uav_wiring(lf, 4)
     assert w5lf.world == (4, 0, 3, 6) and w5lf.leader_follower.leader_row == 1
+
+
+def test_safety_wiring_hears_every_uav_for_state_only():
+    s, _ = load_variant(CONFIG / "paper.yaml", "ref_pd")
+    w5 = uav_wiring(s, 4)
+    assert w5.world == (4, 0, 1, 2, 3, 5) and [w5.world[r] for r in w5.safety] == [0, 1, 2, 3, 5]
+    subs = uav_subscriptions(s, 4, lockstep=True)
+    assert "/uav_1/state" in subs and "/uav_1/consensus" not in subs and "/uav_1/maxdist" not in subs
+    assert {"/uav_4/consensus", "/uav_4/maxdist", "/uav_4/state"} <= set(subs)
+    nb, _ = load_variant(CONFIG / "paper.yaml", "ref_pd", ["safety.hear=neighbours"])
+    assert uav_wiring(nb, 4).world == (4, 3) and uav_wiring(nb, 4).safety == (1,)

@@ -39,6 +39,23 @@ class HealthSettings:
     max_spread_m: float | None = None  # spread of the UAVs' frame estimates
 
 
+SAFETY_HEAR = ("all", "neighbours")
+
+
+@dataclass(frozen=True)
+class SafetySettings:
+    """The safety filter (uav_consensus.safety; DESIGN.md "Safety filter"): barrier certificates
+    on the positions in the heard UAVs' /uav_j/state."""
+
+    enabled: bool = True
+    hear: str = "all"  # all: every other UAV; neighbours: its graph neighbours only
+    radius_m: float = 0.3  # Ds before inflation: the 0.2 m floor plus the discrete-time and lag slack
+    gamma: float = 100.0  # class-K gain of h' >= -gamma h^3: inactive beyond ~0.5 m (DESIGN.md)
+    accel_share: float = 0.8  # share of the vehicle's acceleration limits the filter may use
+    lag_margin_m: float = 0.05  # added to Ds: how far the attitude lag carries a UAV past a command
+    ghost_s: float = 2.0  # a silent UAV stays an obstacle at rest at its last position this long
+
+
 @dataclass(frozen=True)
 class Scenario:
     name: str
@@ -58,6 +75,7 @@ class Scenario:
     stability: ConsensusStability | None = field(default=None, compare=False)  # the load-time check
     allow_unstable: bool = False  # consensus.allow_unstable: a diverging law was accepted on purpose
     health: HealthSettings = HealthSettings()  # health: bounds of the run's health checks
+    safety: SafetySettings = SafetySettings()  # safety: the collision-avoidance filter
 
     @property
     def n(self) -> int:

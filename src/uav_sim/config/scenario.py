@@ -8,7 +8,8 @@ Schema (keys marked * are required; the rest have the defaults shown in config/R
   reference_ctrl: {enabled, kp, kd, ki, weights, extreme_points, rotate_offsets, include_origin,
                    drag_at_point, limit_margin, trigger_margin, governor},
   scoring: {whole_tol, recovery_tol, separation_floor, disturbance_onset, adjacent_pairs},
-  health: {max_error_m, max_spread_m}
+  health: {max_error_m, max_spread_m},
+  safety: {enabled, hear (all | neighbours), radius_m, gamma, accel_share, lag_margin_m, ghost_s}
 
 This module checks the sections and turns them into a Scenario (uav_sim.config.model); the YAML
 reading and value checks are in uav_sim.config.reader, vehicle presets in uav_sim.config.presets
@@ -30,7 +31,7 @@ from uav_consensus.stability import ConsensusStability, assess, auto_self_weight
 from uav_reference_ctrl.accel_model import EXTREME_POINT_MODES
 from uav_reference_ctrl.leader import GOVERNORS, ReferenceCtrlSettings
 from uav_reference_ctrl.trajectory import AccelSegment, ReferenceTrajectory
-from uav_sim.config.model import ConfigError, HealthSettings, Scenario, ScoringSettings
+from uav_sim.config.model import SAFETY_HEAR, ConfigError, HealthSettings, SafetySettings, Scenario, ScoringSettings
 from uav_sim.config.overrides import merge_overrides, parse_override, set_path
 from uav_sim.config.presets import PRESETS, available_presets, read_vehicle
 from uav_sim.config.reader import Reader, check_number, check_vector, load_raw, load_yaml, short
@@ -199,6 +200,21 @@ def _health(r: Reader) -> HealthSettings:
     return out
 
 
+def _safety(r: Reader) -> SafetySettings:
+    c = r.sub("safety")
+    d = SafetySettings()
+    out = SafetySettings(enabled=c.boolean("enabled", d.enabled), hear=c.string("hear", d.hear, SAFETY_HEAR),
+                         radius_m=c.number("radius_m", d.radius_m, positive=True),
+                         gamma=c.number("gamma", d.gamma, positive=True),
+                         accel_share=c.number("accel_share", d.accel_share, positive=True),
+                         lag_margin_m=c.number("lag_margin_m", d.lag_margin_m, nonneg=True),
+                         ghost_s=c.number("ghost_s", d.ghost_s, nonneg=True))
+    if out.accel_share > 1.0:
+        c.fail("must be <= 1 (share of the vehicle's acceleration limits)", "accel_share")
+    c.finish()
+    return out
+
+
 def _consensus(r: Reader, graph: FormationGraph, dt: float,
                allow_unstable: bool) -> tuple[str, float, ConsensusStability, bool]:
     """consensus: {law, kappa, rate_self_weight, allow_unstable}, checked for stability.
@@ -263,11 +279,12 @@ def parse_scenario(data: Any, source: str, scenario_dir: Path | None = None, *,
     ref_ctrl = _ref_ctrl(r)
     scoring = _scoring(r, formation.shape[0])
     health = _health(r)
+    safety = _safety(r)
     r.raw("tuned", None)  # resolved by load_scenario
     r.finish()
     return Scenario(name, source, vehicle, duration, dt, formation, graph, reference,
                     substeps, law, kappa, ref_ctrl, scoring, stability.weight, stability, unstable_ok,
-                    health=health)
+                    health=health, safety=safety)
 
 
 
@@ -333,6 +350,9 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
                     "adjacent_pairs": None if sc.adjacent_pairs is None
                     else [[i + 1, j + 1] for i, j in sc.adjacent_pairs]},
         "health": {"max_error_m": s.health.max_error_m, "max_spread_m": s.health.max_spread_m},
+        "safety": {"enabled": s.safety.enabled, "hear": s.safety.hear, "radius_m": s.safety.radius_m,
+                   "gamma": s.safety.gamma, "accel_share": s.safety.accel_share,
+                   "lag_margin_m": s.safety.lag_margin_m, "ghost_s": s.safety.ghost_s},
     }
 
 

@@ -37,6 +37,7 @@ class LocalWorld:
         self.ddxi = np.zeros((rows, 6))
         self.zeta = np.zeros((rows, 6))
         self.veh = np.zeros((rows, STATE_DIM))
+        self.age = np.zeros(rows)  # s: how much older than step k-1 each row's state is (safety filter)
         start_pos = s.reference.start[:3] + s.formation @ rotation(s.reference.start[3:]).T
         for r, agent in enumerate(wiring.world):  # everyone's step-0 values are known
             if agent < s.n:
@@ -79,9 +80,10 @@ class LocalWorld:
                 self.zeta[row] = payload[0]
             else:
                 self.veh[row] = payload[0]
+                self.age[row] = max(late, 0) * self.dt
 
     def step(self, own: UavGroup) -> None:
-        own.step(self.xi, self.dxi, self.ddxi, self.zeta, self.veh)
+        own.step(self.xi, self.dxi, self.ddxi, self.zeta, self.veh, self.age)
 
     def rejoin(self, own: UavGroup, vehicle_state: np.ndarray) -> None:
         own.rejoin(self.xi, self.dxi, self.ddxi, self.zeta, vehicle_state)

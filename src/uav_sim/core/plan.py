@@ -43,15 +43,19 @@ class NodePlan:
 
 
 def uav_subscriptions(s: Scenario, i: int, lockstep: bool) -> tuple[str, ...]:
-    """Topics UAV i reads: its neighbours' estimates, the leader UAV (leader_follower), the VL."""
+    """Topics UAV i reads: its neighbours' estimates, the leader UAV (leader_follower), the
+    states its safety filter reads (UAVs it only hears for safety get no other topic), the VL."""
     w = uav_wiring(s, i)
     graph_nb = set(int(j) for j in s.graph.adjacency[i].nonzero()[0])
+    safety = {w.world[r] for r in w.safety}
+    lead = w.world[w.leader_follower.leader_row] if w.leader_follower is not None else None
     topics = []
     for j in w.uav_inputs:
-        topics.append(uav_topic(j, "consensus"))
+        if j in graph_nb or j == lead:
+            topics.append(uav_topic(j, "consensus"))
         if j in graph_nb:
             topics.append(uav_topic(j, "maxdist"))
-        if w.leader_follower is not None and j == w.world[w.leader_follower.leader_row]:
+        if j == lead or j in safety:
             topics.append(uav_topic(j, "state"))
     if w.hears_leader:
         topics.append(LEADER_REFERENCE)

@@ -21,12 +21,13 @@ from uav_sim.core.local_world import EXTRAPOLATE_AFTER_STEPS, LocalWorld
 from uav_sim.core.wiring import uav_group, uav_wiring
 
 
-def run_delayed(s: Scenario, delay_steps: int,
-                extrapolate_after: int | None = EXTRAPOLATE_AFTER_STEPS) -> dict[str, np.ndarray]:
+def run_delayed(s: Scenario, delay_steps: int, extrapolate_after: int | None = EXTRAPOLATE_AFTER_STEPS,
+                start_positions: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Simulate with every UAV-UAV and UAV-leader message delay_steps late.
 
     extrapolate_after: the nodes' rule (LocalWorld.fill) by default: messages more than
     this many steps late are moved to step k-1 along their rates; None never, 0 always.
+    start_positions (n, 3): the UAVs start hovering there (as uav_sim.engine.inproc.run).
     Returns per-step arrays pos, r_d (K+1, n, 3), xi_r, xi_c, dxi_c, ddxi_c (K+1, 6) and
     qp_status (K+1,), what uav_sim.analysis.metrics.score_scenario takes. The run stops early (the
     rest NaN) once a UAV is more than 1 km off, a diverged formation.
@@ -36,6 +37,8 @@ def run_delayed(s: Scenario, delay_steps: int,
     n, K, dt = s.n, s.steps, s.dt
     wirings = [uav_wiring(s, i) for i in range(n)]
     groups = [uav_group(s, w) for w in wirings]
+    for i, g in enumerate(groups if start_positions is not None else []):
+        g.veh[0, :3] = start_positions[i]
     worlds = [LocalWorld(s, w, extrapolate_after) for w in wirings]
     leader = LeaderAgent(s.reference, s.ref_ctrl, s.vehicle.packed(), dt, K)
     linked = np.flatnonzero(s.graph.leader_links)

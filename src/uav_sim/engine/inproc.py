@@ -17,7 +17,9 @@ from uav_reference_ctrl.qp import STATUS_INACTIVE
 from uav_sim.config.scenario import Scenario
 from uav_sim.core.agents import LeaderAgent, LeaderFollowerWiring, UavGroup
 from uav_sim.core.health import HEALTHY, Health, assess
+from uav_sim.core.safety_filter import safety_filter
 from uav_sim.core.vehicle import STATE_DIM
+from uav_sim.core.wiring import safety_csr
 
 
 @dataclass
@@ -49,6 +51,7 @@ class Trajectory:
     angle_cmd: np.ndarray  # (K+1, n, 3) saturated [phi_d, theta_d, psi_d]
     wall_s: float = 0.0
     health: Health = HEALTHY  # uav_sim.core.health.assess of this record (run() fills it in)
+    safety_active_steps: int = 0  # steps in which the safety filter corrected some UAV
 
     @property
     def pos(self) -> np.ndarray:
@@ -80,14 +83,21 @@ def make_group(s: Scenario) -> UavGroup:
     """All UAVs of the scenario as one group over the whole-formation world."""
     lf = leader_follower_wiring(s) if s.law == "leader_follower" else None
     return UavGroup(np.arange(s.n), s.formation, s.reference.start, s.law, s.kappa, s.dt, s.substeps,
-                    s.vehicle.packed(), s.graph.consensus_csr(), s.graph.uav_csr(), lf, s.rate_self_weight)
+                    s.vehicle.packed(), s.graph.consensus_csr(), s.graph.uav_csr(), lf, s.rate_self_weight,
+                    safety_filter(s, safety_csr(s)))
 
 
-def run(s: Scenario, variant: str = "custom") -> Trajectory:
-    """Simulate the scenario and return its trajectory record."""
+def run(s: Scenario, variant: str = "custom", start_positions: np.ndarray | None = None) -> Trajectory:
+    """Simulate the scenario and return its trajectory record.
+
+    start_positions (n, 3): the UAVs start hovering there instead of at their desired
+    positions (the safety tests start UAVs in each other's places).
+    """
     n, K, dt = s.n, s.steps, s.dt
     t = np.arange(K + 1) * dt
     group = make_group(s)
+    if start_positions is not None:
+        group.veh[:, :3] = start_positions
     leader = LeaderAgent(s.reference, s.ref_ctrl, s.vehicle.packed(), dt, K)
     leader_rows = np.flatnonzero(s.graph.leader_links).astype(np.int64)
 
@@ -126,4 +136,4 @@ def run(s: Scenario, variant: str = "custom") -> Trajectory:
     health = assess(s, state, r_d, rec["xi"], (xi_c, dxi_c, ddxi_c), qp_status)
     return Trajectory(s, variant, t, state, r_d, rec["xi"], rec["dxi"], rec["zeta"],
                       leader.xi_r, leader.dxi_r, leader.ddxi_r, xi_c, dxi_c, ddxi_c, u_r, c_a, qp_status,
-                      thrust, angle_cmd, wall, health)
+                      thrust, angle_cmd, wall, health, 0 if group.safety is None else group.safety.active_steps)
