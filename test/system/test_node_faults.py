@@ -105,7 +105,10 @@ def test_a_respawned_uav_rejoins_from_its_neighbours_and_the_formation_recovers(
                               "--respawn", "--json"]).ok().record
     assert record["dropped"] == {"uav_4": 600}
     assert record["respawned"]["uav_4"]["rejoin_step"] == 700 and record["respawned"]["uav_4"]["state_from_step"] == 599
-    assert record["final_task_error_m"] < 0.1 and record["respawned"]["uav_4"]["final_task_error_m"] < 0.1
+    # the formation closes again; uav_4 comes back from 3 m below its place in the climbing vertical
+    # line, and the safety filter holds its closing speed on uav_6 to what the horizontal authority
+    # could brake (docs/DESIGN.md, safety filter): 0.62 m to go at 12 s, 0.006 m with the filter off
+    assert record["final_task_error_m"] < 0.1 and record["respawned"]["uav_4"]["final_task_error_m"] < 1.0
     assert record["recorded_pct"] == 100.0
     s = load_scenario(PAPER)
     steps = _steps_of(bag)

@@ -22,9 +22,11 @@ from uav_consensus.maxdist import combine, maxdist_step
 from uav_reference_ctrl.leader import ReferenceCtrlSettings
 from uav_reference_ctrl.qp import STATUS_INACTIVE
 from uav_reference_ctrl.trajectory import ReferenceTrajectory
-from uav_sim.core.vehicle import hover_state, step_vehicles
+from uav_sim.core.safety_filter import SafetyFilter
+from uav_sim.core.vehicle import hover_state, step_vehicles, step_vehicles_corrected
 
 HOLD_HORIZON_S = 1.0  # an isolated UAV extrapolates its frame estimate this long, then holds it
+RESTORE_RAMP_TAUS = 1.0  # a neighbour back after a drop fades in over this many time constants 1/kappa
 
 
 @dataclass(frozen=True)
@@ -42,7 +44,9 @@ class UavGroup:
 
     def __init__(self, rows: np.ndarray, r_rel: np.ndarray, start: np.ndarray, law: str, kappa: float,
                  dt: float, substeps: int, vehicle_packed: np.ndarray, consensus_csr: Csr, maxdist_csr: Csr,
-                 leader_follower: LeaderFollowerWiring | None = None, rate_self_weight: float = 0.0):
+                 leader_follower: LeaderFollowerWiring | None = None, rate_self_weight: float = 0.0,
+                 safety: SafetyFilter | None = None):
+        self.safety = safety  # None: no safety filter (safety.enabled false)
         self.rows = np.asarray(rows, dtype=np.int64)
         self.r_rel = np.ascontiguousarray(r_rel, dtype=float)
         m = self.rows.size
@@ -63,17 +67,22 @@ class UavGroup:
         self.cmd = np.zeros((m, 3))
         self.weights = self.ccsr.w.copy()  # consensus weights in use: 0 for a dropped neighbour
         self.isolated_steps = np.zeros(m, dtype=np.int64)
+        # a restored neighbour's fade-in: steps into it, per CSR entry (0: none), out of ramp_steps
+        self._ramp = np.zeros(self.ccsr.w.size, dtype=np.int64)
+        self._held = np.zeros((m, 6))  # an isolated row's rate when a neighbour came back: its side of the fade
+        self.ramp_steps = max(1, int(round(RESTORE_RAMP_TAUS / (kappa * dt))))
         self._xi_new = np.empty((m, 6))
         self._dxi_new = np.empty((m, 6))
         self._zeta_new = np.empty((m, 6))
 
     def step(self, w_xi: np.ndarray, w_dxi: np.ndarray, w_ddxi: np.ndarray, w_zeta: np.ndarray,
-             w_veh: np.ndarray | None) -> None:
+             w_veh: np.ndarray | None, w_age: np.ndarray | None = None) -> None:
         """Advance every UAV of the group from the world's values of step k-1.
 
         w_xi, w_dxi, w_ddxi, w_zeta (rows, 6): frame estimates, their rates and
         accelerations, and max-distance states of the agents the CSRs name (the leader's
-        zeta row is unused); w_veh (rows, 12): true states, read only by leader_follower.
+        zeta row is unused); w_veh (rows, 12): true states, read by leader_follower and the
+        safety filter; w_age (rows,): the age of each row's state in s (None: all of step k-1).
         """
         dt = self.dt
         xi_new, dxi_new = self._xi_new, self._dxi_new
@@ -92,20 +101,31 @@ class UavGroup:
             xi_new[:] = w_xi[vl] + dt * w_dxi[vl]
             dxi_new[:] = w_dxi[vl]
             self.ddxi[:] = w_ddxi[vl]
+        if self._ramp.any():
+            self._fade_in(w_xi, w_dxi, w_ddxi)
         desired_states(xi_new, dxi_new, self.ddxi, self.r_rel, self.r_d, self.v_d, self.a_d)
         if self.law == "leader_follower" and self.lf.followers.size:
             lr, f = self.lf.leader_row, self.lf.followers
             self.r_d[f], self.v_d[f], self.a_d[f] = follower_setpoints(
                 w_veh[lr, :3], w_veh[lr, 3:6], w_xi[lr], w_dxi[lr], self.lf.offsets)
         maxdist_step(w_zeta, rows, self.ucsr.ptr, self.ucsr.idx, self._zeta_new)
-        step_vehicles(self.veh, self.r_d, self.v_d, self.a_d, self.p, dt, self.substeps, self.u, self.cmd)
+        da = None if self.safety is None else self.safety.corrections(
+            self.veh, self.r_d, self.v_d, self.a_d, self.p, w_veh, w_age)
+        if da is None:  # no correction: the filter-free computation, bit for bit
+            step_vehicles(self.veh, self.r_d, self.v_d, self.a_d, self.p, dt, self.substeps, self.u, self.cmd)
+        else:
+            step_vehicles_corrected(self.veh, self.r_d, self.v_d, self.a_d, self.p, dt, self.substeps, self.u,
+                                    self.cmd, da)
         self.xi, self._xi_new = xi_new, self.xi
         self.dxi, self._dxi_new = dxi_new, self.dxi
         self.zeta, self._zeta_new = self._zeta_new, self.zeta
 
 
     def drop(self, world_rows: set[int]) -> None:
-        """Leave these world rows (neighbours that stopped publishing) out of the consensus."""
+        """Leave these world rows (neighbours that stopped publishing) out of the consensus
+        and of the safety filter."""
+        if self.safety is not None:
+            self.safety.drop(world_rows)
         c = self.ccsr
         for q, j in enumerate(c.idx):
             if int(j) in world_rows:
@@ -115,13 +135,19 @@ class UavGroup:
                 self.isolated_steps[r] = 1
 
     def restore(self, world_rows: set[int]) -> None:
-        """Take neighbours that reappeared back into the consensus."""
+        """Take neighbours that reappeared back into the consensus and the safety filter."""
+        if self.safety is not None:
+            self.safety.restore(world_rows)
         c = self.ccsr
         for q, j in enumerate(c.idx):
             if int(j) in world_rows:
+                if self.weights[q] == 0.0 and c.w[q] > 0.0:  # back after a drop: faded in (_fade_in)
+                    self._ramp[q] = 1
                 self.weights[q] = c.w[q]
         for r in range(self.rows.size):
             if self.weights[c.ptr[r]:c.ptr[r + 1]].sum() > 0.0:
+                if self.isolated_steps[r]:
+                    self._held[r] = self.dxi[r]
                 self.isolated_steps[r] = 0
 
     def rejoin(self, w_xi: np.ndarray, w_dxi: np.ndarray, w_ddxi: np.ndarray, w_zeta: np.ndarray,
@@ -150,6 +176,38 @@ class UavGroup:
         desired_states(self.xi, self.dxi, self.ddxi, self.r_rel, self.r_d, self.v_d, self.a_d)
         self.veh[:] = veh
         self.isolated_steps[:] = 0
+
+    def _fade_in(self, w_xi: np.ndarray, w_dxi: np.ndarray, w_ddxi: np.ndarray) -> None:
+        """Neighbours restored after a drop come back over ramp_steps, not in one step: a row with
+        one blends the law's step with its step without them, by the fraction n / ramp_steps of
+        the ramp done (Ren's rate is algebraic in the estimate differences, so full weight at once
+        is a jump of the rate; docs/DESIGN.md). Without them an isolated row keeps the rate it had
+        when they came back (not its blended output, which would make the fade a low-pass filter)."""
+        c, rows, fading = self.ccsr, self.rows, self._ramp > 0
+        without = np.where(fading, 0.0, self.weights)
+        xi, dxi, ddxi = np.empty_like(self._xi_new), np.empty_like(self._dxi_new), np.empty_like(self.ddxi)
+        if self.law == "ren" and self.rate_self_weight > 0.0:
+            ren_step_self_weighted(w_xi, w_dxi, w_ddxi, rows, c.ptr, c.idx, without, self.kappa, self.dt,
+                                   self.rate_self_weight, xi, dxi, ddxi)
+        elif self.law == "ren":
+            ren_step(w_xi, w_dxi, w_ddxi, rows, c.ptr, c.idx, without, self.kappa, self.dt, xi, dxi, ddxi)
+        elif self.law == "first_order":
+            pinned_step(w_xi, w_dxi, rows, c.ptr, c.idx, without, self.kappa, self.dt, xi, dxi, ddxi)
+        else:  # leader_follower: no consensus weights to fade
+            self._ramp[:] = 0
+            return
+        for r in range(rows.size):
+            q = slice(c.ptr[r], c.ptr[r + 1])
+            n = self._ramp[q]
+            if n.any():
+                if without[q].sum() == 0.0:  # isolated without them: the rate it held, not its own output
+                    xi[r], dxi[r], ddxi[r] = w_xi[rows[r]] + self.dt * self._held[r], self._held[r], 0.0
+                a = n[n > 0].min() / self.ramp_steps
+                self._xi_new[r] = a * self._xi_new[r] + (1.0 - a) * xi[r]
+                self._dxi_new[r] = a * self._dxi_new[r] + (1.0 - a) * dxi[r]
+                self.ddxi[r] = a * self.ddxi[r] + (1.0 - a) * ddxi[r]
+        self._ramp[fading] += 1
+        self._ramp[self._ramp >= self.ramp_steps] = 0
 
     def _hold_when_isolated_too_long(self, w_dxi: np.ndarray) -> None:
         """Past HOLD_HORIZON_S without any input, stop extrapolating: hold the estimate."""

@@ -1,4 +1,5 @@
-"""Fault specs of `uav-formation run --fault`: kill:NODE@T and pause:NODE@T+D (pure).
+"""Fault specs of `uav-formation run --fault`: kill:NODE@T and pause:NODE@T+D (pure), and how a
+node injects them on itself (Faults) and emulates `--delay` (DelayLine).
 
 T is mission time in seconds (the fault happens before the node computes step ceil(T/dt));
 D is the wall-clock length of a pause. A killed node gets SIGKILL (no clean-up, like a
@@ -8,8 +9,14 @@ crash); a paused one SIGSTOP, then SIGCONT from the orchestrator after D seconds
 from __future__ import annotations
 
 import math
+import os
 import re
+import signal
+import time
+from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from uav_sim.config.scenario import ConfigError
 
@@ -48,3 +55,46 @@ def parse_fault(spec: str, node_names: list[str], dt: float, steps: int) -> Faul
     elif d is not None:
         raise ConfigError("--fault", "", f"{spec!r}: a kill has no length (drop '+{m['d']}')")
     return Fault(kind, node, int(math.ceil(t / dt - 1e-9)), d or 0.0)
+
+
+def _kill_self() -> None:
+    os.kill(os.getpid(), signal.SIGKILL)  # the injected fault: no clean-up, like a crash
+
+
+class Faults:
+    """Fault injection of a node (`run --fault`; the worker sets them): SIGKILL before computing
+    step kill_at_step; pause_at = (step, seconds, pause) calls pause(seconds) once, before that step."""
+
+    def __init__(self, kill: Callable[[], None] = _kill_self) -> None:
+        self.kill_at_step: int | None = None
+        self.pause_at: tuple[int, float, Callable[[float], None]] | None = None
+        self.kill = kill
+
+    def check(self, k: int) -> None:
+        """Before step k is computed."""
+        if self.kill_at_step is not None and k >= self.kill_at_step:
+            self.kill()
+        if self.pause_at is not None and k >= self.pause_at[0]:
+            _, seconds, pause = self.pause_at
+            self.pause_at = None
+            pause(seconds)
+
+
+class DelayLine:
+    """`--delay`: no kernel delay queue on this machine, so a node holds each message back
+    `delay_s` and then hands it to `deliver` as if it had just arrived."""
+
+    def __init__(self, delay_s: float, deliver: Callable[[str, Any], None],
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.delay_s, self.deliver, self.clock = delay_s, deliver, clock
+        self.queue: deque[tuple[float, str, Any]] = deque()
+
+    def hold(self, topic: str, msg: Any) -> None:
+        self.queue.append((self.clock() + self.delay_s, topic, msg))
+
+    def release(self) -> None:
+        """Deliver every message held for its delay by now, in arrival order."""
+        now = self.clock()
+        while self.queue and self.queue[0][0] <= now:
+            _, topic, msg = self.queue.popleft()
+            self.deliver(topic, msg)

@@ -7,48 +7,34 @@ into the node (the StepHost methods) to compute, publish, rejoin and log.
 
 lockstep: step k is computed once the clock has reached k and the node holds every input's
 message of step k-1 (core.inbox). A neighbour the clock drops is no longer waited for; one
-a respawn brings back is an input again from the step after its rejoin step, at every node.
+a respawn brings back is an input again from the step after its rejoin step, at every node,
+unless the clock drops it again at that step.
 
 realtime: step k is due at wall time t0 + k dt and computed from the latest message of each
-input. A late tick runs the missed steps (counted as missed periods); a neighbour silent for
-STALE_STEPS steps is left out until it publishes again.
+input. A late tick runs the missed steps (counted as missed periods); a node resumed far
+behind rejoins instead; a neighbour silent for STALE_STEPS steps is left out until it returns.
 """
 
 from __future__ import annotations
 
-import os
-import signal
 import time
-from collections import defaultdict, deque
+from collections import defaultdict
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager, nullcontext
-from typing import TYPE_CHECKING, Any, Protocol
-
-import numpy as np
+from typing import Any, Protocol
 
 from uav_msgs_py.validation import KinematicLimits, KinematicTrack, check_step
+from uav_sim.core.faults import DelayLine, Faults
 from uav_sim.core.inbox import STALE_STEPS, Inbox
+from uav_sim.core.kinematics import kinematic_limits  # noqa: F401 - re-exported (the nodes' check)
 
-if TYPE_CHECKING:
-    from uav_sim.config.model import Scenario
+__all__ = ["PAUSE_REJOIN_STEPS", "STALE_STEPS", "DelayLine", "Faults", "StepHost", "StepLogLike", "StepRules",
+           "kinematic_limits", "tick_all", "tick_steps"]
 
-__all__ = ["STALE_STEPS", "DelayLine", "Faults", "StepHost", "StepLogLike", "StepRules", "kinematic_limits",
-           "tick_all", "tick_steps"]
-
-KINEMATIC_MARGIN = 2.0  # the bound's factor over the fastest the leader can move (docs/DESIGN.md)
-
-
-def kinematic_limits(s: Scenario) -> KinematicLimits:
-    """The kinematic check of a scenario's consensus messages: the leader's |xi''| is bounded
-    by KINEMATIC_MARGIN times the larger of the vehicle's acceleration authority (what the
-    leader's QP keeps its reference within) and the uncorrected reference's own peak (the
-    no_ref variant flies it as it is); docs/DESIGN.md derives it."""
-    v = s.vehicle
-    authority = max(v.gravity * float(np.tan(max(v.tilt_max))), v.f_max / v.mass - v.gravity, v.gravity)
-    _, _, ddxi_r = s.reference.sample(np.arange(s.steps + 1) * s.dt)
-    return KinematicLimits(dt=s.dt, accel=KINEMATIC_MARGIN * max(authority, float(np.abs(ddxi_r).max())),
-                           max_gap=STALE_STEPS)
-
+# realtime: a node this many steps behind the wall clock and its inputs rejoins instead of replaying
+# (docs/faults.md): local_world's EXTRAPOLATE_AFTER_STEPS (an input this late is a gap, not jitter), and
+# 2.5 times the worst node's period p99 in benchmarks/results/realtime_check.md (40 ms): jitter never does
+PAUSE_REJOIN_STEPS = 10
 Verdict = tuple[int, Any, str | None]  # (step, payload, reason to reject it or None) of a decoded input
 
 
@@ -68,49 +54,6 @@ class StepLogLike(Protocol):
     """Where a message's age at arrival goes (uav_sim.analysis.latency.StepLog)."""
 
     def mark(self, topic: str, step: int, us_after_due: int) -> None: ...
-
-
-def _kill_self() -> None:
-    os.kill(os.getpid(), signal.SIGKILL)  # the injected fault: no clean-up, like a crash
-
-
-class Faults:
-    """Fault injection of a node (`run --fault`; the worker sets them): SIGKILL before computing
-    step kill_at_step; pause_at = (step, seconds, pause) calls pause(seconds) once, before that step."""
-
-    def __init__(self, kill: Callable[[], None] = _kill_self) -> None:
-        self.kill_at_step: int | None = None
-        self.pause_at: tuple[int, float, Callable[[float], None]] | None = None
-        self.kill = kill
-
-    def check(self, k: int) -> None:
-        """Before step k is computed."""
-        if self.kill_at_step is not None and k >= self.kill_at_step:
-            self.kill()
-        if self.pause_at is not None and k >= self.pause_at[0]:
-            _, seconds, pause = self.pause_at
-            self.pause_at = None
-            pause(seconds)
-
-
-class DelayLine:
-    """`--delay`: no kernel delay queue on this machine, so a node holds each message back
-    `delay_s` and then hands it to `deliver` as if it had just arrived."""
-
-    def __init__(self, delay_s: float, deliver: Callable[[str, Any], None],
-                 clock: Callable[[], float] = time.monotonic) -> None:
-        self.delay_s, self.deliver, self.clock = delay_s, deliver, clock
-        self.queue: deque[tuple[float, str, Any]] = deque()
-
-    def hold(self, topic: str, msg: Any) -> None:
-        self.queue.append((self.clock() + self.delay_s, topic, msg))
-
-    def release(self) -> None:
-        """Deliver every message held for its delay by now, in arrival order."""
-        now = self.clock()
-        while self.queue and self.queue[0][0] <= now:
-            _, topic, msg = self.queue.popleft()
-            self.deliver(topic, msg)
 
 
 class StepRules:
@@ -139,7 +82,8 @@ class StepRules:
         self.source_events: list[tuple[int, str, str]] = []
         self.rejoin_at = rejoin_at if rejoin_at is not None else {}
         self.rejoin_state: Any = None
-        self._rejoined_sources: set[str] = set()
+        self._rejoined_sources: set[str] = set()  # respawned neighbours settled: taken back, or given up on
+        self._said_no_neighbour = False
         self.faults = Faults()
         self.delay = delay
         self.t0_wall: float | None = None  # realtime, from start_realtime
@@ -149,14 +93,19 @@ class StepRules:
         self.catch_up_steps = 0  # realtime: missed periods (late steps run in a catch-up)
         self.spare_ticks = 0  # realtime: ticks with no step due
         self.step_wall: list[float] = []  # realtime: monotonic time of each period (jitter statistics)
+        self.pause_rejoin = False  # realtime: resumes far behind by rejoining (a UAV node: host.rejoin)
+        self.rejoins_after_pause, self._behind_since_due = 0, None  # the due step it was first found behind at
 
     def add_input(self, topic: str, owner: str) -> None:
         """An input topic that node `owner` publishes."""
         self.inbox.add(topic, owner)
 
-    def check_kinematics(self, topic: str, limits: KinematicLimits) -> None:
-        """Reject (reason "kinematic") a message of this consensus input that jumps from its sender's last one."""
+    def check_kinematics(self, topic: str, limits: KinematicLimits, start: tuple | None = None) -> None:
+        """Reject (reason "kinematic") a message of this consensus input that jumps from its sender's
+        last one; start: its step-0 (xi, xi'), which the scenario gives everyone, seeds the track."""
         self.kinematic[topic] = KinematicTrack(limits)
+        if start is not None:
+            self.kinematic[topic].seed(0, *start)
 
     def forget_senders(self, nodes: set[str]) -> None:
         """A respawn, a rejoin or a drop: the next message of these nodes re-seeds their kinematic check."""
@@ -210,6 +159,7 @@ class StepRules:
     # --- drop, restore, rejoin ------------------------------------------------------------
     def drop(self, k: int, nodes: set[str]) -> None:
         """lockstep: the clock gave up on these nodes at step k: stop waiting for their messages, leave them out."""
+        self._give_up_rejoins(k, nodes)
         new = {n for n in nodes if n not in self.dropped_sources and n != self.name}
         mine = {n for n in new if n in self.inbox.owner.values()}
         for n in new:
@@ -223,6 +173,21 @@ class StepRules:
         self.host.warn(f"dropped {', '.join(sorted(mine))} at step {k} (the clock timed out on it)")
         self.host.on_sources_dropped(mine)
         self.advance()
+
+    def _give_up_rejoins(self, k: int, nodes: set[str]) -> None:
+        """lockstep: a respawned neighbour the clock drops again at or after its rejoin step is not
+        taken back after it: waiting for it would stall this node until the clock dropped it too,
+        and every UAV, the newcomer included, would then leave this node out (docs/faults.md)."""
+        again = {n for n in nodes if n in self.dropped_sources and n not in self._rejoined_sources
+                 and n in self.rejoin_at and k >= self.rejoin_at[n]}
+        if not again:
+            return
+        self._rejoined_sources |= again  # settled: stays out, like a node that fails again
+        for n in sorted(again):
+            self.dropped_sources[n] = k
+            if n in self.inbox.owner.values():
+                self.source_events.append((k, n, "dropped"))
+        self.host.warn(f"{', '.join(sorted(again))} did not rejoin at its step: left out (the clock gave up on it)")
 
     def restore_rejoined(self, k: int) -> None:
         """lockstep: from the step after its rejoin step, a respawned neighbour's messages are
@@ -252,8 +217,18 @@ class StepRules:
                            f"left out from step {k} until it publishes again")
             self.host.on_sources_dropped(stale)
 
-    def rejoin_now(self, k: int, inputs: dict[str, tuple]) -> None:
-        """A restarted node takes its step-k state from its neighbours' inputs and publishes step k."""
+    def _has_neighbours(self, inputs: dict[str, tuple]) -> bool:
+        """A restarted node with every neighbour dropped has no state to rejoin from: it waits (says so once)."""
+        if inputs:
+            return True
+        if not self._said_no_neighbour:
+            self._said_no_neighbour = True
+            self.host.warn("restarted, and every neighbour is gone: no neighbour to rejoin from, waiting")
+        return False
+
+    def rejoin_now(self, k: int, inputs: dict[str, tuple], why: str = "restarted") -> None:
+        """A restarted (or resumed, realtime) node takes its step-k state from its neighbours'
+        inputs and publishes step k."""
         self.host.rejoin(k, inputs)
         self.rejoin_state = None
         self.inbox.drop_before(k)
@@ -262,7 +237,7 @@ class StepRules:
         self.host.publish_diagnostics(k)
         self.k = k
         self.source_events.append((k, self.name, "rejoined"))
-        self.host.warn(f"restarted: rejoined the mission at step {k} from its neighbours' state")
+        self.host.warn(f"{why}: rejoined the mission at step {k} from its neighbours' state")
 
     # --- lockstep -------------------------------------------------------------------------
     def on_clock(self, t_ns: int) -> None:
@@ -278,7 +253,7 @@ class StepRules:
             if self.rejoin_state is not None:  # restarted: come back at the scheduled step
                 k = self.rejoin_at[self.name]
                 inputs = inbox.inputs_of(k - 1) if self.clock_k >= k else None
-                if inputs is None:
+                if inputs is None or not self._has_neighbours(inputs):
                     return
                 self.rejoin_now(k, inputs)
                 continue
@@ -341,12 +316,38 @@ class StepRules:
             if target == due:
                 self.spare_ticks += 1
             return
+        if self._rejoin_if_behind(due):
+            return
         self.catch_up_steps += max(0, min(target, due - 1) - self.k)
         self._run_to(target)
         if self.k >= due:  # one period a tick, however many steps it ran (jitter statistics)
             self.step_wall.append(time.monotonic())
         if self.k >= self.steps:
             self.done = True
+
+    def _rejoin_if_behind(self, due: int) -> bool:
+        """realtime: a node over PAUSE_REJOIN_STEPS behind the wall clock and every live input (stopped,
+        then resumed) rejoins at the due step from its neighbours' latest state, as a respawned node
+        does, instead of flying its missed steps on old values. One whose inputs lag with it (a busy
+        process) catches up step by step, after one tick's wait for the messages held while it was
+        stopped. True when this tick is done with."""
+        if not self.pause_rejoin or due - self.k <= PAUSE_REJOIN_STEPS:
+            self._behind_since_due = None
+            return False
+        estimates = self.kinematic or self.inbox.latest  # the consensus inputs, those a rejoin reads
+        alive = [s for t, (s, _) in self.inbox.latest.items() if t in estimates and due - s <= STALE_STEPS]
+        if alive and min(alive) - self.k > PAUSE_REJOIN_STEPS:
+            missed, self.rejoins_after_pause = due - 1 - self.k, self.rejoins_after_pause + 1
+            self.catch_up_steps += missed
+            self.faults.check(due)  # a fault before the due step still acts (its steps are not computed)
+            self.drop_stale(due)
+            self.rejoin_now(due, self.inbox.realtime_inputs(due), f"{missed} steps behind after a pause")
+            self.step_wall.append(time.monotonic())
+            self.done = self.k >= self.steps
+            return True
+        if self._behind_since_due is None:
+            self._behind_since_due = due  # first found behind: its inputs may be on their way
+        return self._behind_since_due == due
 
     def _run_to(self, target: int) -> None:
         """realtime: compute and publish the steps after k up to target, on the latest inputs."""

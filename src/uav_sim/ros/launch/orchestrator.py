@@ -28,6 +28,7 @@ from uav_sim.config.options import Discovery, MissionOptions, Mode, Role, Transp
 from uav_sim.config.scenario import ConfigError, Scenario, dump_scenario
 from uav_sim.ros.launch.layout import ALL_IN_ONE, WORKER_MEMORY_MB, check_capacity, node_groups, reserved_domain
 from uav_sim.ros.launch.protocol import Command, Event, WorkerArgs, ros_environment, run_directory, write_params
+from uav_sim.ros.launch.rejoin import Rejoins
 from uav_sim.ros.launch.workers import (
     Worker,
     kill_group,
@@ -94,6 +95,7 @@ class Mission:
         self.start_at: float | None = None
         self.net = None
         self.fault_log: list[dict[str, Any]] = []
+        self.rejoining = Rejoins(s, self.mode.value, lambda w, e: self.events.put((w, e)), self.fault_log.append)
         self.server: subprocess.Popen | None = None
         self.coordinator = None
         self.recording: dict[str, int] = {}  # the recorder's latest counts while it is incomplete
@@ -205,13 +207,12 @@ class Mission:
         self._write_info({**self.info, "pids": {**self.info["pids"], w.name: w.proc.pid}})
 
     def _rejoiner_ready(self, w: Worker) -> None:
-        """A respawned node is up: start it, and (lockstep) let the clock go on a second later,
-        so that its subscriptions are matched on the publishers' side too."""
+        """A respawned node is up: start it; lockstep: the clock goes on once all have matched it (launch.rejoin)."""
         if self.start_at is not None:
             w.send(Command.START, self.start_at)
         clock = next((c for c in self.workers if CLOCK_NODE in c.nodes), None)
         if clock is not None:
-            threading.Timer(1.0, lambda: clock.send(Command.REJOINED, w.respawn_of)).start()
+            self.rejoining.newcomer(w, self.workers, clock)
 
     def _write_info(self, info: dict[str, Any]) -> None:
         self.info = info
@@ -242,6 +243,8 @@ class Mission:
             w.ready = True
             if w.respawn_of is not None:
                 self._rejoiner_ready(w)
+        elif kind == Event.MATCHED:
+            self.rejoining.matched(w, event)
         elif kind == Event.LAST_STATE:
             self._respawn(expected_sender(event["topic"]), event)
         elif kind == Event.DONE:

@@ -5,7 +5,7 @@
 - the parameter file: one section per node, its scenario file, mode and identity (write_params);
 - the environment: domain, discovery, transport (ros_environment);
 - stdin, orchestrator -> worker, one command a line: START <t0 wall>, STOP, LOST <node...>,
-  REJOINED <node...>, LAST <topic> <step> (Command);
+  REJOINED <node...>, LAST <topic> <step>, MATCH <node> <in topics> <out topics> (Command);
 - stdout, worker -> orchestrator, one JSON object a line with an "event" key (Event).
 
 Pure Python: no rclpy here, so both sides and the tests import it cheaply.
@@ -44,6 +44,7 @@ class Event(str, Enum):
     RECORDED = "recorded"  # its recorder holds every message (counts)
     LAST_STATE = "last_state"  # a recorder's newest state of a killed UAV (topic, step, state)
     PAUSING = "pausing"  # an injected pause: resume the process after `seconds`
+    MATCHED = "matched"  # every endpoint of its nodes matched a restarted node (node): the answer to MATCH
     REPORT = "report"  # one per node at the end (the node's report, process figures)
     REPORTED = "reported"  # every report is out and the bag is closed
     ERROR = "error"  # message (one line), trace (to the log)
@@ -58,6 +59,7 @@ class Command(str, Enum):
     LOST = "LOST"  # LOST <node...>: dead nodes a recorder stops waiting for
     REJOINED = "REJOINED"  # REJOINED <node...>: respawned nodes that are up (the clock may go on)
     LAST = "LAST"  # LAST <topic> <step>: ask a recorder for its newest state on a topic
+    MATCH = "MATCH"  # MATCH <node> <in> <out>: answer MATCHED once your endpoints matched it (launch.rejoin)
 
 
 def event_line(event: Event, **fields: Any) -> str:

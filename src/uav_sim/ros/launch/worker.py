@@ -96,6 +96,7 @@ class Control:
         self.lost: set[str] = set()  # nodes the orchestrator saw die (a recorder stops waiting for them)
         self.rejoined: set[str] = set()  # restarted nodes that are up (the clock may go on)
         self.state_requests: dict[str, int] = {}  # topic -> step: a recorder's newest state, for a respawn
+        self.match_requests: list[list[str]] = []  # MATCH's arguments: a restarted node to answer for
         threading.Thread(target=self._read, daemon=True).start()
 
     def _read(self) -> None:
@@ -119,6 +120,8 @@ class Control:
             self.rejoined |= set(args)
         elif command is Command.LAST and len(args) == 2:
             self.state_requests[args[0]] = int(args[1])
+        elif command is Command.MATCH:
+            self.match_requests.append(args)
 
     def on_signal(self, *_: Any) -> None:
         self.stop = True
@@ -159,6 +162,8 @@ class WorkerLoop:
         self.cpu_done: float | None = None
         self.finished = Future()
         self._timer: Any = None
+        self.matches: Any = None  # transport.matching.EndpointMatches, from readiness on
+        self.book: Any = None  # launch.rejoin.MatchBook: the restarted nodes asked about
 
     def poll(self) -> None:
         """Every 20 ms of wall time: readiness, start, completion, stop (kept off the hot path)."""
@@ -171,7 +176,10 @@ class WorkerLoop:
             bus.refresh()  # a reader of another process matched since (topic echo) gets DDS from now on
         if not self.ready and all(n.matched() for n in self.nodes):
             self.ready = True
+            self._count_matches()
             emit(Event.READY, nodes=[n.get_name() for n in self.nodes])
+        if self.ready and (self.control.match_requests or self.book.pending):
+            self._answer_matches()
         if self.ready and not self.started and self.control.start_at is not None:
             self.start()
         stepping = self.mission + self.clocks
@@ -216,6 +224,33 @@ class WorkerLoop:
                 n.start_realtime(start_at)
         for c in self.clocks:
             c.start()
+
+    def _count_matches(self) -> None:
+        """Readiness: every endpoint's match count, against which a restarted node's matches count."""
+        from uav_sim.ros.launch.rejoin import MatchBook
+        from uav_sim.ros.transport.matching import EndpointMatches
+
+        self.matches = EndpointMatches(self.nodes)
+        self.book = MatchBook(self.matches.totals())
+
+    def _answer_matches(self) -> None:
+        """MATCH: say MATCHED once every endpoint on the restarted node's topics has matched it; then
+        the publishers' counts are read again, so the first publish after its rejoin goes to DDS."""
+        from uav_sim.ros.launch.rejoin import parse_match_args
+
+        while self.control.match_requests:  # the stdin thread appends: take one at a time
+            parsed = parse_match_args(self.control.match_requests.pop(0))
+            if parsed is not None:
+                self.book.ask(*parsed)
+        if not self.book.pending:
+            return
+        done = self.book.answer(self.matches.totals())
+        if done:
+            bus = self.intra.bus()
+            if bus is not None:
+                bus.refresh()
+            for node in done:  # endpoints: how many this worker checked (0: none on the newcomer's topics)
+                emit(Event.MATCHED, node=node, endpoints=len(self.book.wanted))
 
     def _serve_state_requests(self) -> None:
         """A respawn: the state of the step before the kill; after STATE_WAIT_S, the newest there is."""
@@ -316,6 +351,8 @@ def main(argv: list[str] | None = None) -> int:
         watchdog.daemon = True
         watchdog.start()
         executor.shutdown(timeout_sec=1.0)
+        if loop.matches is not None:
+            loop.matches.close()
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown()

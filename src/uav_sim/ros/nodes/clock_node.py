@@ -68,6 +68,7 @@ class ClockNode(Node):
         self._last_progress = time.monotonic()
         self.create_timer(0.25, self._watchdog)
         self._seen: dict[int, set[str]] = defaultdict(set)
+        self._sender_id = {t: expected_sender(t).encode() for t in watched}  # header.frame_id bytes
         self._watch_subs = []
         for topic in watched:
             msg_type = Odometry if topic.endswith("/state") else JointState
@@ -103,8 +104,13 @@ class ClockNode(Node):
         self.sent += 1
 
     def _on_step(self, topic: str, data: bytes) -> None:
+        """A watched topic's message of step k: its owner has published k. Only the owner's
+        name, and only the steps still to come, so a second publisher's stamps (a flood of
+        them) neither fill _seen nor stand in for a step that is over."""
         try:
             k = cdr.stamp_ns(data) // self.dt_ns
+            if not self.k <= k <= self.steps or cdr.frame_id(data) != self._sender_id[topic]:
+                return
         except cdr.CdrError:
             return  # malformed: the owner's next valid message counts
         self._seen[k].add(topic)
@@ -133,7 +139,9 @@ class ClockNode(Node):
             self.get_logger().error(f"{node} sent nothing for step {self.k} in {self.node_timeout_s:.1f} s: "
                                     "dropped from the mission, which goes on without it")
         self.active -= missing
-        self.pub_dropped.publish(self._String(data=json.dumps({"k": self.k, "nodes": sorted(self.dropped)})))
+        # the nodes out now: not one a respawn brought back (its neighbours would drop it again)
+        out = sorted(set(self.dropped) - {expected_sender(t) for t in self.active})
+        self.pub_dropped.publish(self._String(data=json.dumps({"k": self.k, "nodes": out})))
         self._last_progress = time.monotonic()
         self._advance()
 

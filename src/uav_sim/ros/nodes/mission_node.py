@@ -76,13 +76,16 @@ class InputFanout:
 
 
 def decode_input(data: bytes, parse: Parser, sender_id: bytes, dt_ns: int) -> tuple[int, Any, str | None]:
-    """(step, payload, reason to reject it or None) of a serialized input, before the step check."""
+    """(step, payload, reason to reject it or None) of a serialized input, before the step check.
+    A step before 0 is no mission's ("before_start", as read_bag names it): it would sit in the
+    inbox for ever, a key for each absurd stamp."""
     try:
         step = cdr.stamp_ns(data) // dt_ns
         sender, payload = parse(data)
     except cdr.CdrError:
         return -1, None, "wrong_size"  # truncated or malformed bytes
-    return step, payload, check_sender(sender, sender_id) or (payload if isinstance(payload, str) else None)
+    reason = check_sender(sender, sender_id) or (payload if isinstance(payload, str) else None)
+    return step, payload, reason or ("before_start" if step < 0 else None)
 
 
 class MissionNode(Node):
@@ -121,6 +124,7 @@ class MissionNode(Node):
         self.rules = StepRules(self, name, mode=self.mode, steps=self.steps, dt=self.scenario.dt, dt_ns=self.dt_ns,
                                received_log=self.received_us, rejoin_at=rejoin_at, delay=self.delay)
         self._accept = self.rules.accept  # what InputFanout calls: straight into the rules, no frame between
+        self.rules.pause_rejoin = self.role == "uav"  # realtime: resumed far behind, a UAV rejoins (rejoin)
         if self.receive_delay_s > 0:
             self.create_timer(0.002, self.delay.release)
         if self.mode == "lockstep":
@@ -261,7 +265,8 @@ class MissionNode(Node):
         """Hook: neighbours that were dropped publish again."""
 
     def rejoin(self, k: int, inputs: dict[str, tuple]) -> None:
-        """Hook of a restarted node: its step-k state from its neighbours' inputs."""
+        """Hook of a restarted node (or, realtime, one resumed far behind after a pause): its
+        step-k state from its neighbours' inputs."""
         raise NotImplementedError(f"{self.role} nodes cannot rejoin a mission")
 
     def compute(self, k: int, inputs: dict[str, tuple]) -> None:  # pragma: no cover - abstract
@@ -320,6 +325,7 @@ class MissionNode(Node):
                                 "min": float(periods.min()), "max": float(periods.max()),
                                 "p99": float(np.percentile(periods, 99))}
             out["missed_periods"] = int(rules.catch_up_steps)
+            out["rejoins_after_pause"] = int(rules.rejoins_after_pause)
             out["spare_ticks"] = int(rules.spare_ticks)
         return out
 

@@ -15,11 +15,12 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from uav_msgs_py import cdr
-from uav_msgs_py.topics import XI_NAMES, ZETA_NAMES, uav_name, uav_topic
+from uav_msgs_py.topics import LEADER_REFERENCE, XI_NAMES, ZETA_NAMES, uav_name, uav_topic
 from uav_msgs_py.validation import check_extent, check_state, check_vector
 from uav_sim.core.agents import UavGroup
 from uav_sim.core.local_world import LocalWorld
 from uav_sim.core.step_rules import kinematic_limits
+from uav_sim.core.vehicle import step_vehicles_corrected
 from uav_sim.core.wiring import uav_group, uav_wiring
 from uav_sim.ros.nodes.mission_node import MissionNode
 
@@ -73,8 +74,8 @@ class UavNode(MissionNode):
         limits = kinematic_limits(s)
         for topic, (_, kind) in self.world.row_of_topic.items():
             self.input(Odometry if kind == "state" else JointState, topic, parsers[kind]())
-            if kind == "consensus":  # an estimate must follow on from its sender's last one
-                self.rules.check_kinematics(topic, limits)
+            if kind == "consensus":  # an estimate must follow on from its sender's last one (from step 0's)
+                self.rules.check_kinematics(topic, limits, self._step0_estimate(topic))
         self.pub_consensus = self.output(JointState, uav_topic(i, "consensus"))
         self.pub_maxdist = self.output(JointState, uav_topic(i, "maxdist"))
         self.pub_desired = self.output(PointStamped, uav_topic(i, "desired"))
@@ -85,7 +86,19 @@ class UavNode(MissionNode):
         self.out_state = cdr.OdometryWriter(name)
         # compile/load every kernel now, not in the first (timed) step
         w = self.world
-        uav_group(s, self.wiring).step(w.xi.copy(), w.dxi.copy(), w.ddxi.copy(), w.zeta.copy(), w.veh.copy())
+        warm = uav_group(s, self.wiring)
+        warm.step(w.xi.copy(), w.dxi.copy(), w.ddxi.copy(), w.zeta.copy(), w.veh.copy())
+        # and the vehicle step with a safety correction, which the first close approach needs
+        step_vehicles_corrected(warm.veh, warm.r_d, warm.v_d, warm.a_d, warm.p, s.dt, 1, warm.u, warm.cmd,
+                                np.full((1, 3), 1e-3))
+
+    def _step0_estimate(self, topic: str) -> tuple[np.ndarray, np.ndarray]:
+        """What a consensus input says at step 0: a UAV's estimate is xi_r(0) at rest, the leader's
+        reference its first sample (a restarted node hears much later steps: they re-seed the track)."""
+        if topic == LEADER_REFERENCE:
+            xi, dxi, _ = self.scenario.reference.sample(np.zeros(1))
+            return xi[0], dxi[0]
+        return self.scenario.reference.start, np.zeros(6)
 
     def _rows_of(self, nodes: set[str]) -> set[int]:
         rows = set()
@@ -114,6 +127,7 @@ class UavNode(MissionNode):
     def report(self) -> dict[str, Any]:
         out = super().report()
         out["isolated_steps"] = int(self.group.isolated_steps.max())
+        out["safety_active_steps"] = 0 if self.group.safety is None else self.group.safety.active_steps
         return out
 
     def compute(self, k: int, inputs: dict[str, tuple]) -> None:
@@ -124,11 +138,13 @@ class UavNode(MissionNode):
         self.health.uav_step(k, g.veh, g.r_d, g.xi, w.xi[self._spread_rows])
 
     def rejoin(self, k: int, inputs: dict[str, tuple]) -> None:
-        """Restarted: step k's estimate and extent from the neighbours, the vehicle from its
-        last published state (UavGroup.rejoin). It resumes where it was last seen, so its
-        error check waits until it has caught up (HealthMonitor.catching_up)."""
+        """Restarted, or resumed far behind after a pause (realtime): step k's estimate and
+        extent from the neighbours, the vehicle from its last state (the one the recorder held
+        for a respawn, its own for a pause; UavGroup.rejoin). It resumes where it was last
+        seen, so its error check waits until it has caught up (HealthMonitor.catching_up)."""
+        vehicle = self.rejoin_state if self.rejoin_state is not None else self.group.veh.copy()
         self.world.fill(k, self.group, inputs)
-        self.world.rejoin(self.group, self.rejoin_state)
+        self.world.rejoin(self.group, vehicle)
         self.health.catching_up()
 
     def publish_step(self, k: int) -> None:
