@@ -19,6 +19,10 @@ from uav_msgs_py.topics import CLOCK, DROPPED, PARTS
 
 DATA_DEPTH = 1000
 MAX_DEPTH = 10_000  # 100 s at 100 Hz; a recorder further behind than this can still lose samples
+# a reader's history, whatever its writers' depth: every writer of a (keyless) topic shares it,
+# a second process's flood included, so it holds 10 s of a 1000-a-second flood before an owner's
+# sample can be pushed out untaken (the readers also take their backlog at once: intra_process)
+READER_DEPTH = MAX_DEPTH
 
 
 @dataclass(frozen=True)
@@ -37,6 +41,14 @@ CLOCK_QOS = QosSpec("keep_last", DATA_DEPTH, "reliable", "volatile")
 # control topics (a few messages a mission): transient-local, so a late joiner hears them
 CONTROL_QOS = {DROPPED: QosSpec("keep_last", 10, "reliable", "transient_local"),
                PARTS: QosSpec("keep_last", 100, "reliable", "transient_local")}
+
+
+def reader_qos(spec: QosSpec) -> QosSpec:
+    """The QoS a project reader asks for, of a writer's spec: the same, READER_DEPTH deep (keep_last).
+    Depth is no part of QoS matching, so readers and writers still match whatever they offer."""
+    if spec.history != "keep_last" or spec.depth >= READER_DEPTH:
+        return spec
+    return QosSpec(spec.history, READER_DEPTH, spec.reliability, spec.durability)
 
 
 def history_depth(steps: int) -> int:

@@ -134,6 +134,11 @@ class KinematicTrack:
         self.xi: list[float] = []
         self.dxi: list[float] = []
 
+    def seed(self, step: int, xi: Sequence[float], dxi: Sequence[float]) -> None:
+        """Start the track from a known estimate (step 0: everyone's is known from the scenario), so
+        a forgery heard before the sender's first message cannot seed it instead."""
+        self.step, self.xi, self.dxi = step, _floats(xi), _floats(dxi)
+
     def check(self, step: int, xi: Sequence[float], dxi: Sequence[float]) -> str | None:
         """None (and the message becomes the last one, unless older) when consistent, else "kinematic"."""
         lim = self.limits

@@ -151,6 +151,22 @@ def test_step_rules_reject_and_count_a_jump_and_reseed_after_a_drop():
     assert rules.rejected[topic] == {"kinematic": 1} and rules.received[topic] == 3
 
 
+def test_a_forgery_heard_before_the_owners_first_message_cannot_seed_the_track():
+    """Seeded with the step-0 estimate everyone knows, the track rejects a forged first message
+    (0.5 m off) and takes the owner's; unseeded, the forgery would have become the track."""
+    topic, z = "/uav_2/consensus", np.zeros(6)
+    unseeded = _step_rules()
+    unseeded.accept(topic, (0, (z + 0.5, z, z), None), 0)  # the forger is first
+    unseeded.accept(topic, (0, (z, z, z), None), 0)  # the owner's step 0: now the one rejected
+    assert unseeded.rejected[topic] == {"kinematic": 1}
+    seeded = _step_rules()
+    seeded.check_kinematics(topic, v.KinematicLimits(dt=0.01, accel=10.0), (z, z))
+    seeded.accept(topic, (0, (z + 0.5, z, z), None), 0)
+    seeded.accept(topic, (0, (z, z, z), None), 0)
+    seeded.accept(topic, (1, (z, z, z), None), 0)
+    assert seeded.rejected[topic] == {"kinematic": 1} and seeded.received[topic] == 2
+
+
 # --- frame_id: exactly the owner's name, no trailing bytes ---------------------------------
 
 def _with_frame_id(raw: bytes, length: int) -> bytes:

@@ -22,7 +22,9 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+from uav_msgs_py import cdr
 from uav_msgs_py.fields import correction_arrays, odometry_to_state, point_array, vector_arrays
+from uav_msgs_py.topics import LEADER_CORRECTION, LEADER_DESIRED, LEADER_REFERENCE, UAV_KINDS
 from uav_msgs_py.validation import BOUNDS, check_extent, check_sender, check_state, check_step, check_vector
 
 BEFORE_START = "before_start"
@@ -51,11 +53,7 @@ def check_value(kind: str, msg: Any) -> tuple[str | None, Any]:
         zeta, _, _ = vector_arrays(msg)
         return check_extent(zeta), zeta
     if kind == "leader_correction":
-        pos, vel, eff = vector_arrays(msg)
-        if len(pos) != 7 or len(vel) != 7 or len(eff) not in (0, 7):
-            return "wrong_size", None
-        reason = _within(pos[:6], BOUNDS.acceleration_m_s2) or _within(vel[:6], BOUNDS.acceleration_m_s2) \
-            or _within(pos[6:], STATUS_BOUND)
+        reason = _correction_reason(*vector_arrays(msg))
         return reason, (None if reason else correction_arrays(msg))
     xi, dxi, ddxi = vector_arrays(msg)  # consensus, leader_desired, leader_reference
     return check_vector(xi, dxi, ddxi), (xi, dxi, ddxi)
@@ -76,3 +74,51 @@ def check_message(msg: Any, kind: str, owner: str, dt_ns: int, K: int,
         return reason, k, None
     reason, value = check_value(kind, msg)
     return reason, k, value
+
+
+_LEADER_KINDS = {LEADER_DESIRED: "leader_desired", LEADER_REFERENCE: "leader_reference",
+                 LEADER_CORRECTION: "leader_correction"}
+
+
+def kind_of(topic: str) -> str | None:
+    """The kind read_bag reads a topic as (state, consensus, ..., leader_reference), or None."""
+    kind = _LEADER_KINDS.get(topic)
+    if kind is None and topic.startswith("/uav_"):
+        kind = topic.rsplit("/", 1)[-1]
+    return kind if kind in UAV_KINDS or kind in _LEADER_KINDS.values() else None
+
+
+def _correction_reason(pos: Any, vel: Any, eff: Any) -> str | None:
+    if len(pos) != 7 or len(vel) != 7 or len(eff) not in (0, 7):
+        return "wrong_size"
+    return _within(pos[:6], BOUNDS.acceleration_m_s2) or _within(vel[:6], BOUNDS.acceleration_m_s2) \
+        or _within(pos[6:], STATUS_BOUND)
+
+
+def check_serialized(data: bytes, kind: str, owner: bytes, dt_ns: int, K: int,
+                     filled: Callable[[int], bool], read: Callable[[bytes], tuple] = cdr.decode_vector_values
+                     ) -> tuple[str | None, int]:
+    """(reason or None, step) of a serialized message, by check_message's rules, without
+    deserializing it into a message object (the recorder's count of the owner's messages:
+    a few microseconds). `read`: a vector decoder (a cdr.VectorReader of the topic)."""
+    try:
+        k = cdr.stamp_ns(data) // dt_ns
+        if cdr.frame_id(data) != owner:
+            return "unexpected_sender", k
+        reason = check_step(k, K) or (BEFORE_START if k < 0 else None)
+        if reason is None and filled(k):
+            reason = DUPLICATE_STEP
+        if reason is not None:
+            return reason, k
+        if kind == "state":
+            return check_state(cdr.decode_odometry(data)[1]), k
+        if kind == "desired":
+            return _within(cdr.decode_point(data)[1], BOUNDS.position_m), k
+        _, a, b, c = read(data)
+    except cdr.CdrError:
+        return "wrong_size", -1
+    if kind == "maxdist":
+        return check_extent(a), k
+    if kind == "leader_correction":
+        return _correction_reason(a, b, c), k
+    return check_vector(a, b, c), k

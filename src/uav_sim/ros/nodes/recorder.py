@@ -29,6 +29,7 @@ from uav_msgs_py import cdr, convert
 from uav_msgs_py.qos import qos_for
 from uav_msgs_py.topics import MARKERS, RECORDER_NODE, RECORDER_PROGRESS, expected_messages, recorded_through
 from uav_sim.core.plan import topic_types
+from uav_sim.records.bag_checks import check_serialized, kind_of
 from uav_sim.records.bag_process import PipedBagWriter
 from uav_sim.records.splitbag import SPLIT_S, Topic
 from uav_sim.ros.nodes.node_params import mission_parameters
@@ -76,6 +77,7 @@ class RecorderNode(Node):
     def __init__(self, name: str = RECORDER_NODE, **kwargs: Any):
         super().__init__(name, **kwargs)
         self.scenario, self.mode, scenario_file = mission_parameters(self)
+        self.dt_ns = convert.dt_ns(self.scenario.dt)
         self.declare_parameter("bag", "")
         self.declare_parameter("split_s", SPLIT_S)
         self.bag = Path(self.get_parameter("bag").value)
@@ -89,8 +91,12 @@ class RecorderNode(Node):
         self._owner = {t: expected_sender(t) for t in self.topics if t not in (CLOCK, DIAGNOSTICS, MARKERS)}
         self._owner_id = {t: o.encode() for t, o in self._owner.items()}  # as header.frame_id bytes
         self.taps: dict[str, Any] = {}  # topic -> a same-process reader of it (the formation view)
-        self._good_length: dict[str, int] = {}
+        self._kind = {t: kind_of(t) for t in self._owner}
+        self._readers = {t: cdr.VectorReader() for t in self._owner}
+        # the steps each owned topic holds: a step counts once (first wins, as read_bag reads it)
+        self._filled = {t: bytearray(self.scenario.steps + 1) for t in self._owner}
         self.foreign: dict[str, int] = {}
+        self.foreign_reasons: dict[str, dict[str, int]] = {}  # topic -> why it did not count -> count
         # the newest true state of each UAV: what a respawned UAV node resumes its vehicle from
         self._state_topics = {t for t in self.topics if t.endswith("/state")}
         self.last_state: dict[str, bytes] = {}
@@ -112,7 +118,6 @@ class RecorderNode(Node):
 
             self.progress_pub = raw_publisher(self, Clock, RECORDER_PROGRESS,
                                               profile_for(RECORDER_PROGRESS, self.scenario.steps))
-            self.dt_ns = convert.dt_ns(self.scenario.dt)
         self._count_levels()
 
     def _open_bag(self, scenario_file: str | Path) -> None:
@@ -147,17 +152,32 @@ class RecorderNode(Node):
             bus.after_drain(self._take_local)
 
     def _on_message(self, topic: str, data: bytes) -> None:
-        """A message from DDS: anyone may have sent it, so its frame_id must name the owner.
+        """A message from DDS: anyone may have sent it, so it counts (and is drawn) only when
+        read_bag would take it: the owner's name, a step of the mission not held yet, values
+        the nodes accept (records.bag_checks.check_serialized). The others are foreign:
+        recorded as evidence and counted per reason, so a second publisher can neither fill
+        up the count of a topic nor hide a step its owner did not send.
 
         One the writer could not take as it came (an absurd stamp: retimed; oversized:
         skipped) is no owner's either: counted by the writer and as foreign, never drawn."""
         if self.closed:
             return
         odd = self.writer.write_stamped(topic, (data,), stamp_offset(topic))  # checks stamp and size
-        owner = self._owner_id.get(topic)
-        if odd or (owner is not None and not self._from_owner(topic, data, owner)):
+        kind = self._kind.get(topic)
+        reason = k = None
+        if odd:
+            reason = "not_written_as_sent"
+        elif kind is not None:
+            filled = self._filled[topic]
+            reason, k = check_serialized(data, kind, self._owner_id[topic], self.dt_ns, self.scenario.steps,
+                                         filled.__getitem__, self._readers[topic])
+        if reason is not None:
             self.foreign[topic] = self.foreign.get(topic, 0) + 1
+            per_topic = self.foreign_reasons.setdefault(topic, {})
+            per_topic[reason] = per_topic.get(reason, 0) + 1
             return  # recorded as evidence; neither counted nor drawn
+        if k is not None:
+            self._filled[topic][k] = 1
         tap = self.taps.get(topic)
         if tap is not None:
             tap(data)
@@ -167,13 +187,17 @@ class RecorderNode(Node):
         """Record the messages handed over in this process since the last call.
 
         They come from this process's nodes, each publishing its own topics with its name as
-        frame_id (cdr writers), so the owner check of DDS messages is not needed."""
+        frame_id (cdr writers), so the owner check of DDS messages is not needed; but a step
+        a second publisher's message filled already (_on_message) does not count twice."""
         if self.closed:
             return
         for topic, batch in self._local:
             if not batch:
                 continue
             self.writer.write_stamped(topic, batch, stamp_offset(topic))
+            filled = self._filled.get(topic)
+            if filled is not None:
+                batch[:] = self._new_steps(filled, batch)
             tap = self.taps.get(topic)
             if tap is not None:
                 for data in batch:
@@ -202,20 +226,16 @@ class RecorderNode(Node):
                 if old <= self._progress_k + 1:
                     self.publish_progress()
 
-    def _from_owner(self, topic: str, data: bytes, owner: bytes) -> bool:
-        """A whole, well-formed message whose frame_id is the topic's owner (only those count).
-
-        An owner's messages on a topic all have one length, so once one has decoded whole,
-        a message of that length needs only its frame_id read."""
-        try:
-            if len(data) == self._good_length.get(topic):
-                return cdr.frame_id(data) == owner
-            if cdr.sender_of(data, self.topics[topic]) != owner:
-                return False
-        except cdr.CdrError:
-            return False
-        self._good_length[topic] = len(data)
-        return True
+    def _new_steps(self, filled: bytearray, batch: list[bytes]) -> list[bytes]:
+        """The messages of a same-process batch whose steps were not held yet (marked held now)."""
+        fresh, dt_ns, unpack = [], self.dt_ns, _STAMP.unpack_from
+        for data in batch:
+            sec, nsec = unpack(data, 4)
+            k = (sec * 1_000_000_000 + nsec) // dt_ns
+            if 0 <= k < len(filled) and not filled[k]:
+                filled[k] = 1
+                fresh.append(data)
+        return fresh
 
     def _count_levels(self) -> None:
         """Step each topic that still counts (its owner was not dropped) is recorded through."""
@@ -285,7 +305,8 @@ class RecorderNode(Node):
         self._take_local()
         w = self.writer
         out = {"node": self.get_name(), "role": self.role, "bag": str(self.bag), "recorded": dict(self.counts),
-               "foreign": dict(self.foreign), "dropped": sorted(self.dropped),
+               "foreign": dict(self.foreign), "foreign_reasons": {t: dict(r) for t, r in self.foreign_reasons.items()},
+               "dropped": sorted(self.dropped),
                "retimed": {t: dict(r) for t, r in w.retimed.items()},
                "skipped": {t: dict(r) for t, r in w.skipped.items()},
                "bag_writer_cpu_s": w.cpu_s}  # the writer process's, not in process_cpu_s

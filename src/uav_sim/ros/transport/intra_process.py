@@ -47,9 +47,13 @@ from typing import Any
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
+from uav_sim.ros.transport.qos_profiles import reader_profile
+
 DRAIN_BUDGET_S = 0.01  # a drain this long returns to the executor (timers, stop) and resumes after
 REFRESH_S = 0.1  # how often the worker reads the publishers' matched counts again (refresh)
 _CHECK_EVERY = 32  # deliveries between two looks at the clock
+TAKE_BURST = 256  # samples a DDS callback takes from its reader's backlog before it returns to the executor
+IDLE_SKIP = 16  # callbacks without a look at the backlog after one found it empty
 
 Callback = Callable[[bytes], None]
 SHARED: Any = object()  # raw_subscription(local=SHARED): its messages reach it through another's reader
@@ -85,7 +89,7 @@ class IntraProcess:
         if local is not SHARED:
             readers.callbacks.append(callback if local is None else local)
         self._timer_on(node)
-        return node.create_subscription(msg_type, topic, callback, qos, raw=True)
+        return prompt_subscription(node, msg_type, topic, callback, qos)
 
     def publisher(self, node: Node, msg_type: type, topic: str, qos: QoSProfile) -> IntraProcessPublisher:
         self._timer_on(node)
@@ -235,12 +239,48 @@ def bus() -> IntraProcess | None:
     return _BUS
 
 
+def prompt_subscription(node: Node, msg_type: type, topic: str, callback: Callback, qos: QoSProfile) -> Any:
+    """A raw DDS subscription that takes every sample waiting in its reader when one is handed over.
+
+    Why: the executor takes one sample per subscription per wait, and the reader's KEEP_LAST
+    history is shared by every writer of the (keyless) topic. A second process flooding a
+    topic (thousands of messages a second) filled it faster than one take a wait emptied it,
+    and pushed the owner's samples out before they were taken: a reliable writer does not
+    resend what a reader has acknowledged. Taking the whole backlog at once (up to
+    TAKE_BURST, then back to the executor; after a look that found nothing waiting, the next
+    IDLE_SKIP callbacks do not look) keeps the history near empty, and the history is
+    READER_DEPTH deep (qos_profiles.reader_profile) for the bursts the process is late to
+    take; what is lost then is only a flood beyond the process's CPU (docs/security.md)."""
+    holder: list[Any] = []
+    idle = [0]  # callbacks left before the next look at the backlog
+
+    def on_message(data: bytes) -> None:
+        callback(data)
+        if idle[0]:  # an empty take costs about 20 us: after one, look again only every IDLE_SKIP
+            idle[0] -= 1
+            return
+        sub = holder[0]
+        handle, kind = sub.handle, sub.msg_type
+        for taken in range(TAKE_BURST):
+            with handle:
+                got = handle.take_message(kind, True)
+            if got is None:
+                if not taken:  # nothing was waiting: no flood here now
+                    idle[0] = IDLE_SKIP
+                return
+            callback(got[0])
+
+    holder.append(node.create_subscription(msg_type, topic, on_message, reader_profile(qos), raw=True))
+    return holder[0]
+
+
 def raw_subscription(node: Node, msg_type: type, topic: str, callback: Callback, qos: QoSProfile,
                      local: Callback | None = None) -> Any:
     """A subscription to the serialized messages of `topic` (intra-process when enabled: then
-    the same-process ones go to `local`, if given, e.g. a list's append, and callback hears DDS)."""
+    the same-process ones go to `local`, if given, e.g. a list's append, and callback hears DDS);
+    it takes its reader's backlog promptly (prompt_subscription)."""
     if _BUS is None:
-        return node.create_subscription(msg_type, topic, callback, qos, raw=True)
+        return prompt_subscription(node, msg_type, topic, callback, qos)
     return _BUS.subscription(node, msg_type, topic, callback, qos, local)
 
 
