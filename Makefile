@@ -6,7 +6,7 @@ CLI    := $(VENV)/bin/uav-formation
 STAMP  := $(VENV)/.installed-stamp
 PYTEST_ARGS ?=
 
-.PHONY: setup system-deps demo test test-fast lint bench bench-optimizers bench-tuners bench-faults bench-robustness bench-delay lock clean
+.PHONY: setup system-deps demo test test-fast lint bench bench-optimizers bench-tuners bench-faults bench-respawn bench-robustness bench-delay lock clean
 
 setup: system-deps $(STAMP)
 
@@ -65,7 +65,11 @@ bench-optimizers: $(STAMP)
 		--cache benchmarks/results/optimizer_runs.jsonl
 
 bench-faults: system-deps $(STAMP)
-	$(PY) benchmarks/faults.py --repeat 3 --out benchmarks/results/faults.md
+	$(PY) benchmarks/faults.py --repeat 5 --out benchmarks/results/faults.md --readme README.md
+
+# Fifty lockstep kill-and-respawn missions in a row (8-UAV circle): every run must pass with the first's metrics.
+bench-respawn: $(STAMP)
+	$(PY) benchmarks/respawn_loop.py --runs 50 --out benchmarks/results/respawn_loop.md
 
 # Every variant on 300 drawn scenarios, in-process (about 1 CPU-second per run, 1500 runs).
 bench-robustness: $(STAMP)

@@ -20,6 +20,7 @@ import argparse
 import json
 import os
 import platform
+import signal
 import statistics
 import subprocess
 import sys
@@ -128,10 +129,15 @@ def main(argv: list[str] | None = None) -> int:
             "the 8-UAV circle of `scenario new --n 8 --shape circle`"
         runs = []
         bar = tqdm(range(args.runs), desc="kill-and-respawn", unit="run", file=sys.stderr)
-        for _ in bar:
-            runs.append(run_once(config, args.fault, args.set, Path(tmp)))
-            bar.set_postfix(passed=sum("metrics" in r for r in runs),
-                            distinct=len({r["metrics"] for r in runs if "metrics" in r}))
+        signal.signal(signal.SIGTERM, signal.default_int_handler)  # `kill` stops it like Ctrl-C
+        try:
+            for _ in bar:
+                runs.append(run_once(config, args.fault, args.set, Path(tmp)))
+                bar.set_postfix(passed=sum("metrics" in r for r in runs),
+                                distinct=len({r["metrics"] for r in runs if "metrics" in r}))
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the runs done so far are still reported, and say so
+            bar.close()
+            command += f" (interrupted after {len(runs)} of {args.runs} runs)"
     publish(report(runs, command, scenario), args.out)
     passed = [r for r in runs if "metrics" in r]
     return 0 if len(passed) == len(runs) and len({r["metrics"] for r in passed}) == 1 else 1

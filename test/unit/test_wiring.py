@@ -72,7 +72,7 @@ def test_wiring_of_the_paper_graph():
 
 
 def test_safety_wiring_hears_every_uav_for_state_only():
-    s, _ = load_variant(CONFIG / "paper.yaml", "ref_pd")
+    s, _ = load_variant(CONFIG / "paper.yaml", "ref_pd", ["safety.hear=all"])
     w5 = uav_wiring(s, 4)
     assert w5.world == (4, 0, 1, 2, 3, 5) and [w5.world[r] for r in w5.safety] == [0, 1, 2, 3, 5]
     subs = uav_subscriptions(s, 4, lockstep=True)

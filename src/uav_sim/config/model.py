@@ -48,7 +48,7 @@ class SafetySettings:
     on the positions in the heard UAVs' /uav_j/state."""
 
     enabled: bool = True
-    hear: str = "all"  # all: every other UAV; neighbours: its graph neighbours only
+    hear: str = "neighbours"  # its graph neighbours (default: cheap in realtime); all: every other UAV
     radius_m: float = 0.3  # Ds before inflation: the 0.2 m floor plus the discrete-time and lag slack
     gamma: float = 100.0  # class-K gain of h' >= -gamma h^3: inactive beyond ~0.5 m (DESIGN.md)
     accel_share: float = 0.8  # share of the vehicle's acceleration limits the filter may use

@@ -124,7 +124,9 @@ class MissionNode(Node):
         self.rules = StepRules(self, name, mode=self.mode, steps=self.steps, dt=self.scenario.dt, dt_ns=self.dt_ns,
                                received_log=self.received_us, rejoin_at=rejoin_at, delay=self.delay)
         self._accept = self.rules.accept  # what InputFanout calls: straight into the rules, no frame between
-        self.rules.pause_rejoin = self.role == "uav"  # realtime: resumed far behind, a UAV rejoins (rejoin)
+        # realtime: resumed far behind, a UAV could rejoin instead of replaying (StepRules.rejoin_if_behind);
+        # off: the recorder and the scorer still wait for every step, which a rejoin skips
+        self.rules.pause_rejoin = False
         if self.receive_delay_s > 0:
             self.create_timer(0.002, self.delay.release)
         if self.mode == "lockstep":
