@@ -91,21 +91,26 @@ def test_far_apart_uavs_pass_the_nominal_command_unchanged():
     assert out.tobytes() == a_nom.tobytes()
 
 
-def _crossing_raw(formation: np.ndarray, duration: float = 8.0) -> dict:
+def _crossing_raw(formation: np.ndarray, duration: float = 8.0, hear: str = "all") -> dict:
+    """A chain graph, every UAV filtering against every other (hear all); with hear neighbours the
+    graph is complete, so that every pair that may meet is heard through the default wiring."""
+    n = len(formation)
+    edges = ([[i, i + 1] for i in range(1, n)] if hear == "all" else
+             [[i, j] for i in range(1, n + 1) for j in range(i + 1, n + 1)])
     raw = load_raw(LINE3)
     raw.update(name="crossing", duration=duration, formation=formation.tolist(),
-               graph={"edges": [[i, i + 1] for i in range(1, len(formation))], "leader": [1]},
-               reference={"start": [0, 0, 1, 0, 0, 0], "accel": []})
+               graph={"edges": edges, "leader": [1]}, reference={"start": [0, 0, 1, 0, 0, 0], "accel": []},
+               safety={"hear": hear})
     return raw
 
 
-def crossing_cases(seed: int, count: int) -> list[tuple[dict, np.ndarray]]:
+def crossing_cases(seed: int, count: int, hear: str = "all") -> list[tuple[dict, np.ndarray]]:
     """Formations (raw scenarios) and start positions in which UAVs must pass through each other:
     a random formation with one pair of UAVs swapped, and four corners swapped diagonally."""
     rng = np.random.default_rng(seed)
     out = []
     square = np.array([[1.0, 1.0, 0], [-1.0, 1.0, 0], [-1.0, -1.0, 0], [1.0, -1.0, 0]])
-    out.append((_crossing_raw(square), square[[2, 3, 0, 1]] + [0, 0, 1]))
+    out.append((_crossing_raw(square, hear=hear), square[[2, 3, 0, 1]] + [0, 0, 1]))
     while len(out) < count:
         n = int(rng.integers(2, 5))
         form = rng.uniform(-1.5, 1.5, (n, 3)) * [1, 1, 0]  # level: the swapped pair meets head-on
@@ -115,7 +120,7 @@ def crossing_cases(seed: int, count: int) -> list[tuple[dict, np.ndarray]]:
         i, j = rng.choice(n, 2, replace=False)
         perm = np.arange(n)
         perm[[i, j]] = perm[[j, i]]
-        out.append((_crossing_raw(form), form[perm] + [0, 0, 1]))
+        out.append((_crossing_raw(form, hear=hear), form[perm] + [0, 0, 1]))
     return out
 
 
@@ -125,9 +130,10 @@ def _min_separation(pos: np.ndarray) -> float:
 
 
 @pytest.mark.slow
-def test_uavs_that_collide_without_the_filter_keep_the_floor_with_it():
+@pytest.mark.parametrize("hear", ["all", "neighbours"])
+def test_uavs_that_collide_without_the_filter_keep_the_floor_with_it(hear):
     collided = 0
-    for raw, start in crossing_cases(7, 6):
+    for raw, start in crossing_cases(7, 6, hear):
         off = copy.deepcopy(raw)
         off["safety"] = {"enabled": False}
         bare = _min_separation(run(parse_scenario(off, "crossing"), start_positions=start).pos)
