@@ -155,7 +155,7 @@ def test_lockstep_equals_the_engine(capsys, no_strays, variant, per_process):
 def test_lockstep_with_the_safety_filter_acting_equals_the_engine(capsys, no_strays):
     """Ds just under the line's 0.8 m spacing: the filter corrects the UAVs in the roll, and the
     nodes, hearing every UAV's /uav_j/state, correct them as the engine does, to the last bit."""
-    acting = ["safety.radius_m=0.74"]
+    acting = ["safety.enabled=true", "safety.radius_m=0.74"]
     record = run_cli(["run", "--mode", "lockstep", "--config", LINE3, "--variant", "ref_pd", "--bag", no_strays,
                       "--json", *(f for a in acting for f in ("--set", a))], capsys).ok().record
     inproc = run_inproc(str(LINE3), "ref_pd", acting, None)

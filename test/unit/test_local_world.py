@@ -30,7 +30,7 @@ def test_a_newer_message_stays_when_nothing_older_is_at_hand():
 
 def test_a_late_state_message_tells_the_safety_filter_its_age():
     """The filter inflates a stale neighbour by |v| times the age that fill() saw."""
-    s = load_scenario(LINE3, ["safety.hear=all"])
+    s = load_scenario(LINE3, ["safety.enabled=true", "safety.hear=all"])
     w = uav_wiring(s, 0)
     world, group = LocalWorld(s, w), uav_group(s, w)
     state = np.zeros(12)

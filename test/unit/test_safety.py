@@ -100,7 +100,7 @@ def _crossing_raw(formation: np.ndarray, duration: float = 8.0, hear: str = "all
     raw = load_raw(LINE3)
     raw.update(name="crossing", duration=duration, formation=formation.tolist(),
                graph={"edges": edges, "leader": [1]}, reference={"start": [0, 0, 1, 0, 0, 0], "accel": []},
-               safety={"hear": hear})
+               safety={"enabled": True, "hear": hear})
     return raw
 
 
@@ -162,7 +162,7 @@ def test_the_floor_holds_with_every_link_50_ms_late():
     ("ref_pd", 2.344407856058581), ("proposed", 1.9129223716427983), ("no_ref", 11.034143546222587),
     ("traditional", 1.8769470719653407), ("leader_follower", 27.8574556941811)])
 def test_the_fault_free_paper_run_is_unchanged_with_the_filter_on(variant, j_total):
-    s, _ = load_variant(PAPER, variant)
+    s, _ = load_variant(PAPER, variant, ["safety.enabled=true"])
     assert s.safety.enabled
     traj = run(s, variant)
     assert traj.safety_active_steps == 0
@@ -173,7 +173,7 @@ def test_the_fault_free_paper_run_is_unchanged_with_the_filter_on(variant, j_tot
 
 def test_the_safety_key_parses_round_trips_and_refuses_bad_values():
     raw = _crossing_raw(np.array([[0, 0.8, 0], [0, 0, 0]]))
-    raw["safety"] = {"hear": "neighbours", "radius_m": 0.4, "gamma": 5, "accel_share": 0.5}
+    raw["safety"] = {"enabled": True, "hear": "neighbours", "radius_m": 0.4, "gamma": 5, "accel_share": 0.5}
     s = parse_scenario(raw, "t")
     assert (s.safety.enabled, s.safety.hear, s.safety.radius_m, s.safety.gamma) == (True, "neighbours", 0.4, 5.0)
     back = parse_scenario(scenario_to_dict(s), "t")
@@ -186,17 +186,17 @@ def test_the_safety_key_parses_round_trips_and_refuses_bad_values():
 
 
 def test_the_ablation_switch_and_a_bad_value_on_the_command_line(capsys):
-    on = run_cli(["run", "--config", LINE3, "--variant", "ref_pd", "--json", "--set", "safety.radius_m=0.74"],
-                 capsys).ok().record
-    off = run_cli(["run", "--config", LINE3, "--variant", "ref_pd", "--json", "--set", "safety.radius_m=0.74",
-                   "--set", "safety.enabled=false"], capsys).ok().record
+    on = run_cli(["run", "--config", LINE3, "--variant", "ref_pd", "--json", "--set", "safety.enabled=true",
+                  "--set", "safety.radius_m=0.74"], capsys).ok().record
+    off = run_cli(["run", "--config", LINE3, "--variant", "ref_pd", "--json", "--set", "safety.enabled=true",
+                   "--set", "safety.radius_m=0.74", "--set", "safety.enabled=false"], capsys).ok().record
     assert on["J_total"] != off["J_total"]  # the filter acts at Ds 0.79 m on the 0.8 m line; off, it does not
     code, _, err = run_cli(["run", "--config", LINE3, "--set", "safety.hear=some"], capsys)
     assert code == 2 and "safety.hear" in err and len(err.strip().splitlines()) == 1
 
 
 def test_a_dropped_uav_leaves_the_filter_and_comes_back():
-    s = load_scenario(LINE3, ["safety.radius_m=0.74"])
+    s = load_scenario(LINE3, ["safety.enabled=true", "safety.radius_m=0.74"])
     w = uav_wiring(s, 1)
     group = uav_group(s, w)
     veh = np.zeros((len(w.world), 12))
@@ -220,19 +220,19 @@ def test_a_dropped_uav_leaves_the_filter_and_comes_back():
 
 def test_a_silent_uav_is_a_ghost_only_for_ghost_s():
     """ghost_s 0: a dropped UAV leaves the filter at once; the default keeps it 2 s (200 steps)."""
-    s = load_scenario(LINE3, ["safety.radius_m=0.74", "safety.ghost_s=0"])
+    s = load_scenario(LINE3, ["safety.enabled=true", "safety.radius_m=0.74", "safety.ghost_s=0"])
     w = uav_wiring(s, 1)
     group = uav_group(s, w)
     assert group.safety.ghost_steps == 0
     group.drop({w.row_of(0)})
     assert (group.safety.heard[[q for q, j in enumerate(group.safety.csr.idx) if j == w.row_of(0)]] == 0).all()
-    assert uav_group(load_scenario(LINE3), w).safety.ghost_steps == 200
+    assert uav_group(load_scenario(LINE3, ["safety.enabled=true"]), w).safety.ghost_steps == 200
 
 
 def test_per_uav_stepping_equals_the_engine_while_the_filter_acts():
     """One group per UAV over its LocalWorld (as the nodes and the delayed engine step) gives the
     whole-formation engine's bits with the filter correcting commands."""
-    s = load_scenario(LINE3, ["safety.radius_m=0.74"])
+    s = load_scenario(LINE3, ["safety.enabled=true", "safety.radius_m=0.74"])
     engine = run(s)
     assert engine.safety_active_steps > 0
     np.testing.assert_array_equal(run_delayed(s, 0)["pos"], engine.pos)
@@ -241,7 +241,7 @@ def test_per_uav_stepping_equals_the_engine_while_the_filter_acts():
 def test_a_uav_held_behind_another_steps_aside_on_its_right():
     """Face to face, the barrier alone only brakes (a deadlock); the blocked UAV's command gets a
     push across the line, to opposite sides for the two ends of a pair."""
-    s = load_scenario(LINE3, ["safety.radius_m=0.3"])
+    s = load_scenario(LINE3, ["safety.enabled=true", "safety.radius_m=0.3"])
     w = uav_wiring(s, 1)
     group = uav_group(s, w)
     filt, others = group.safety, [q for q in range(len(w.world)) if q != w.row_of(0)]

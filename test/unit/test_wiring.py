@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import CONFIG
+from uav_sim.config.scenario import load_scenario
 from uav_sim.config.variants import VARIANTS, load_variant
 from uav_sim.core.agents import LeaderAgent
 from uav_sim.core.plan import uav_subscriptions
@@ -72,11 +73,11 @@ def test_wiring_of_the_paper_graph():
 
 
 def test_safety_wiring_hears_every_uav_for_state_only():
-    s, _ = load_variant(CONFIG / "paper.yaml", "ref_pd", ["safety.hear=all"])
+    s = load_scenario(CONFIG / "paper.yaml", ["safety.enabled=true", "safety.hear=all"])
     w5 = uav_wiring(s, 4)
     assert w5.world == (4, 0, 1, 2, 3, 5) and [w5.world[r] for r in w5.safety] == [0, 1, 2, 3, 5]
     subs = uav_subscriptions(s, 4, lockstep=True)
     assert "/uav_1/state" in subs and "/uav_1/consensus" not in subs and "/uav_1/maxdist" not in subs
     assert {"/uav_4/consensus", "/uav_4/maxdist", "/uav_4/state"} <= set(subs)
-    nb, _ = load_variant(CONFIG / "paper.yaml", "ref_pd", ["safety.hear=neighbours"])
+    nb, _ = load_variant(CONFIG / "paper.yaml", "ref_pd", ["safety.enabled=true", "safety.hear=neighbours"])
     assert uav_wiring(nb, 4).world == (4, 3) and uav_wiring(nb, 4).safety == (1,)

@@ -47,7 +47,7 @@ class SafetySettings:
     """The safety filter (uav_consensus.safety; DESIGN.md "Safety filter"): barrier certificates
     on the positions in the heard UAVs' /uav_j/state."""
 
-    enabled: bool = True
+    enabled: bool = False  # off by default: a realtime pause made it diverge (docs/DESIGN.md)
     hear: str = "neighbours"  # its graph neighbours (default: cheap in realtime); all: every other UAV
     radius_m: float = 0.3  # Ds before inflation: the 0.2 m floor plus the discrete-time and lag slack
     gamma: float = 100.0  # class-K gain of h' >= -gamma h^3: inactive beyond ~0.5 m (DESIGN.md)
