@@ -22,6 +22,45 @@ def _dead_reckon(xi_prev, dxi_prev, i, r, dt, xi_out, dxi_out, ddxi_out) -> None
 
 
 @njit(cache=True)
+def _ren_row(xi_prev, dxi_prev, ddxi_prev, i, r, ptr, idx, w, eta, kappa, dt, xi_out, dxi_out, ddxi_out) -> None:
+    """Row r (agent i) of the paper's law (ren_step)."""
+    for c in range(6):
+        acc = 0.0
+        for q in range(ptr[r], ptr[r + 1]):
+            j = idx[q]
+            acc += w[q] * (dxi_prev[j, c] - kappa * (xi_prev[i, c] - xi_prev[j, c]))
+        rate = acc / eta
+        dxi_out[r, c] = rate
+        xi_out[r, c] = xi_prev[i, c] + dt * rate
+        acc2 = 0.0
+        for q in range(ptr[r], ptr[r + 1]):
+            j = idx[q]
+            acc2 += w[q] * (ddxi_prev[j, c] - kappa * (dxi_prev[i, c] - dxi_prev[j, c]))
+        ddxi_out[r, c] = acc2 / eta
+
+
+@njit(cache=True)
+def _self_weighted_row(xi_prev, dxi_prev, ddxi_prev, i, r, ptr, idx, w, eta, kappa, dt, self_w,
+                       xi_out, dxi_out, ddxi_out) -> None:
+    """Row r (agent i) of the law with its own last rate in the feed-forward (weight self_w)."""
+    for c in range(6):
+        ff = self_w * dxi_prev[i, c]
+        ff2 = self_w * ddxi_prev[i, c]
+        pull = 0.0
+        pull2 = 0.0
+        for q in range(ptr[r], ptr[r + 1]):
+            j = idx[q]
+            ff += w[q] * dxi_prev[j, c]
+            ff2 += w[q] * ddxi_prev[j, c]
+            pull += w[q] * (xi_prev[i, c] - xi_prev[j, c])
+            pull2 += w[q] * (dxi_prev[i, c] - dxi_prev[j, c])
+        rate = ff / (eta + self_w) - kappa * pull / eta
+        dxi_out[r, c] = rate
+        xi_out[r, c] = xi_prev[i, c] + dt * rate
+        ddxi_out[r, c] = ff2 / (eta + self_w) - kappa * pull2 / eta
+
+
+@njit(cache=True)
 def ren_step(xi_prev: np.ndarray, dxi_prev: np.ndarray, ddxi_prev: np.ndarray, rows: np.ndarray,
              ptr: np.ndarray, idx: np.ndarray, w: np.ndarray, kappa: float, dt: float,
              xi_out: np.ndarray, dxi_out: np.ndarray, ddxi_out: np.ndarray) -> None:
@@ -45,33 +84,22 @@ def ren_step(xi_prev: np.ndarray, dxi_prev: np.ndarray, ddxi_prev: np.ndarray, r
         if eta == 0.0:
             _dead_reckon(xi_prev, dxi_prev, i, r, dt, xi_out, dxi_out, ddxi_out)
             continue
-        for c in range(6):
-            acc = 0.0
-            for q in range(ptr[r], ptr[r + 1]):
-                j = idx[q]
-                acc += w[q] * (dxi_prev[j, c] - kappa * (xi_prev[i, c] - xi_prev[j, c]))
-            rate = acc / eta
-            dxi_out[r, c] = rate
-            xi_out[r, c] = xi_prev[i, c] + dt * rate
-            acc2 = 0.0
-            for q in range(ptr[r], ptr[r + 1]):
-                j = idx[q]
-                acc2 += w[q] * (ddxi_prev[j, c] - kappa * (dxi_prev[i, c] - dxi_prev[j, c]))
-            ddxi_out[r, c] = acc2 / eta
+        _ren_row(xi_prev, dxi_prev, ddxi_prev, i, r, ptr, idx, w, eta, kappa, dt, xi_out, dxi_out, ddxi_out)
 
 
 @njit(cache=True)
-def ren_step_self_weighted(xi_prev: np.ndarray, dxi_prev: np.ndarray, ddxi_prev: np.ndarray, rows: np.ndarray,
-                           ptr: np.ndarray, idx: np.ndarray, w: np.ndarray, kappa: float, dt: float,
-                           self_w: float, xi_out: np.ndarray, dxi_out: np.ndarray, ddxi_out: np.ndarray) -> None:
-    """ren_step with the agent's own last rate in the rate feed-forward (weight self_w > 0).
+def ren_step_own_weighted(xi_prev: np.ndarray, dxi_prev: np.ndarray, ddxi_prev: np.ndarray, rows: np.ndarray,
+                          ptr: np.ndarray, idx: np.ndarray, w: np.ndarray, kappa: float, dt: float,
+                          self_w: np.ndarray, xi_out: np.ndarray, dxi_out: np.ndarray, ddxi_out: np.ndarray) -> None:
+    """ren_step with agent rows[r]'s own last rate in its rate feed-forward, weight self_w[r] >= 0.
 
-    xi_i' = (self_w xi_i' + sum_j a_ij xi_j') / (eta_i + self_w) - (kappa/eta_i) sum_j a_ij (xi_i - xi_j),
+    xi_i' = (s_i xi_i' + sum_j a_ij xi_j') / (eta_i + s_i) - (kappa/eta_i) sum_j a_ij (xi_i - xi_j),
     all at step k-1. Equal rates stay equal (the reference is still tracked without lag at
-    constant rate), but the feed-forward matrix (self_w I + A) / (eta + self_w) has no
-    eigenvalue near -1, which in the plain law makes long paths and rings diverge at any
-    kappa (FormationGraph.ren_spectral_radius). Not in the paper: the switch
-    consensus.rate_self_weight, 0 (off) by default.
+    constant rate), but the feed-forward matrix (S + A) / (eta + S) has no eigenvalue at -1
+    where some s_i > 0 on a connected graph, which in the plain law makes long paths and rings,
+    and a group cut off from the leader, diverge at any kappa (uav_consensus.stability). A row
+    with s_i = 0 is ren_step's arithmetic exactly. Not in the paper: UavGroup gives s_i the
+    configured consensus.rate_self_weight plus the weight of its neighbours that dropped out.
     """
     for r in range(rows.shape[0]):
         i = rows[r]
@@ -80,22 +108,22 @@ def ren_step_self_weighted(xi_prev: np.ndarray, dxi_prev: np.ndarray, ddxi_prev:
             eta += w[q]
         if eta == 0.0:
             _dead_reckon(xi_prev, dxi_prev, i, r, dt, xi_out, dxi_out, ddxi_out)
-            continue
-        for c in range(6):
-            ff = self_w * dxi_prev[i, c]
-            ff2 = self_w * ddxi_prev[i, c]
-            pull = 0.0
-            pull2 = 0.0
-            for q in range(ptr[r], ptr[r + 1]):
-                j = idx[q]
-                ff += w[q] * dxi_prev[j, c]
-                ff2 += w[q] * ddxi_prev[j, c]
-                pull += w[q] * (xi_prev[i, c] - xi_prev[j, c])
-                pull2 += w[q] * (dxi_prev[i, c] - dxi_prev[j, c])
-            rate = ff / (eta + self_w) - kappa * pull / eta
-            dxi_out[r, c] = rate
-            xi_out[r, c] = xi_prev[i, c] + dt * rate
-            ddxi_out[r, c] = ff2 / (eta + self_w) - kappa * pull2 / eta
+        elif self_w[r] == 0.0:
+            _ren_row(xi_prev, dxi_prev, ddxi_prev, i, r, ptr, idx, w, eta, kappa, dt, xi_out, dxi_out, ddxi_out)
+        else:
+            _self_weighted_row(xi_prev, dxi_prev, ddxi_prev, i, r, ptr, idx, w, eta, kappa, dt, self_w[r],
+                               xi_out, dxi_out, ddxi_out)
+
+
+@njit(cache=True)
+def ren_step_self_weighted(xi_prev: np.ndarray, dxi_prev: np.ndarray, ddxi_prev: np.ndarray, rows: np.ndarray,
+                           ptr: np.ndarray, idx: np.ndarray, w: np.ndarray, kappa: float, dt: float,
+                           self_w: float, xi_out: np.ndarray, dxi_out: np.ndarray, ddxi_out: np.ndarray) -> None:
+    """ren_step_own_weighted with one own-rate weight self_w for every agent (the switch
+    consensus.rate_self_weight, which `auto` sets where the paper's law converges too slowly or
+    not at all: FormationGraph.ren_spectral_radius)."""
+    ren_step_own_weighted(xi_prev, dxi_prev, ddxi_prev, rows, ptr, idx, w, kappa, dt,
+                          np.full(rows.shape[0], self_w), xi_out, dxi_out, ddxi_out)
 
 
 @njit(cache=True)

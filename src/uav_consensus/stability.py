@@ -51,18 +51,41 @@ class ConsensusStability:
         return 1.0 - self.spectral_radius
 
 
-def step_matrix(graph: FormationGraph, kappa: float, dt: float, weight: float = 0.0,
+def step_matrix(graph: FormationGraph, kappa: float, dt: float, weight: float | np.ndarray = 0.0,
                 law: str = "ren") -> np.ndarray:
-    """One step of the consensus law on [xi; xi'] (one axis), leader at rest."""
+    """One step of the consensus law on [xi; xi'] (one axis), leader at rest; `weight` the
+    own-rate weight, one for all or one per UAV. A UAV with no link left dead-reckons
+    (its rate carried on, no pull), as ren_step does."""
     a = graph.adjacency
     n = a.shape[0]
     eye = np.eye(n)
     eta = graph.eta()
-    p = a / eta[:, None]
+    cut = eta == 0.0
+    safe_eta = np.where(cut, 1.0, eta)
+    p = a / safe_eta[:, None]
     pull = kappa * (eye - p)
+    pull[cut] = 0.0
+    s = np.broadcast_to(np.asarray(weight, dtype=float), (n,))
     # first_order: xi'(k) = -kappa (I - P) xi(k-1), no rate feed-forward
-    ff = np.zeros((n, n)) if law == "first_order" else (weight * eye + a) / (eta + weight)[:, None]
+    ff = np.zeros((n, n)) if law == "first_order" else (np.diag(s) + a) / np.where(cut, 1.0, eta + s)[:, None]
+    ff[cut] = eye[cut]
     return np.block([[eye - dt * pull, dt * ff], [-pull, ff]])
+
+
+def radius_after_drop(graph: FormationGraph, kappa: float, dt: float, weight: float, dropped: set[int],
+                      leader_dropped: bool = False, own_lost: bool = True) -> float:
+    """Spectral radius of the law the UAVs left fly once `dropped` (0-based UAVs; the virtual
+    leader too with leader_dropped) fell silent and their neighbours left them out.
+
+    own_lost: the weight a UAV lost goes to its own rate (UavGroup does this), else the paper's
+    law on what is left. A group cut off from the leader has a common-rate mode at exactly 1:
+    it agrees on a rate instead of tracking; above 1 it diverges."""
+    keep = np.array([i for i in range(graph.n) if i not in dropped], dtype=np.int64)
+    a = graph.adjacency[np.ix_(keep, keep)]
+    b = np.zeros(keep.size) if leader_dropped else graph.leader_links[keep]
+    lost = graph.eta()[keep] - a.sum(axis=1) - b
+    own = weight + (lost if own_lost else 0.0)
+    return float(np.abs(np.linalg.eigvals(step_matrix(FormationGraph(a, b), kappa, dt, own))).max())
 
 
 def spectral_radius(graph: FormationGraph, kappa: float, dt: float, weight: float = 0.0,

@@ -157,8 +157,10 @@ def test_ren_acceleration_is_the_derivative_of_the_law():
 
 
 def test_a_dropped_neighbour_leaves_the_sums_and_an_isolated_uav_holds():
-    """UavGroup.drop: weights of the dropped rows go to 0 (eta renormalised); with no input
-    left the estimate dead-reckons along its last rate for HOLD_HORIZON_S, then holds."""
+    """UavGroup.drop: weights of the dropped rows go to 0 (eta renormalised) and the rate they
+    fed forward becomes the UAV's own (own-rate weight = the weight lost); restored, the plain law
+    again; with no input left the estimate dead-reckons along its last rate for HOLD_HORIZON_S,
+    then holds."""
     from conftest import CONFIG
     from uav_consensus.graph import Csr
     from uav_sim.config.scenario import load_scenario
@@ -176,9 +178,15 @@ def test_a_dropped_neighbour_leaves_the_sums_and_an_isolated_uav_holds():
     zeta = np.zeros((3, 6))
     full, reduced = group([1, 2], [1.0, 2.0]), group([2], [2.0])
     full.drop({1})
+    np.testing.assert_array_equal(full.own_weights, [1.0])
     full.step(w_xi.copy(), w_dxi.copy(), w_ddxi.copy(), zeta, None)
     reduced.step(w_xi.copy(), w_dxi.copy(), w_ddxi.copy(), zeta, None)
-    np.testing.assert_array_equal(full.xi, reduced.xi)  # as if the neighbour had never been there
+    want_rate = (1.0 * w_dxi[0] + 2.0 * w_dxi[2]) / 3.0 - 5.0 * (w_xi[0] - w_xi[2])
+    np.testing.assert_allclose(full.dxi[0], want_rate, rtol=1e-12)  # its own rate where uav 1's was
+    np.testing.assert_allclose(full.xi[0], w_xi[0] + 0.01 * want_rate, rtol=1e-12)
+    assert not np.allclose(full.dxi, reduced.dxi)  # not the plain law on what is left
+    full.restore({1})
+    np.testing.assert_array_equal(full.own_weights, [0.0])
 
     alone = group([1], [1.0])
     alone.drop({1})

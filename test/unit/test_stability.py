@@ -158,3 +158,32 @@ def test_check_prints_what_a_user_needs_before_flying(capsys):
     assert f["governor"] == "brake" and f["corrected_steps"] > 0 and f["failed_steps"] == 0
     assert main(["check", str(paper), "--variant", "no_ref"]) == 0
     assert "off in this variant" in capsys.readouterr().out
+
+
+def test_a_drop_never_leaves_the_uavs_flying_a_diverging_law():
+    """Over generated and drawn graphs, every single UAV silent, the virtual leader silent and
+    random pairs: the paper's law on what is left diverges in many (a group cut off from the
+    leader, a path left behind), the law UAVs fly after a drop (a lost neighbour's weight on the
+    UAV's own rate, UavGroup) never does: at most the common-rate mode at 1 of a group without
+    the leader. The paper graph with uav_1 silent is one of the cases that diverged."""
+    from uav_consensus.stability import radius_after_drop
+
+    rng = np.random.default_rng(11)
+    cases = plain_diverging = 0
+    for g in _graphs(5, 20):
+        for kappa in (1.0, 5.0):
+            w, rho = auto_self_weight(g, kappa, 0.01)
+            if rho >= 1.0:
+                continue
+            drops = [({d}, False) for d in range(g.n)] + [(set(), True)]
+            drops += [(set(rng.choice(g.n, 2, replace=False).tolist()), False) for _ in range(2)]
+            for dropped, leader in drops:
+                cases += 1
+                assert radius_after_drop(g, kappa, 0.01, w, dropped, leader) <= 1.0 + 1e-6, (g.n, kappa, dropped)
+                plain_diverging += radius_after_drop(g, kappa, 0.01, w, dropped, leader, own_lost=False) > 1.0 + 1e-6
+    assert cases > 500 and plain_diverging > cases // 10
+    from conftest import CONFIG
+    from uav_sim.config.scenario import load_scenario
+
+    paper = load_scenario(CONFIG / "paper.yaml")
+    assert radius_after_drop(paper.graph, paper.kappa, paper.dt, paper.rate_self_weight, {0}, own_lost=False) > 1.05

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uav_consensus.consensus import pinned_step, ren_step, ren_step_self_weighted
+from uav_consensus.consensus import pinned_step, ren_step, ren_step_own_weighted
 from uav_consensus.frames import desired_states, rotation
 from uav_consensus.graph import Csr
 from uav_consensus.leader_follower import follower_setpoints
@@ -66,6 +66,7 @@ class UavGroup:
         self.u = np.zeros((m, 4))
         self.cmd = np.zeros((m, 3))
         self.weights = self.ccsr.w.copy()  # consensus weights in use: 0 for a dropped neighbour
+        self.own_weights = self._own_weights(self.weights)  # each row's own-rate weight (ren)
         self.isolated_steps = np.zeros(m, dtype=np.int64)
         # a restored neighbour's fade-in: steps into it, per CSR entry (0: none), out of ramp_steps
         self._ramp = np.zeros(self.ccsr.w.size, dtype=np.int64)
@@ -86,16 +87,11 @@ class UavGroup:
         """
         dt = self.dt
         xi_new, dxi_new = self._xi_new, self._dxi_new
-        rows, c, w = self.rows, self.ccsr, self.weights
+        rows, w = self.rows, self.weights
         if self.isolated_steps.any():
             self._hold_when_isolated_too_long(w_dxi)
-        if self.law == "ren" and self.rate_self_weight > 0.0:
-            ren_step_self_weighted(w_xi, w_dxi, w_ddxi, rows, c.ptr, c.idx, w, self.kappa, dt,
-                                   self.rate_self_weight, xi_new, dxi_new, self.ddxi)
-        elif self.law == "ren":
-            ren_step(w_xi, w_dxi, w_ddxi, rows, c.ptr, c.idx, w, self.kappa, dt, xi_new, dxi_new, self.ddxi)
-        elif self.law == "first_order":
-            pinned_step(w_xi, w_dxi, rows, c.ptr, c.idx, w, self.kappa, dt, xi_new, dxi_new, self.ddxi)
+        if self.law in ("ren", "first_order"):
+            self._consensus(w_xi, w_dxi, w_ddxi, w, self.own_weights, xi_new, dxi_new, self.ddxi)
         else:  # leader_follower: no consensus; the leader UAV follows the VL's prediction
             vl = self.lf.vl_row
             xi_new[:] = w_xi[vl] + dt * w_dxi[vl]
@@ -121,6 +117,31 @@ class UavGroup:
         self.zeta, self._zeta_new = self._zeta_new, self.zeta
 
 
+    def _consensus(self, w_xi: np.ndarray, w_dxi: np.ndarray, w_ddxi: np.ndarray, weights: np.ndarray,
+                   own: np.ndarray, xi: np.ndarray, dxi: np.ndarray, ddxi: np.ndarray) -> None:
+        """One step of the consensus law with these neighbour and own-rate weights: the paper's
+        ren_step while no row has an own-rate weight, so a fault-free run is that law bit for bit."""
+        c = self.ccsr
+        if self.law == "first_order":
+            pinned_step(w_xi, w_dxi, self.rows, c.ptr, c.idx, weights, self.kappa, self.dt, xi, dxi, ddxi)
+        elif own.any():
+            ren_step_own_weighted(w_xi, w_dxi, w_ddxi, self.rows, c.ptr, c.idx, weights, self.kappa, self.dt,
+                                  own, xi, dxi, ddxi)
+        else:
+            ren_step(w_xi, w_dxi, w_ddxi, self.rows, c.ptr, c.idx, weights, self.kappa, self.dt, xi, dxi, ddxi)
+
+    def _own_weights(self, weights: np.ndarray) -> np.ndarray:
+        """Each row's own-rate weight: consensus.rate_self_weight plus the weight of its neighbours
+        (the leader included) left out now. The plain law on a group cut off from the leader, or on
+        a path or ring a drop leaves behind, has a rate mode at -1 and diverges at any kappa (seen:
+        the paper's uav_4..uav_6 while uav_1 was paused); the rate a lost neighbour fed forward is
+        the row's own instead, which keeps every rate mode off -1 (docs/DESIGN.md, consensus under
+        drops)."""
+        c = self.ccsr
+        m = self.rows.size
+        lost = np.bincount(np.repeat(np.arange(m), np.diff(c.ptr)), weights=c.w - weights, minlength=m)
+        return self.rate_self_weight + lost
+
     def drop(self, world_rows: set[int]) -> None:
         """Leave these world rows (neighbours that stopped publishing) out of the consensus
         and of the safety filter."""
@@ -130,6 +151,7 @@ class UavGroup:
         for q, j in enumerate(c.idx):
             if int(j) in world_rows:
                 self.weights[q] = 0.0
+        self.own_weights = self._own_weights(self.weights)
         for r in range(self.rows.size):
             if self.weights[c.ptr[r]:c.ptr[r + 1]].sum() == 0.0 and self.isolated_steps[r] == 0:
                 self.isolated_steps[r] = 1
@@ -144,6 +166,7 @@ class UavGroup:
                 if self.weights[q] == 0.0 and c.w[q] > 0.0:  # back after a drop: faded in (_fade_in)
                     self._ramp[q] = 1
                 self.weights[q] = c.w[q]
+        self.own_weights = self._own_weights(self.weights)
         for r in range(self.rows.size):
             if self.weights[c.ptr[r]:c.ptr[r + 1]].sum() > 0.0:
                 if self.isolated_steps[r]:
@@ -186,13 +209,8 @@ class UavGroup:
         c, rows, fading = self.ccsr, self.rows, self._ramp > 0
         without = np.where(fading, 0.0, self.weights)
         xi, dxi, ddxi = np.empty_like(self._xi_new), np.empty_like(self._dxi_new), np.empty_like(self.ddxi)
-        if self.law == "ren" and self.rate_self_weight > 0.0:
-            ren_step_self_weighted(w_xi, w_dxi, w_ddxi, rows, c.ptr, c.idx, without, self.kappa, self.dt,
-                                   self.rate_self_weight, xi, dxi, ddxi)
-        elif self.law == "ren":
-            ren_step(w_xi, w_dxi, w_ddxi, rows, c.ptr, c.idx, without, self.kappa, self.dt, xi, dxi, ddxi)
-        elif self.law == "first_order":
-            pinned_step(w_xi, w_dxi, rows, c.ptr, c.idx, without, self.kappa, self.dt, xi, dxi, ddxi)
+        if self.law in ("ren", "first_order"):
+            self._consensus(w_xi, w_dxi, w_ddxi, without, self._own_weights(without), xi, dxi, ddxi)
         else:  # leader_follower: no consensus weights to fade
             self._ramp[:] = 0
             return

@@ -7,6 +7,7 @@ message of another step than k-1 (realtime, a delayed link) means is decided in 
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -23,6 +24,11 @@ from uav_sim.core.wiring import UavWiring
 # a message more than this many steps late (a paused or starved node catching up), or newer
 # than k-1, is moved to step k-1 along its rates; the others are used as they are (fill)
 EXTRAPOLATE_AFTER_STEPS = 10
+# a moved estimate follows its acceleration this long at most, then its rate at the end of it: the
+# acceleration of an estimate is its kappa-amplified reaction to its neighbours' jitter, not a
+# forecast (one of 8 m/s^2 carried over a 1.5 s pause put uav_1's estimate 9 m off and flung it
+# to 1,400 m/s); the rate is what the estimate really moves at
+ACCEL_HORIZON_S = 0.1
 
 
 class LocalWorld:
@@ -90,10 +96,14 @@ class LocalWorld:
 
 
 def _along_rates(kind: str, payload: tuple, h: float) -> tuple:
-    """A message moved h seconds along its own rates (what fill() does not do by default)."""
+    """A message moved h seconds along its own rates (what fill() does not do by default): an
+    estimate with its acceleration for up to ACCEL_HORIZON_S, then at the rate that reached."""
     if kind == "consensus":
         xi, dxi, ddxi = payload
-        return xi + h * dxi + 0.5 * h * h * ddxi, dxi + h * ddxi, ddxi
+        if abs(h) <= ACCEL_HORIZON_S:
+            return xi + h * dxi + 0.5 * h * h * ddxi, dxi + h * ddxi, ddxi
+        ha = math.copysign(ACCEL_HORIZON_S, h)
+        return xi + h * dxi + (ha * h - 0.5 * ha * ha) * ddxi, dxi + ha * ddxi, ddxi
     if kind == "state":
         veh = payload[0].copy()
         veh[0:3] += h * veh[3:6]
