@@ -75,43 +75,46 @@ def _feasible(x: np.ndarray, G: np.ndarray, h: np.ndarray, used: np.ndarray) -> 
 
 
 @njit(cache=True)
-def _on_faces(x0: np.ndarray, G: np.ndarray, h: np.ndarray, f: np.ndarray, nf: int, x: np.ndarray) -> bool:
-    """x = projection of x0 onto {G[f[t]] x = h[f[t]], t < nf}; False if the faces are degenerate."""
-    M = np.zeros((3, 3))
-    r = np.zeros(3)
-    scale = 1.0
-    for a in range(nf):
-        ga = G[f[a]]
-        r[a] = ga[0] * x0[0] + ga[1] * x0[1] + ga[2] * x0[2] - h[f[a]]
-        scale *= ga[0] * ga[0] + ga[1] * ga[1] + ga[2] * ga[2]
-        for b in range(nf):
-            gb = G[f[b]]
-            M[a, b] = ga[0] * gb[0] + ga[1] * gb[1] + ga[2] * gb[2]
-    lam = np.zeros(3)
+def _on_faces(x0: np.ndarray, G: np.ndarray, gram: np.ndarray, res: np.ndarray, f: np.ndarray, nf: int,
+              x: np.ndarray) -> bool:
+    """x = projection of x0 onto {G[f[t]] x = h[f[t]], t < nf}; False if the faces are degenerate or
+    one of them pulls the wrong way (a negative multiplier: not the active set of the nearest
+    point, KKT). gram = G G^T and res = G x0 - h, computed once a projection: a candidate is
+    then a 3x3 solve from table look-ups (the enumeration runs ~165 candidates for 9 faces)."""
+    i0, i1, i2 = f[0], f[1], f[2]
     if nf == 1:
-        if M[0, 0] <= 0.0:
+        m00 = gram[i0, i0]
+        if m00 <= 0.0:
             return False
-        lam[0] = r[0] / M[0, 0]
+        l0, l1, l2 = res[i0] / m00, 0.0, 0.0
     elif nf == 2:
-        det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
-        if abs(det) <= _SING * scale:
+        m00, m01, m11 = gram[i0, i0], gram[i0, i1], gram[i1, i1]
+        det = m00 * m11 - m01 * m01
+        if abs(det) <= _SING * m00 * m11:
             return False
-        lam[0] = (r[0] * M[1, 1] - M[0, 1] * r[1]) / det
-        lam[1] = (M[0, 0] * r[1] - M[1, 0] * r[0]) / det
+        l0 = (res[i0] * m11 - m01 * res[i1]) / det
+        l1 = (m00 * res[i1] - m01 * res[i0]) / det
+        l2 = 0.0
     else:
-        det = (M[0, 0] * (M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]) - M[0, 1] * (M[1, 0] * M[2, 2] - M[1, 2] * M[2, 0])
-               + M[0, 2] * (M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0]))
-        if abs(det) <= _SING * scale:
+        m00, m01, m02 = gram[i0, i0], gram[i0, i1], gram[i0, i2]
+        m11, m12, m22 = gram[i1, i1], gram[i1, i2], gram[i2, i2]
+        c00 = m11 * m22 - m12 * m12
+        c01 = m02 * m12 - m01 * m22
+        c02 = m01 * m12 - m02 * m11
+        det = m00 * c00 + m01 * c01 + m02 * c02
+        if abs(det) <= _SING * m00 * m11 * m22:
             return False
-        for c in range(3):  # Cramer's rule, column c replaced by r
-            Mc = M.copy()
-            Mc[:, c] = r
-            lam[c] = (Mc[0, 0] * (Mc[1, 1] * Mc[2, 2] - Mc[1, 2] * Mc[2, 1])
-                      - Mc[0, 1] * (Mc[1, 0] * Mc[2, 2] - Mc[1, 2] * Mc[2, 0])
-                      + Mc[0, 2] * (Mc[1, 0] * Mc[2, 1] - Mc[1, 1] * Mc[2, 0])) / det
-    x[:] = x0
-    for a in range(nf):
-        x -= lam[a] * G[f[a]]
+        c11 = m00 * m22 - m02 * m02
+        c12 = m02 * m01 - m00 * m12
+        c22 = m00 * m11 - m01 * m01
+        r0, r1, r2 = res[i0], res[i1], res[i2]
+        l0 = (c00 * r0 + c01 * r1 + c02 * r2) / det
+        l1 = (c01 * r0 + c11 * r1 + c12 * r2) / det
+        l2 = (c02 * r0 + c12 * r1 + c22 * r2) / det
+    if l0 < 0.0 or l1 < 0.0 or l2 < 0.0:
+        return False
+    for k in range(3):
+        x[k] = x0[k] - l0 * G[i0, k] - l1 * G[i1, k] - l2 * G[i2, k]
     return True
 
 
@@ -123,6 +126,15 @@ def project(x0: np.ndarray, G: np.ndarray, h: np.ndarray, used: np.ndarray, out:
         return True
     rows = np.flatnonzero(used)
     m = rows.size
+    nq = G.shape[0]
+    gram = np.empty((nq, nq))
+    res = np.empty(nq)
+    for a in range(m):
+        qa = rows[a]
+        res[qa] = G[qa, 0] * x0[0] + G[qa, 1] * x0[1] + G[qa, 2] * x0[2] - h[qa]
+        for b in range(a, m):
+            qb = rows[b]
+            gram[qa, qb] = gram[qb, qa] = G[qa, 0] * G[qb, 0] + G[qa, 1] * G[qb, 1] + G[qa, 2] * G[qb, 2]
     best = np.inf
     x = np.empty(3)
     f = np.zeros(3, dtype=np.int64)
@@ -135,7 +147,7 @@ def project(x0: np.ndarray, G: np.ndarray, h: np.ndarray, used: np.ndarray, out:
                 f[0], f[1], f[2] = rows[a], rows[c], rows[c]
                 if nf == 3:
                     f[1] = rows[b]
-                if not _on_faces(x0, G, h, f, nf, x):
+                if not _on_faces(x0, G, gram, res, f, nf, x):
                     continue
                 dist = (x[0] - x0[0]) ** 2 + (x[1] - x0[1]) ** 2 + (x[2] - x0[2]) ** 2
                 if dist < best and _feasible(x, G, h, used):
@@ -175,6 +187,10 @@ def safe_accel(a_nom: np.ndarray, p_i: np.ndarray, v_i: np.ndarray, P: np.ndarra
     for k in range(3):  # the box: e_k a <= box_k, -e_k a <= box_k
         G[m + 2 * k, k], h[m + 2 * k] = 1.0, box[k]
         G[m + 2 * k + 1, k], h[m + 2 * k + 1] = -1.0, box[k]
+    # the nearest point of the rows alone, when it is inside the box, is the nearest of rows and
+    # box (fewer constraints, the same feasible point): 7 candidates for 3 rows instead of 165
+    if project(a_nom, G, h, used, out) and _feasible(out, G[m:], h[m:], np.ones(6, dtype=np.bool_)):
+        return FILTERED
     used[m:] = True
     if project(a_nom, G, h, used, out):
         return FILTERED

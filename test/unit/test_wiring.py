@@ -81,3 +81,22 @@ def test_safety_wiring_hears_every_uav_for_state_only():
     assert {"/uav_4/consensus", "/uav_4/maxdist", "/uav_4/state"} <= set(subs)
     nb, _ = load_variant(CONFIG / "paper.yaml", "ref_pd", ["safety.enabled=true", "safety.hear=neighbours"])
     assert uav_wiring(nb, 4).world == (4, 3) and uav_wiring(nb, 4).safety == (1,)
+
+
+def test_the_default_safety_wiring_hears_the_graph_neighbours_and_the_uavs_near_in_the_formation():
+    """hear near (the default): the paper line's 0.8 m pairs 2-3, 3-4 and 5-6 are not graph
+    neighbours, yet they are the pairs that can touch; 1.6 m apart is beyond near_m (1.2 m)."""
+    from uav_sim.core.wiring import safety_heard
+
+    s = load_scenario(CONFIG / "paper.yaml")
+    assert s.safety.enabled and s.safety.hear == "near"
+    heard = [safety_heard(s, i) for i in range(s.n)]
+    assert heard == [[1, 2, 5], [0, 2], [0, 1, 3], [2, 4, 5], [3, 5], [0, 3, 4]]
+    assert all(i in heard[j] for i in range(s.n) for j in heard[i])  # symmetric: both sides filter
+    wide = load_scenario(CONFIG / "paper.yaml", ["safety.near_m=1.7"])
+    assert safety_heard(wide, 0) == [1, 2, 5]  # 1-3 at 1.6 m was a graph edge already
+    assert safety_heard(wide, 1) == [0, 2, 3]
+    w3 = uav_wiring(s, 2)
+    assert [w3.world[r] for r in w3.safety] == [0, 1, 3]
+    assert "/uav_4/state" in uav_subscriptions(s, 2, lockstep=True)
+    assert "/uav_4/consensus" not in uav_subscriptions(s, 2, lockstep=True)

@@ -39,7 +39,7 @@ class HealthSettings:
     max_spread_m: float | None = None  # spread of the UAVs' frame estimates
 
 
-SAFETY_HEAR = ("all", "neighbours")
+SAFETY_HEAR = ("all", "near", "neighbours")
 
 
 @dataclass(frozen=True)
@@ -47,8 +47,11 @@ class SafetySettings:
     """The safety filter (uav_consensus.safety; DESIGN.md "Safety filter"): barrier certificates
     on the positions in the heard UAVs' /uav_j/state."""
 
-    enabled: bool = False  # off by default: a realtime pause made it diverge (docs/DESIGN.md)
-    hear: str = "neighbours"  # its graph neighbours (default: cheap in realtime); all: every other UAV
+    enabled: bool = True  # false: the ablation (the paper's stack without it)
+    # near (default): its graph neighbours and the UAVs within near_m of it in the formation;
+    # neighbours: the graph neighbours only; all: every other UAV (a state topic each: costly in realtime)
+    hear: str = "near"
+    near_m: float = 1.2  # hear near: formation offsets this close are heard (4 radii of 0.3 m)
     radius_m: float = 0.3  # Ds before inflation: the 0.2 m floor plus the discrete-time and lag slack
     gamma: float = 100.0  # class-K gain of h' >= -gamma h^3: inactive beyond ~0.5 m (DESIGN.md)
     accel_share: float = 0.8  # share of the vehicle's acceleration limits the filter may use

@@ -9,7 +9,7 @@ Schema (keys marked * are required; the rest have the defaults shown in config/R
                    drag_at_point, limit_margin, trigger_margin, governor},
   scoring: {whole_tol, recovery_tol, separation_floor, disturbance_onset, adjacent_pairs},
   health: {max_error_m, max_spread_m},
-  safety: {enabled, hear (all | neighbours), radius_m, gamma, accel_share, lag_margin_m, ghost_s}
+  safety: {enabled, hear (near | neighbours | all), near_m, radius_m, gamma, accel_share, lag_margin_m, ghost_s}
 
 This module checks the sections and turns them into a Scenario (uav_sim.config.model); the YAML
 reading and value checks are in uav_sim.config.reader, vehicle presets in uav_sim.config.presets
@@ -204,6 +204,7 @@ def _safety(r: Reader) -> SafetySettings:
     c = r.sub("safety")
     d = SafetySettings()
     out = SafetySettings(enabled=c.boolean("enabled", d.enabled), hear=c.string("hear", d.hear, SAFETY_HEAR),
+                         near_m=c.number("near_m", d.near_m, positive=True),
                          radius_m=c.number("radius_m", d.radius_m, positive=True),
                          gamma=c.number("gamma", d.gamma, positive=True),
                          accel_share=c.number("accel_share", d.accel_share, positive=True),
@@ -350,7 +351,8 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
                     "adjacent_pairs": None if sc.adjacent_pairs is None
                     else [[i + 1, j + 1] for i, j in sc.adjacent_pairs]},
         "health": {"max_error_m": s.health.max_error_m, "max_spread_m": s.health.max_spread_m},
-        "safety": {"enabled": s.safety.enabled, "hear": s.safety.hear, "radius_m": s.safety.radius_m,
+        "safety": {"enabled": s.safety.enabled, "hear": s.safety.hear, "near_m": s.safety.near_m,
+                   "radius_m": s.safety.radius_m,
                    "gamma": s.safety.gamma, "accel_share": s.safety.accel_share,
                    "lag_margin_m": s.safety.lag_margin_m, "ghost_s": s.safety.ghost_s},
     }

@@ -47,9 +47,13 @@ def safety_heard(s: Scenario, i: int) -> list[int]:
     """UAVs (0-based, ascending) whose state UAV i's safety filter reads: none when it is off."""
     if not s.safety.enabled:
         return []
-    if s.safety.hear == "neighbours":
-        return [int(j) for j in np.flatnonzero(s.graph.adjacency[i])]
-    return [j for j in range(s.n) if j != i]
+    if s.safety.hear == "all":
+        return [j for j in range(s.n) if j != i]
+    heard = s.graph.adjacency[i] > 0
+    if s.safety.hear == "near":  # and the UAVs whose formation places are within near_m of its own
+        heard |= np.linalg.norm(s.formation - s.formation[i], axis=1) <= s.safety.near_m
+        heard[i] = False
+    return [int(j) for j in np.flatnonzero(heard)]
 
 
 def safety_csr(s: Scenario) -> Csr:

@@ -88,6 +88,11 @@ class UavNode(MissionNode):
         w = self.world
         warm = uav_group(s, self.wiring)
         warm.step(w.xi.copy(), w.dxi.copy(), w.ddxi.copy(), w.zeta.copy(), w.veh.copy())
+        # and the steps of a drop and a return (own-rate law, fade-in), which a fault brings mid-mission
+        others = set(range(1, len(self.wiring.world)))
+        for change in (warm.drop, warm.restore):
+            change(others)
+            warm.step(w.xi.copy(), w.dxi.copy(), w.ddxi.copy(), w.zeta.copy(), w.veh.copy())
         # and the vehicle step with a safety correction, which the first close approach needs
         step_vehicles_corrected(warm.veh, warm.r_d, warm.v_d, warm.a_d, warm.p, s.dt, 1, warm.u, warm.cmd,
                                 np.full((1, 3), 1e-3))
