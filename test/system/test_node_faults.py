@@ -8,6 +8,7 @@ formation closes again. Realtime runs on a machine too slow to hold 100 Hz skip,
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,11 +18,13 @@ from uav_sim.config.scenario import load_scenario
 from uav_sim.core.plan import mission_plan
 
 
-def _skip_if_starved(record: dict | None, faulted: set[str]) -> None:
+def _skip_if_starved(result: Path, faulted: set[str]) -> None:
     """A realtime run whose nodes that were not faulted missed more than 5 % of their 100 Hz
     periods says nothing about the fault it tested (the formation starves with or without it).
-    A paused node's own missed periods (its pause) and a killed node's are not the machine's."""
-    shares = [r["missed_periods"] / max(1, r["steps"]) for r in (record or {}).get("reports", [])
+    A paused node's own missed periods (its pause) and a killed node's are not the machine's.
+    result: the run's result.json (its per-node reports)."""
+    reports = json.loads(result.read_text())["reports"] if result.exists() else []
+    shares = [r["missed_periods"] / max(1, r["steps"]) for r in reports
               if r.get("missed_periods") is not None and r.get("node") not in faulted]
     worst = 100.0 * max(shares, default=0.0)
     if worst > 5.0:
@@ -143,7 +146,7 @@ def test_a_respawned_uav_rejoins_a_realtime_mission(no_strays, tmp_path):
     left 2.5 m to go at 12 s, 0.007 m at 20 s; one 7.6 s late 1.1 m at 20 s)."""
     r = run_cli_process(["run", "--config", PAPER, "--mode", "realtime", "--bag", no_strays,
                          "--fault", "kill:uav_4@4.0", "--respawn", "--set", "duration=30", "--json"])
-    _skip_if_starved(r.record, {"uav_4"})
+    _skip_if_starved(tmp_path / "bag.run" / "result.json", {"uav_4"})
     _flown(r)
     record = r.record
     back = record["respawned"]["uav_4"]
@@ -180,7 +183,7 @@ def test_realtime_neighbours_leave_out_a_silent_uav_and_take_it_back(no_strays, 
     hearers_of = {u: {p.name for p in plan if f"/{u}/consensus" in p.subscribes} for u in ("uav_1", "uav_4")}
     r = run_cli_process(["run", "--config", PAPER, "--mode", "realtime", "--bag", no_strays,
                          "--fault", "pause:uav_1@3.0+1.5", "--fault", "kill:uav_4@6.0", "--json"])
-    _skip_if_starved(r.record, {"uav_1", "uav_4"})
+    _skip_if_starved(tmp_path / "bag.run" / "result.json", {"uav_1", "uav_4"})
     _flown(r)
     record = r.record
     assert record["killed"] == ["uav_4"] and record["scored_uavs"] == 5 and record["recorded_pct"] == 100.0
