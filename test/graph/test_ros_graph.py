@@ -96,9 +96,9 @@ def test_bad_graph_options_exit_2(capsys, tmp_path):
     for bad in ("0", "two", "-1"):
         assert main([*base, "--bag", str(tmp_path / "c"), "--nodes-per-process", bad]) == 2
         assert "whole number >= 1 or all" in capsys.readouterr().err
-    assert main([*base, "--bag", str(tmp_path / "c"), "--nodes-per-process", "2",
+    assert main([*base, "--bag", str(tmp_path / "c"), "--nodes-per-process", "all",
                  "--fault", "kill:uav_2@1.0"]) == 2
-    assert "--nodes-per-process 1 or all" in capsys.readouterr().err
+    assert "--nodes-per-process 1" in capsys.readouterr().err
     for bad in ("0", "100"):
         assert main([*base, "--bag", str(tmp_path / "c"), "--rt-priority", bad]) == 2
         assert "must be 1..99" in capsys.readouterr().err

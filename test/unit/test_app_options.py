@@ -125,27 +125,8 @@ def test_check_refuses_bad_options_and_resolves_the_layout():
         check(MissionOptions(LINE3, mode="lockstep", bag="b", nodes_per_process="abc"))
     assert check(MissionOptions(LINE3, mode="lockstep", bag="b")).options.nodes_per_process is Layout.ALL
     plan = check(MissionOptions(LINE3, mode="lockstep", bag="b", faults=["kill:uav_3@0.5"]))
-    assert plan.options.nodes_per_process is Layout.ALL and [(f.kind, f.node, f.step) for f in plan.faults] == [
+    assert plan.options.nodes_per_process == 1 and [(f.kind, f.node, f.step) for f in plan.faults] == [
         ("kill", "uav_3", 50)]
-    with pytest.raises(ConfigError, match="--nodes-per-process 1 or all"):
-        check(MissionOptions(LINE3, mode="lockstep", bag="b", faults=["kill:uav_3@0.5"], nodes_per_process=2))
-    assert check(MissionOptions(LINE3, mode="lockstep", bag="b", faults=["kill:uav_3@0.5"],
-                                nodes_per_process=1)).options.nodes_per_process == 1
-
-
-def test_a_faulted_node_gets_a_process_of_its_own_and_the_rest_share_one():
-    """Faults stop or kill whole processes: in the all-in-one layout each faulted node is alone,
-    every other node of the mission in one process."""
-    from uav_sim.config.scenario import load_scenario
-    from uav_sim.ros.launch.layout import node_groups
-
-    s = load_scenario(LINE3)
-    assert node_groups(s, "lockstep", "all") == [
-        ["uav_1", "uav_2", "uav_3", "virtual_leader", "clock", "recorder", "formation_view"]]
-    assert node_groups(s, "realtime", "all", alone={"uav_2", "virtual_leader"}) == [
-        ["uav_2"], ["virtual_leader"], ["uav_1", "uav_3", "recorder", "formation_view"]]
-    assert node_groups(s, "realtime", 1, alone={"uav_2"}) == [
-        ["uav_1"], ["uav_2"], ["uav_3"], ["virtual_leader"], ["recorder", "formation_view"]]
     assert check(MissionOptions(LINE3)).scenario.name == "line3"
 
 

@@ -84,7 +84,7 @@ def check_graph(options: MissionOptions) -> MissionPlan:
     faults = check_faults(o, scenario)
     check_loss(o, part)
     check_rt_priority(o)
-    groups = node_groups(scenario, o.mode, o.nodes_per_process, part, {f.node for f in faults})
+    groups = node_groups(scenario, o.mode, o.nodes_per_process, part)
     check_capacity(len(groups))
     uavs = sum(name.startswith("uav_") for g in groups for name in g)
     check_cpu(uavs, o.nodes_per_process, len(groups), mode=o.mode, dt=scenario.dt, duration=scenario.duration,
@@ -93,11 +93,10 @@ def check_graph(options: MissionOptions) -> MissionPlan:
 
 
 def needs_process_per_node(o: MissionOptions) -> bool:
-    """Loss acts on the links between processes and a multi-host run places nodes by host:
-    those need one process per node. Anything else runs fastest with every node in one
-    process (docs: at every N measured); a fault, which stops or kills a whole process, then
-    gets its node a process of its own (layout.node_groups)."""
-    return bool(o.loss_pct is not None or o.only or o.roles)
+    """Faults act on whole processes, loss on the links between them, and a multi-host
+    run places nodes by host: those need one process per node. Anything else runs fastest
+    with every node in one process (docs: at every N measured)."""
+    return bool(o.faults or o.loss_pct is not None or o.only or o.roles)
 
 
 def check_part(o: MissionOptions, scenario: Scenario) -> set[str] | None:
@@ -128,9 +127,8 @@ def check_faults(o: MissionOptions, scenario: Scenario) -> list[Fault]:
         raise ConfigError("--delay", "", f"must be 0..10000 ms, got {o.delay_ms}")
     names = [p.name for p in mission_plan(scenario, o.mode) if p.role in (Role.UAV, Role.LEADER)]
     faults = [parse_fault(spec, names, scenario.dt, scenario.steps) for spec in o.faults]
-    if faults and o.nodes_per_process not in (1, Layout.ALL):
-        raise ConfigError("--fault", "", "faults act on whole processes: use --nodes-per-process 1 or all "
-                          "(all gives a faulted node a process of its own)")
+    if faults and o.nodes_per_process != 1:
+        raise ConfigError("--fault", "", "faults act on whole processes: use --nodes-per-process 1")
     if len({(f.kind, f.node) for f in faults}) < len(faults):
         raise ConfigError("--fault", "", "one fault of each kind per node")
     if o.respawn:

@@ -193,9 +193,9 @@ def graph_options(p: argparse.ArgumentParser) -> None:
     """How a lockstep or realtime mission runs (MissionOptions' graph fields)."""
     p.add_argument("--nodes-per-process", default="auto", metavar="K|all|auto",
                    help="pack K UAV nodes into one process and executor; all: every node of the mission in "
-                        "one process (its nodes hand their messages over directly: the fastest layout), but "
-                        "a node with a --fault in a process of its own; auto (default): all, or 1 with "
-                        "--loss, --only or --role, which need a process per node")
+                        "one process (its nodes hand their messages over directly: the fastest layout); "
+                        "auto (default): all, or 1 with --fault, --loss, --only or --role, which need a process "
+                        "per node")
     p.add_argument("--domain", type=int, help="ROS_DOMAIN_ID (default: a free one)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing bag of a previous run")
     p.add_argument("--force", action="store_true",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-from collections.abc import Collection, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 from uav_msgs_py.topics import CLOCK_NODE, LEADER_NODE, RECORDER_NODE, VIEW_NODE, uav_name
@@ -84,12 +84,11 @@ def check_cpu(n: int, nodes_per_process: int | str, processes: int, *, mode: str
 
 
 def node_groups(s: Scenario, mode: str, nodes_per_process: int | str,
-                part: set[str] | None = None, alone: Collection[str] = ()) -> list[list[str]]:
+                part: set[str] | None = None) -> list[list[str]]:
     """UAV nodes packed K per process; the leader and the clock each in their own; the
     recorder with the formation view (the two observers). "all": every node in one process
-    (its nodes hand their messages over directly: the fastest layout), but each node of
-    `alone` (the faulted ones: a fault stops or kills a whole process) in a process of its
-    own, first. part: only these nodes."""
+    (Fast DDS then delivers in-process, without a transport or a thread hand-over: the
+    fastest lockstep layout). part: only these nodes."""
     uavs = [u for u in (uav_name(i) for i in range(s.n)) if part is None or u in part]
     per = (len(uavs) or 1) if nodes_per_process == ALL_IN_ONE else int(nodes_per_process)
     groups = [uavs[i:i + per] for i in range(0, len(uavs), per)]
@@ -98,8 +97,7 @@ def node_groups(s: Scenario, mode: str, nodes_per_process: int | str,
         groups.append([CLOCK_NODE])
     groups.append([RECORDER_NODE, VIEW_NODE])
     if nodes_per_process == ALL_IN_ONE:
-        every = [n for g in groups for n in g]
-        groups = [[n] for n in every if n in alone] + [[n for n in every if n not in alone]]
+        groups = [[n for g in groups for n in g]]
     return [g for g in ([n for n in grp if part is None or n in part] for grp in groups) if g]
 
 

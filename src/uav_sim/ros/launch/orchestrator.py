@@ -128,11 +128,10 @@ class Mission:
             self.coordinator = PartCoordinator(self.domain, env, self.part,
                                                {p.name for p in mission_plan(self.s, self.mode)})
         self._env, self._params = env, params
-        groups = node_groups(self.s, self.mode, self.nodes_per_process, self.part, {f.node for f in self.faults})
-        check_capacity(len(groups))
-        if (len(groups) > 1 and self.nodes_per_process != ALL_IN_ONE) or self.part is not None:
-            # every topic then has a reader in another process (the recorder's, at least), which makes a
-            # publish go to DDS anyway: nothing to hand over (all with faulted nodes apart: most topics)
+        groups = node_groups(self.s, self.mode, self.nodes_per_process, self.part)
+        if len(groups) > 1 or self.part is not None:
+            # every topic then has a reader in another process (the recorder's, at least), which
+            # makes a publish go to DDS anyway: nothing to hand over, only a check to pay for
             self.intra_process = False
         if o.loss_pct is not None:
             self._build_lossy_net(groups)
@@ -163,7 +162,7 @@ class Mission:
             if f.node in nodes:
                 if len(nodes) > 1:
                     raise ConfigError("--fault", "", f"{f.node} shares its process with {len(nodes) - 1} other "
-                                      "nodes; inject faults with --nodes-per-process 1 or all")
+                                      "nodes; inject faults with --nodes-per-process 1")
                 return {"kill_at": f.step} if f.kind == "kill" else {"pause_at": f.step, "pause_s": f.pause_s}
         return {}
 
@@ -297,6 +296,7 @@ class Mission:
     def run(self) -> dict[str, Any]:
         """Start every worker, step the mission to its end, wait for the bag; the reports."""
         t0 = time.monotonic()
+        check_capacity(len(node_groups(self.s, self.mode, self.nodes_per_process, self.part)))
         self.spawn(self.prepare())
         self._wait(lambda: all(w.ready for w in self.workers), ready_timeout(len(self.workers)),
                    "every endpoint to match")
