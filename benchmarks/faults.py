@@ -18,10 +18,8 @@ namespaces + nftables): without it those rows say so.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import re
-import subprocess
 import sys
 import tempfile
 import time
@@ -29,7 +27,7 @@ from datetime import date
 from pathlib import Path
 from typing import Any
 
-from report_io import publish
+from report_io import publish, run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "config" / "paper.yaml"
@@ -59,21 +57,10 @@ def run_case(mode: str, extra: list[str], sets: list[str], workdir: Path) -> dic
     `error` (the last line on stderr) when it gave no record."""
     bag = workdir / f"bag_{time.monotonic_ns()}"
     overrides = [a for kv in sets for a in ("--set", kv)]
-    t0 = time.perf_counter()
-    try:
-        r = subprocess.run([sys.executable, "-m", "uav_sim.cli", "run", "--config", str(PAPER), "--mode", mode,
-                            "--bag", str(bag), "--json", *overrides, *extra], capture_output=True, text=True,
-                           timeout=600)
-    except subprocess.TimeoutExpired:
-        return {"exit": None, "wall_s": time.perf_counter() - t0, "error": "timed out after 600 s"}
-    out: dict[str, Any] = {"exit": r.returncode, "wall_s": time.perf_counter() - t0}
-    lines = r.stdout.strip().splitlines()
-    try:
-        rec = json.loads(lines[-1]) if lines else None
-    except json.JSONDecodeError:
-        rec = None
-    if not isinstance(rec, dict) or r.returncode not in (0, 1):  # 1 with a record: an unhealthy run, still scored
-        out["error"] = (r.stderr.strip().splitlines() or ["no record"])[-1]
+    out, rec, last_err = run_cli([sys.executable, "-m", "uav_sim.cli", "run", "--config", str(PAPER), "--mode", mode,
+                                  "--bag", str(bag), "--json", *overrides, *extra], timeout_s=600)
+    if rec is None or out["exit"] not in (0, 1):  # 1 with a record: an unhealthy run, still scored
+        out["error"] = last_err
         return out
     respawned = rec.get("respawned") or {}
     if respawned:  # the respawned UAV's own error at the end (it is not in the formation metrics)

@@ -30,7 +30,7 @@ from datetime import date
 from pathlib import Path
 from typing import Any
 
-from report_io import publish
+from report_io import publish, run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPARED = ("healthy", "health", "scored_uavs", "dropped", "killed", "respawned")  # besides the metrics
@@ -50,19 +50,9 @@ def run_once(config: Path, fault: str, sets: list[str], workdir: Path) -> dict[s
     bag = workdir / f"bag_{time.monotonic_ns()}"
     cmd = [sys.executable, "-m", "uav_sim.cli", "run", "--config", str(config), "--mode", "lockstep",
            "--fault", fault, "--respawn", "--bag", str(bag), "--json", *(a for kv in sets for a in ("--set", kv))]
-    t0 = time.perf_counter()
-    try:
-        r = subprocess.run(cmd, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        return {"exit": None, "wall_s": time.perf_counter() - t0, "error": f"timed out after {RUN_TIMEOUT_S} s"}
-    out: dict[str, Any] = {"exit": r.returncode, "wall_s": time.perf_counter() - t0}
-    lines = r.stdout.strip().splitlines()
-    try:
-        rec = json.loads(lines[-1]) if lines else None
-    except json.JSONDecodeError:
-        rec = None
-    if r.returncode != 0 or not isinstance(rec, dict):
-        out["error"] = (r.stderr.strip().splitlines() or ["no record"])[-1][:200]
+    out, rec, last_err = run_cli(cmd, timeout_s=RUN_TIMEOUT_S)
+    if out["exit"] != 0 or rec is None:
+        out["error"] = last_err[:200]
         return out
     from uav_sim.app.record import metric_keys
 
