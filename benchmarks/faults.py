@@ -46,8 +46,8 @@ CASES = [
       for mode in ("lockstep", "realtime")],
 ]
 COLUMNS = ("J_total", "recovery_time_s", "final_task_error_m", "min_separation_m", "accel_violation_s",
-           "scored_uavs", "recorded_pct", "radio_dropped_pct", "respawned_final_error_m")
-KEPT = (*COLUMNS, "healthy", "health", "dropped", "killed", "rejoin_steps")  # what a run's record keeps
+           "scored_uavs", "recorded_pct", "radio_dropped_pct", "rejoined_final_error_m")
+KEPT = (*COLUMNS, "healthy", "health", "dropped", "killed", "rejoin_steps", "gaps")  # what a run's record keeps
 BEGIN, END = "<!-- fault table: begin (benchmarks/faults.py writes it) -->", "<!-- fault table: end -->"
 REASON_CHARS = 90  # the worst-case table's reason column is cut here (faults.json has it whole)
 
@@ -62,10 +62,12 @@ def run_case(mode: str, extra: list[str], sets: list[str], workdir: Path) -> dic
     if rec is None or out["exit"] not in (0, 1):  # 1 with a record: an unhealthy run, still scored
         out["error"] = last_err
         return out
-    respawned = rec.get("respawned") or {}
-    if respawned:  # the respawned UAV's own error at the end (it is not in the formation metrics)
-        rec["respawned_final_error_m"] = max(v["final_task_error_m"] for v in respawned.values())
-        rec["rejoin_steps"] = [v["rejoin_step"] for v in respawned.values()]
+    # a respawned UAV's, or one that rejoined after a pause: its own error at the end (it has a gap,
+    # so it is not in the formation metrics)
+    rejoined = {**(rec.get("respawned") or {}), **(rec.get("rejoined_after_pause") or {})}
+    if rejoined:
+        rec["rejoined_final_error_m"] = max(v["final_task_error_m"] for v in rejoined.values())
+        rec["rejoin_steps"] = [v["rejoin_step"] for v in rejoined.values()]
     out.update({k: rec[k] for k in KEPT if k in rec})
     return out
 

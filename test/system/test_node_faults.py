@@ -75,6 +75,18 @@ def test_a_killed_uav_neither_hangs_the_mission_nor_crashes_its_neighbours(no_st
     for key in ("J_total", "final_error_m", "min_separation_m"):
         assert np.isfinite(record[key]), key
     assert record["final_task_error_m"] > 1.0  # uav_5 lost its only neighbour: the formation stays broken
+    assert record["gaps"] == {"uav_4": [[600, s.steps]]}
+    _scores_offline_as_the_run(bag, record)
+
+
+def _scores_offline_as_the_run(bag: Path, record: dict) -> None:
+    """`uav-formation score` on a fault's bag: the run's own metrics and gaps, from the bag alone."""
+    from uav_sim.app.record import metric_keys
+
+    offline = run_cli_process(["score", bag, "--json"])
+    assert offline.code in (0, 1) and offline.record is not None, offline.err[-600:]
+    assert {k: offline.record[k] for k in metric_keys()} == {k: record[k] for k in metric_keys()}
+    assert offline.record["gaps"] == record["gaps"] and offline.record["scored_uavs"] == record["scored_uavs"]
 
 
 def _steps_of(bag) -> dict[str, list[int]]:
@@ -135,6 +147,8 @@ def test_a_respawned_uav_rejoins_from_its_neighbours_and_the_formation_recovers(
     again = run_cli_process(["run", "--config", PAPER, "--mode", "lockstep", "--bag", tmp_path / "bag5",
                              "--fault", "kill:uav_4@6.0", "--respawn", "--node-timeout", "5", "--json"]).ok().record
     assert again["J_total"] == record["J_total"] and again["respawned"] == record["respawned"]
+    assert record["gaps"] == {"uav_4": [[600, 699]]}
+    _scores_offline_as_the_run(bag, record)
 
 
 @pytest.mark.slow
@@ -175,7 +189,8 @@ def test_bad_respawn_options_exit_2(extra, message, capsys, tmp_path):
 @pytest.mark.slow
 def test_realtime_neighbours_leave_out_a_silent_uav_and_take_it_back(no_strays, tmp_path):
     """Realtime has no clock to time out: a neighbour silent for STALE_STEPS is left out of
-    the sums and taken back when it publishes again (a pause); a killed one stays out."""
+    the sums and taken back when it publishes again (a pause, after which it rejoins at the due
+    step rather than replaying its missed steps); a killed one stays out."""
     from uav_sim.ros.nodes.mission_node import STALE_STEPS
 
     s = load_scenario(PAPER)
@@ -186,7 +201,15 @@ def test_realtime_neighbours_leave_out_a_silent_uav_and_take_it_back(no_strays, 
     _skip_if_starved(tmp_path / "bag.run" / "result.json", {"uav_1", "uav_4"})
     _flown(r)
     record = r.record
-    assert record["killed"] == ["uav_4"] and record["scored_uavs"] == 5 and record["recorded_pct"] == 100.0
+    assert record["killed"] == ["uav_4"] and record["recorded_pct"] == 100.0
+    # uav_1 resumed 150 steps behind: it rejoined at the due step instead of replaying them, and is
+    # scored apart, as uav_4 is (min_separation_m still counts both while they flew)
+    back = record["rejoined_after_pause"]["uav_1"]
+    assert back["rejoins"] == 1 and 450 <= back["rejoin_step"] <= 520, back
+    (first, last), = record["gaps"]["uav_1"]
+    assert 300 <= first <= 310 and last == back["rejoin_step"] - 1, record["gaps"]
+    assert record["gaps"]["uav_4"] == [[600, s.steps]] and record["scored_uavs"] == 4
+    _scores_offline_as_the_run(no_strays, record)
     reports = {r["node"]: r for r in json.loads((tmp_path / "bag.run" / "result.json").read_text())["reports"]}
     for name in hearers_of["uav_1"] - {"uav_4"}:
         events = [(kind, step) for step, node, kind in reports[name]["source_events"] if node == "uav_1"]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -69,14 +70,15 @@ def odometry_like(raw: bytes, x: float) -> bytes:
 
 
 def mixed_copy(clean: Path, dst: Path, extra: list[tuple[str, int, bytes]],
-               drop: tuple[str, int] | None = None) -> Path:
+               drop: tuple[str, int] | Callable[[str, int], bool] | None = None) -> Path:
     """The clean bag rewritten with the project's writer, `extra` (topic, log time ns, bytes) mixed in
-    and the message of (topic, log time) `drop` left out."""
+    and the message of (topic, log time) `drop` left out (or those for which drop(topic, t) is true)."""
     from uav_sim.records.splitbag import SplitBagWriter, Topic
 
+    dropped = drop if callable(drop) else lambda topic, t: (topic, t) == drop
     with AnyReader([clean], default_typestore=STORE) as reader:
         conns = reader.connections
-        messages = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages() if (c.topic, t) != drop]
+        messages = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages() if not dropped(c.topic, t)]
         topics = {c.topic: Topic(c.topic, c.msgtype, c.msgdef.data, c.digest, []) for c in conns}
     w = SplitBagWriter(dst, split_s=100.0)
     for t in topics.values():
@@ -204,3 +206,89 @@ def test_a_step_only_a_foreign_sender_filled_leaves_the_bag_incomplete(clean_bag
     bag = mixed_copy(clean_bag, tmp_path / "bag", [(CONS, k, joint("uav_3", k, [0.1] * 6))], drop=(CONS, k))
     with pytest.raises(BagError, match=f"{CONS} has {s.steps} of {s.steps + 1} steps"):
         read_bag(bag)
+
+
+# --- a fault's gap: a UAV that did not publish some steps (records.gaps) --------------------
+GAP = (60, 119)  # uav_2, the middle UAV of the line: steps a rejoin after a pause skipped
+
+
+@pytest.fixture(scope="module")
+def gapped_bag(clean_bag, tmp_path_factory) -> Path:
+    """The clean bag without uav_2's messages of steps GAP (every topic of uav_2), unmarked."""
+    from uav_sim.config.scenario import load_scenario
+
+    dt_ns = int(round(load_scenario(clean_bag / "scenario.yaml").dt * 1e9))
+    first, last = GAP[0] * dt_ns, GAP[1] * dt_ns
+    return mixed_copy(clean_bag, tmp_path_factory.mktemp("gapped") / "line3", [],
+                      drop=lambda topic, t: topic.startswith("/uav_2/") and first <= t <= last)
+
+
+@pytest.fixture(scope="module")
+def marked_bag(gapped_bag, tmp_path_factory) -> Path:
+    from uav_sim.records.gaps import write_gaps
+
+    bag = tmp_path_factory.mktemp("marked") / "line3"
+    shutil.copytree(gapped_bag, bag)
+    write_gaps(bag, {"uav_2": [GAP]})
+    return bag
+
+
+def test_a_gap_the_recorder_did_not_mark_leaves_the_bag_incomplete(gapped_bag):
+    from uav_sim.records.bagio import BagError, read_bag
+
+    with pytest.raises(BagError, match="incomplete bag: /uav_2/"):
+        read_bag(gapped_bag)
+
+
+def test_a_marked_gap_is_scored_over_the_uavs_that_flew_every_step(clean_bag, marked_bag):
+    from uav_sim.analysis.bag_score import score_record, survivors
+    from uav_sim.analysis.metrics import min_separation, score_scenario
+    from uav_sim.records.bagio import read_bag
+
+    r, clean = read_bag(marked_bag), read_bag(clean_bag)
+    assert r.lost == {1} and r.gaps == {"uav_2": [GAP]}
+    assert np.isnan(r.state[GAP[0]:GAP[1] + 1, 1]).all() and not np.isnan(r.state[:, [0, 2]]).any()
+    got = score_record(r)
+    s, keep = survivors(clean.scenario, {1})
+    want = score_scenario(s, clean.t, clean.pos[:, keep], clean.r_d[:, keep], clean.xi_r, clean.xi_c, clean.dxi_c,
+                          clean.ddxi_c, clean.qp_status)
+    assert {k: got[k] for k in METRIC_KEYS if k not in ("min_separation_m", "separation_ok")} == \
+           {k: want[k] for k in METRIC_KEYS if k not in ("min_separation_m", "separation_ok")}
+    # the separation counts uav_2 while it flew: the line's nearest pairs are uav_1-2 and uav_2-3
+    everyone = clean.pos.copy()
+    everyone[GAP[0]:GAP[1] + 1, 1] = np.nan
+    assert got["min_separation_m"] == min_separation(everyone, absent_ok=True) < want["min_separation_m"]
+    assert got["scored_uavs"] == 2 and got["gaps"] == {"uav_2": [list(GAP)]}
+    assert math.isfinite(got["final_task_error_per_uav_m"][1])  # it flew to the end
+
+
+def test_score_report_and_load_bag_read_a_marked_bag_offline(marked_bag, tmp_path, capsys):
+    from conftest import run_cli
+    from uav_sim.analysis.bag_score import score_bag
+    from uav_sim.analysis.frames import load_bag
+
+    want = score_bag(marked_bag)
+    r = run_cli(["score", marked_bag, "--json"], capsys)
+    assert r.code == 0, r.err
+    assert {k: r.record[k] for k in METRIC_KEYS} == {k: want[k] for k in METRIC_KEYS}
+    assert r.record["gaps"] == {"uav_2": [list(GAP)]} and r.record["scored_uavs"] == 2
+    frames = load_bag(marked_bag)
+    assert {k: frames.metrics[k] for k in METRIC_KEYS} == {k: want[k] for k in METRIC_KEYS}
+    assert frames.gaps == {"uav_2": [GAP]}
+    assert frames.uavs.loc[(frames.uavs.uav == 2) & frames.uavs.x.isna()].shape[0] == GAP[1] - GAP[0] + 1
+    rep = run_cli(["report", marked_bag, "--out", tmp_path / "report"], capsys)
+    assert rep.code == 0, rep.err
+
+
+@pytest.mark.parametrize("text, message", [
+    ("uav_9: [[60, 119]]", "not a UAV of the bag's scenario"),
+    ("uav_2: [[119, 60]]", "first <= last"),
+])
+def test_a_bad_gaps_file_is_one_line_and_exit_2(marked_bag, tmp_path, capsys, text, message):
+    from conftest import run_cli
+
+    bag = tmp_path / "line3"
+    shutil.copytree(marked_bag, bag)
+    (bag / "gaps.yaml").write_text(text)
+    r = run_cli(["score", bag], capsys)
+    assert r.code == 2 and message in r.err and len(r.err.strip().splitlines()) == 1, r.err

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from uav_sim.core.step_rules import PAUSE_REJOIN_STEPS, StepRules, tick_all
+from uav_sim.core.step_rules import PAUSE_REJOIN_STEPS, STALE_STEPS, StepRules, tick_all
 
 DT, DT_NS = 0.01, 10_000_000
 R = 6  # the respawned uav_4's rejoin step
@@ -270,13 +270,26 @@ def test_a_node_whose_inputs_lag_with_it_catches_up_step_by_step_after_one_tick(
     assert [e[1] for e in host.calls("compute")] == list(range(1, 62))
 
 
+def test_a_node_behind_with_its_inputs_at_the_end_of_the_mission_still_finishes():
+    """The wall clock stops at the last step, so every tick's due step is the same there: the one
+    tick's wait for held messages must end with that tick, or the node never finishes."""
+    rules, host = realtime()
+    on_time(rules, 5)  # then its inputs fall silent with it: none to rejoin from
+    tick_all([rules], rules.steps)
+    assert not rules.done  # the one tick's wait
+    time.sleep(2 * DT)
+    tick_all([rules], rules.steps)
+    assert rules.done and rules.k == rules.steps and host.calls("rejoin") == []
+
+
 def test_a_short_lag_and_a_node_that_cannot_rejoin_replay_as_before():
     rules, host = realtime()
     on_time(rules, 5)
-    for s in range(5, 15):
+    for s in range(5, 5 + PAUSE_REJOIN_STEPS):
         hear(rules, s)
-    tick_all([rules], 5 + PAUSE_REJOIN_STEPS)  # PAUSE_REJOIN_STEPS behind: jitter, not a pause
-    assert host.calls("rejoin") == [] and rules.k == 15
+    tick_all([rules], 5 + PAUSE_REJOIN_STEPS)  # PAUSE_REJOIN_STEPS behind: a lag its neighbours still wait out
+    assert host.calls("rejoin") == [] and rules.k == 5 + PAUSE_REJOIN_STEPS
+    assert PAUSE_REJOIN_STEPS >= STALE_STEPS, "a node rejoined before its neighbours had left it out"
     leader, lhost = realtime(pause_rejoin=False)
     on_time(leader, 5)
     for s in range(5, 105):

@@ -9,24 +9,33 @@ import numpy as np
 
 from uav_sim.analysis.metrics import score_scenario
 from uav_sim.config.scenario import Scenario
-from uav_sim.records.bagio import bag_health, read_bag
+from uav_sim.records.bagio import BagRecord, bag_health, read_bag
 
 
-def score_bag(bag: str | Path, lost: set[int] = frozenset()) -> dict:
-    """The metrics of uav_sim.analysis.metrics for a recorded mission (over the UAVs not `lost`), and
-    its health (bag_health) under "health", and the messages read_bag rejected (topic -> reason -> count)
-    under "bag_rejected"."""
-    r = read_bag(bag, lost)
+def score_bag(bag: str | Path, lost: set[int] | None = None) -> dict:
+    """score_record of a bag read with read_bag (lost None: the UAVs its recorder marked in gaps.yaml)."""
+    return score_record(read_bag(bag, lost))
+
+
+def score_record(r: BagRecord) -> dict:
+    """The metrics of uav_sim.analysis.metrics for a recorded mission, over the UAVs that flew every
+    step (min_separation_m over every UAV while it flew), and its health (bag_health) under "health",
+    the messages read_bag rejected (topic -> reason -> count) under "bag_rejected", and the UAVs
+    scored apart with the steps each did not publish under "gaps" (node -> [[first, last], ...])."""
+    lost = set(r.lost)
     if not lost:
         out = score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
     else:
         s, keep = survivors(r.scenario, lost)
-        out = score_scenario(s, r.t, r.pos[:, keep], r.r_d[:, keep], r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
+        out = score_scenario(s, r.t, r.pos[:, keep], r.r_d[:, keep], r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status,
+                             everyone=r.pos)
     # every UAV's own error at the end (NaN for one that did not fly to the end): how a
     # respawned UAV came back, which the formation metrics above leave out
     out["final_task_error_per_uav_m"] = np.linalg.norm(r.pos[-1] - r.r_d[-1], axis=1).tolist()
     out["health"] = bag_health(r, lost)
     out["bag_rejected"] = r.rejected
+    out["scored_uavs"] = r.scenario.n - len(lost)
+    out["gaps"] = {node: [list(g) for g in ranges] for node, ranges in sorted(r.gaps.items())}
     return out
 
 

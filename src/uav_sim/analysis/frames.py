@@ -20,10 +20,10 @@ import numpy as np
 import pandas as pd
 
 from uav_msgs_py.topics import XI_NAMES, ZETA_NAMES
-from uav_sim.analysis.metrics import required_accelerations, score_scenario
+from uav_sim.analysis.metrics import required_accelerations
 from uav_sim.config.scenario import Scenario
 from uav_sim.core.health import Health
-from uav_sim.records.bagio import BagRecord, bag_health, read_bag
+from uav_sim.records.bagio import BagRecord, read_bag
 
 STATE_COLUMNS = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi")
 AXES = ("x", "y", "z")
@@ -39,6 +39,7 @@ class BagFrames:
     metrics: dict
     health: Health
     rejected: dict[str, dict[str, int]] = field(default_factory=dict)  # BagRecord.rejected
+    gaps: dict[str, list[tuple[int, int]]] = field(default_factory=dict)  # BagRecord.gaps: node -> steps absent
 
     @property
     def name(self) -> str:
@@ -90,10 +91,12 @@ def accel_frame(r: BagRecord) -> pd.DataFrame:
 
 def load_bag(bag: str | Path) -> BagFrames:
     """Every table of one bag (BagError with a one-line reason when it is unusable)."""
+    from uav_sim.analysis.bag_score import score_record
+
     r = read_bag(bag)
-    metrics = score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
-    return BagFrames(Path(bag), r.scenario, uav_frame(r), leader_frame(r), accel_frame(r), metrics, bag_health(r),
-                     r.rejected)
+    metrics = score_record(r)  # a fault's bag: over the UAVs that flew every step, as the run scored it
+    return BagFrames(Path(bag), r.scenario, uav_frame(r), leader_frame(r), accel_frame(r), metrics,
+                     metrics.pop("health"), r.rejected, r.gaps)
 
 
 def variant_of(bag: Path) -> str:

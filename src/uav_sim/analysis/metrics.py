@@ -108,8 +108,12 @@ def score(t: np.ndarray, pos: np.ndarray, r_d: np.ndarray, xi_r: np.ndarray,
           formation: np.ndarray, vehicle_packed: np.ndarray, *, whole_tol: float = 0.1,
           recovery_tol: float | None = None, separation_floor: float = 0.2,
           disturbance_onset: float | None = None,
-          pairs: list[tuple[int, int]] | None = None) -> dict[str, float]:
-    """All metrics of one run (see METRIC_KEYS and DESIGN.md section 6)."""
+          pairs: list[tuple[int, int]] | None = None, everyone: np.ndarray | None = None) -> dict[str, float]:
+    """All metrics of one run (see METRIC_KEYS and DESIGN.md section 6).
+
+    everyone: a fault's run, scored over the UAVs that flew every step (pos): the positions of
+    every UAV (NaN while one was absent), so that min_separation_m counts the others while they flew.
+    """
     dt = float(t[1] - t[0])
     pairs = list(pairs) if pairs else adjacent_pairs(formation)
     nominal = np.array([np.linalg.norm(formation[i] - formation[j]) for i, j in pairs])
@@ -130,8 +134,9 @@ def score(t: np.ndarray, pos: np.ndarray, r_d: np.ndarray, xi_r: np.ndarray,
     ii, jj = np.array(pairs).T
     spans = np.linalg.norm(pos[:, ii] - pos[:, jj], axis=2)
     interval_err = float(np.abs(spans - nominal).max())
-    iu, ju = np.triu_indices(pos.shape[1], 1)
-    min_sep = float(np.linalg.norm(pos[:, iu] - pos[:, ju], axis=2).min()) if iu.size else math.inf
+    min_sep = min_separation(pos)
+    if everyone is not None:
+        min_sep = min(min_sep, min_separation(everyone, absent_ok=True))  # NaN (a blown-up run) stays NaN
 
     l1 = np.abs(err_vec).sum(axis=2).sum(axis=1)
     j_total = float(np.sum(0.5 * (l1[1:] + l1[:-1])) * dt)
@@ -160,8 +165,22 @@ def score(t: np.ndarray, pos: np.ndarray, r_d: np.ndarray, xi_r: np.ndarray,
     }
 
 
+def min_separation(pos: np.ndarray, absent_ok: bool = False) -> float:
+    """The smallest distance between two UAVs over a run, pos (K+1, n, 3). absent_ok: a NaN
+    position is a UAV absent at that step (a fault's gap), left out of that step's pairs;
+    otherwise it makes the result NaN. inf for fewer than two UAVs (or none ever together)."""
+    iu, ju = np.triu_indices(pos.shape[1], 1)
+    if not iu.size:
+        return math.inf
+    d = np.linalg.norm(pos[:, iu] - pos[:, ju], axis=2)
+    if absent_ok:
+        d = d[~np.isnan(d)]
+    return float(d.min()) if d.size else math.inf
+
+
 def score_scenario(s: Scenario, t: np.ndarray, pos: np.ndarray, r_d: np.ndarray, xi_r: np.ndarray, xi_c: np.ndarray,
-                   dxi_c: np.ndarray, ddxi_c: np.ndarray, qp_status: np.ndarray) -> dict[str, float]:
+                   dxi_c: np.ndarray, ddxi_c: np.ndarray, qp_status: np.ndarray,
+                   everyone: np.ndarray | None = None) -> dict[str, float]:
     """score() with the scenario's formation, vehicle and scoring settings."""
     sc = s.scoring
     onset = sc.disturbance_onset
@@ -169,7 +188,8 @@ def score_scenario(s: Scenario, t: np.ndarray, pos: np.ndarray, r_d: np.ndarray,
         onset = s.reference.first_rotation_onset() or 0.0
     return score(t, pos, r_d, xi_r, xi_c, dxi_c, ddxi_c, qp_status, s.formation, s.vehicle.packed(),
                  whole_tol=sc.whole_tol, recovery_tol=sc.recovery_tol, separation_floor=sc.separation_floor,
-                 disturbance_onset=onset, pairs=list(sc.adjacent_pairs) if sc.adjacent_pairs else None)
+                 disturbance_onset=onset, pairs=list(sc.adjacent_pairs) if sc.adjacent_pairs else None,
+                 everyone=everyone)
 
 
 def score_trajectory(traj: Trajectory) -> dict[str, float]:

@@ -189,7 +189,8 @@ def fig_cost(frames: list[BagFrames], out: Path) -> Path:
     for f in frames:
         u = f.uavs
         l1 = (u[["x", "y", "z"]].to_numpy() - u[["x_d", "y_d", "z_d"]].to_numpy())
-        per_t = np.abs(l1).sum(axis=1).reshape(-1, f.scenario.n).sum(axis=1)
+        scored = [i for i in range(f.scenario.n) if f"uav_{i + 1}" not in f.gaps]  # as J_total (a fault's gaps)
+        per_t = np.abs(l1).sum(axis=1).reshape(-1, f.scenario.n)[:, scored].sum(axis=1)
         t = f.leader["t"].to_numpy()
         cum = np.concatenate([[0.0], np.cumsum(0.5 * (per_t[1:] + per_t[:-1]) * np.diff(t))])
         ax.plot(t, cum, label=f"{_label(f)} (J_total {f.metrics['J_total']:.3g})")

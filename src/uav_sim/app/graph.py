@@ -99,15 +99,15 @@ def graph_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
     o, s, timing, reports = plan.options, plan.scenario, out["timing"], out["reports"]
     dropped = dict(next((r.get("dropped") or {} for r in reports if r.get("role") == Role.CLOCK), {}))
     killed = killed_nodes(out)
-    lost = {int(n.split("_")[1]) - 1 for n in set(dropped) | killed if n.startswith("uav_")}
-    metrics = score_bag(o.bag, lost)
+    metrics = score_bag(o.bag)  # over the UAVs that flew every step: those its recorder marked no gap for
     delivery = recorded_vs_sent(reports, s, o.mode, killed)
     record = RunRecord(
         variant=o.variant, mode=o.mode, scenario=s.name, n_uavs=s.n, steps=s.steps,
         wall_s=timing.get("stepping_wall_s", timing.get("mission_wall_s")), startup_s=timing.get("startup_s"),
         bag=str(o.bag), domain=out["domain"], tuned=str(plan.tuned_used) if plan.tuned_used else None,
         metrics={k: metrics[k] for k in metric_keys()},
-        **record_fields(run_health(metrics["health"], reports, killed)),
+        **record_fields(run_health(unexplained_gaps(metrics["health"], metrics["gaps"], reports, dropped, killed),
+                                   reports, killed)),
         recorded_pct=delivery["total_pct"], bag_rejected=metrics["bag_rejected"],
         killed_in_teardown=out.get("killed_in_teardown"),
         delivery=delivery, reports=reports, fault_events=out.get("faults", []))
@@ -123,23 +123,42 @@ def graph_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
         record.loss_pct, record.radio_packets = lo["percent"], lo["radio_packets"]
         seen = lo["radio_packets"]
         record.radio_dropped_pct = 100.0 * lo["dropped_packets"] / seen if seen else None
-    if plan.faults or dropped:
+    if plan.faults or dropped or metrics["gaps"]:
         _fault_fields(record, plan, out, dropped, killed, metrics)
     return record
+
+
+def unexplained_gaps(offline: Health, gaps: dict[str, list], reports: list[dict], dropped: Collection[str],
+                     killed: Collection[str]) -> Health:
+    """The offline verdict, unhealthy too when a node skipped steps that no fault accounts for: it was
+    neither killed nor dropped, and did not report a rejoin after a pause."""
+    from uav_sim.core.health import Health
+
+    rejoined = {r.get("node") for r in reports if r.get("rejoins_after_pause")}
+    odd = sorted(set(gaps) - set(dropped) - set(killed) - rejoined)
+    reasons = tuple(f"{n} did not publish steps {gaps[n][0][0]}-{gaps[n][0][1]} and no fault explains it"
+                    for n in odd)
+    return Health(offline.healthy and not odd, (*offline.reasons, *reasons))
 
 
 def _fault_fields(record: RunRecord, plan: MissionPlan, out: dict[str, Any], dropped: dict[str, int],
                   killed: set[str], metrics: dict[str, Any]) -> None:
     """The faults asked for, who the clock dropped, who was killed and scored, and how a respawn came back."""
-    s = plan.scenario
-    lost = {int(n.split("_")[1]) - 1 for n in set(dropped) | killed if n.startswith("uav_")}
     record.faults = [f"{f.kind}:{f.node}@step {f.step}" for f in plan.faults]
     record.dropped = dict(dropped)  # lockstep: node -> the step the clock gave up on it
     record.killed = sorted(killed)
-    record.scored_uavs = s.n - len(lost)
+    record.scored_uavs = metrics["scored_uavs"]  # the UAVs with no gap (records.gaps)
+    record.gaps = metrics["gaps"]
+    per_uav = metrics["final_task_error_per_uav_m"]
+    paused = {r["node"]: r for r in out["reports"] if r.get("rejoins_after_pause")}
+    if paused:  # realtime: resumed far behind, they rejoined (their gap is in `gaps`)
+        record.rejoined_after_pause = {n: {
+            "rejoins": int(r["rejoins_after_pause"]),
+            "rejoin_step": max((k for k, who, what in r.get("source_events", []) if what == "rejoined" and who == n),
+                               default=None),
+            "final_task_error_m": per_uav[int(n.split("_")[1]) - 1]} for n, r in sorted(paused.items())}
     respawns = [f for f in out.get("faults", []) if f["fault"] == "respawn"]
     if respawns:  # scored without them (they have a gap); here is how each one came back
-        per_uav = metrics["final_task_error_per_uav_m"]
         rejoined = {n: k for r in out["reports"] if r.get("role") == Role.UAV
                     for k, n, what in r.get("source_events", []) if what == "rejoined"}
         record.respawned = {f["nodes"][0]: {

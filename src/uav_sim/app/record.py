@@ -80,6 +80,9 @@ class RunRecord:
     killed: list[str] | None = None
     scored_uavs: int | None = None
     respawned: dict[str, dict[str, Any]] | None = None  # node -> rejoin_step, state_from_step, final error
+    # realtime: node -> rejoin_step, final error of a node that rejoined after a pause instead of replaying
+    rejoined_after_pause: dict[str, dict[str, Any]] | None = None
+    gaps: dict[str, list[list[int]]] | None = None  # node -> [[first, last], ...] steps it did not publish
     # recorded messages the scoring did not read (records.bag_checks): topic -> reason -> count; not a failure
     bag_rejected: dict[str, dict[str, int]] | None = None
     # the evidence result.json carries besides the record (not compared, not in to_dict)
@@ -117,8 +120,7 @@ class RunRecord:
             keys += _LOSS_KEYS
         if self.faults is not None:
             keys += _FAULT_KEYS
-        if self.respawned is not None:
-            keys.append("respawned")
+        keys += [k for k in ("respawned", "rejoined_after_pause", "gaps") if getattr(self, k) is not None]
         if self.bag_rejected is not None:
             keys.append("bag_rejected")
         out.update({k: self._value(k) for k in keys})

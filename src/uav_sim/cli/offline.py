@@ -41,19 +41,22 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_score(args: argparse.Namespace) -> int:
     """score: the metrics and health of a recorded bag, offline."""
+    from uav_sim.analysis.bag_score import score_record
     from uav_sim.analysis.frames import variant_of
-    from uav_sim.analysis.metrics import METRIC_KEYS, score_scenario
+    from uav_sim.analysis.metrics import METRIC_KEYS
     from uav_sim.core.health import record_fields
-    from uav_sim.records.bagio import BagError, bag_health, read_bag
+    from uav_sim.records.bagio import BagError, read_bag
 
     try:
         r = read_bag(args.bag)
     except BagError as exc:
         raise ConfigError(str(args.bag), "", str(exc).removeprefix(f"{args.bag}: ")) from None
-    metrics = score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
+    metrics = score_record(r)
     record = {"bag": str(args.bag), "variant": variant_of(Path(args.bag)), "scenario": r.scenario.name,
               "n_uavs": r.scenario.n, "steps": r.scenario.steps, **{k: metrics[k] for k in METRIC_KEYS},
-              **record_fields(bag_health(r)), "bag_rejected": r.rejected}
+              **record_fields(metrics["health"]), "bag_rejected": r.rejected}
+    if r.gaps:  # a fault's bag: scored over the UAVs that flew every step, as the run was
+        record["scored_uavs"], record["gaps"] = metrics["scored_uavs"], metrics["gaps"]
     print_record(record, args.json)
     return warn_unhealthy([record])
 

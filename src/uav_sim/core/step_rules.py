@@ -32,9 +32,11 @@ __all__ = ["PAUSE_REJOIN_STEPS", "STALE_STEPS", "DelayLine", "Faults", "StepHost
            "kinematic_limits", "tick_all", "tick_steps"]
 
 # realtime: a node this many steps behind the wall clock and its inputs rejoins instead of replaying
-# (docs/faults.md): local_world's EXTRAPOLATE_AFTER_STEPS (an input this late is a gap, not jitter), and
-# 2.5 times the worst node's period p99 in benchmarks/results/realtime_check.md (40 ms): jitter never does
-PAUSE_REJOIN_STEPS = 10
+# (docs/faults.md). STALE_STEPS: by then its neighbours have left it out as silent (inbox), so they take
+# it back as they take any returning node, faded in; a shorter lag is replayed, and they fold its late
+# messages in as they come. 12 times the worst node's period p99 in benchmarks/results/realtime_check.md
+# (40 ms): jitter never does it; and a gap this long is what the recorder takes as a skip (records.gaps)
+PAUSE_REJOIN_STEPS = STALE_STEPS
 Verdict = tuple[int, Any, str | None]  # (step, payload, reason to reject it or None) of a decoded input
 
 
@@ -94,7 +96,8 @@ class StepRules:
         self.spare_ticks = 0  # realtime: ticks with no step due
         self.step_wall: list[float] = []  # realtime: monotonic time of each period (jitter statistics)
         self.pause_rejoin = False  # realtime: resumes far behind by rejoining (a UAV node: host.rejoin)
-        self.rejoins_after_pause, self._behind_since_due = 0, None  # the due step it was first found behind at
+        # the due step and the time it was first found behind at (StepRules._rejoin_if_behind)
+        self.rejoins_after_pause, self._behind_since_due = 0, None
 
     def add_input(self, topic: str, owner: str) -> None:
         """An input topic that node `owner` publishes."""
@@ -345,9 +348,12 @@ class StepRules:
             self.step_wall.append(time.monotonic())
             self.done = self.k >= self.steps
             return True
+        now = time.monotonic()
         if self._behind_since_due is None:
-            self._behind_since_due = due  # first found behind: its inputs may be on their way
-        return self._behind_since_due == due
+            self._behind_since_due = (due, now)  # first found behind: its inputs may be on their way
+        first_due, since = self._behind_since_due
+        # the rest of that tick; not longer (the last tick's due step repeats, as the clock stops there)
+        return first_due == due and now - since < self.dt
 
     def _run_to(self, target: int) -> None:
         """realtime: compute and publish the steps after k up to target, on the latest inputs."""

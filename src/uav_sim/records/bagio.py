@@ -45,13 +45,15 @@ class BagRecord:
     nonfinite: dict[str, list[int]] = field(default_factory=dict)
     # topic -> reason -> messages rejected (records.bag_checks: what the nodes would not have used)
     rejected: dict[str, dict[str, int]] = field(default_factory=dict)
+    lost: frozenset[int] = frozenset()  # 0-based UAVs that did not fly every step (scored apart)
+    gaps: dict[str, list[tuple[int, int]]] = field(default_factory=dict)  # node -> steps it did not publish
 
     @property
     def pos(self) -> np.ndarray:
         return self.state[:, :, :3]
 
 
-def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
+def read_bag(bag: str | Path, lost: set[int] | None = None) -> BagRecord:
     """Load every project topic of a bag into per-step arrays (BagError when incomplete).
 
     Only what the nodes would accept is read (records.bag_checks: sender, sizes, finite values,
@@ -59,7 +61,8 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
     BagRecord.rejected, so messages mixed in by a second publisher change no metric.
 
     lost: 0-based UAVs that dropped out of the mission (a fault): their topics may end
-    early (the missing steps stay NaN) and do not make the bag incomplete.
+    early (the missing steps stay NaN) and do not make the bag incomplete. None: those the
+    bag's recorder marked in gaps.yaml (records.gaps: killed, respawned, rejoined after a pause).
     """
     bag = Path(bag)
     if not (bag / "metadata.yaml").is_file():
@@ -69,6 +72,9 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
     except ConfigError as exc:
         raise BagError(f"{bag}: cannot use the bag's scenario: {exc}") from None
     n, K = scenario.n, scenario.steps
+    gaps = _marked_gaps(bag, n)
+    if lost is None:
+        lost = {int(node.split("_")[1]) - 1 for node in gaps}
     steps = _StepArrays.empty(n, K)
     where = _topic_index(n)
     counts, rejected, bad_values = _read_messages(bag, where, steps, int(round(scenario.dt * 1e9)), K)
@@ -83,7 +89,23 @@ def read_bag(bag: str | Path, lost: set[int] = frozenset()) -> BagRecord:
     lead = steps.lead
     return BagRecord(scenario, t, steps.state, steps.r_d, steps.xi, steps.zeta, lead["xi_r"], lead["xi_c"],
                      lead["dxi_c"], lead["ddxi_c"], lead["c_a"], steps.qp_status, counts, skipped, nonfinite,
-                     rejected)
+                     rejected, frozenset(lost), gaps)
+
+
+def _marked_gaps(bag: Path, n: int) -> dict[str, list[tuple[int, int]]]:
+    """The gaps the recorder marked (records.gaps), checked against the scenario's UAVs."""
+    from uav_msgs_py.topics import uav_name
+    from uav_sim.records.gaps import read_gaps
+
+    try:
+        gaps = read_gaps(bag)
+    except ValueError as exc:
+        raise BagError(f"{bag}: {exc}") from None
+    names = {uav_name(i) for i in range(n)}
+    unknown = sorted(set(gaps) - names)
+    if unknown:
+        raise BagError(f"{bag}: gaps.yaml names {unknown[0][:40]!r}, which is not a UAV of the bag's scenario")
+    return gaps
 
 
 @dataclass

@@ -220,15 +220,14 @@ class Mission:
         tmp.write_text(json.dumps(info, indent=2))
         tmp.replace(self.run_dir / "run.json")  # readers never see a half-written file
 
-    # --- events -----------------------------------------------------------------------------
-    def _wait(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
+    def _wait(self, predicate: Callable[[], bool], timeout: float, what: str | Callable[[], str]) -> None:
         deadline = time.monotonic() + timeout
         while not predicate():
             if self.cancel is not None and self.cancel.is_set():
-                raise MissionStopped(f"stopped while waiting for {what}")
+                raise MissionStopped(f"stopped while waiting for {what() if callable(what) else what}")
             remaining = deadline - time.monotonic()
             if remaining <= 0:
-                raise MissionError(f"timed out after {timeout:.0f} s waiting for {what}")
+                raise MissionError(f"timed out after {timeout:.0f} s waiting for {what() if callable(what) else what}")
             if self.coordinator is not None:
                 self.coordinator.poll(0.02)
             try:
@@ -309,7 +308,8 @@ class Mission:
         self._write_info({**self.info, "started_at": start_at})
         t1 = time.monotonic()
         limit = STALL_TIMEOUT_S + 10.0 * self.s.duration  # lockstep slower than 0.1x real time = stuck
-        self._wait(lambda: all(w.done for w in self._mission_workers()), limit, "the mission")
+        self._wait(lambda: all(w.done for w in self._mission_workers()), limit, lambda: "the mission (not done: "
+                   + ", ".join(n for w in self._mission_workers() if not w.done for n in w.nodes) + ")")
         self.timing["mission_wall_s"] = time.monotonic() - t1
         self._wait_for_recorder()
         self.killed_in_teardown, errors = stop_workers(self.workers, self.events)  # STOP, reports, exits

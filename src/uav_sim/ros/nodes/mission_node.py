@@ -124,9 +124,9 @@ class MissionNode(Node):
         self.rules = StepRules(self, name, mode=self.mode, steps=self.steps, dt=self.scenario.dt, dt_ns=self.dt_ns,
                                received_log=self.received_us, rejoin_at=rejoin_at, delay=self.delay)
         self._accept = self.rules.accept  # what InputFanout calls: straight into the rules, no frame between
-        # realtime: resumed far behind, a UAV could rejoin instead of replaying (StepRules.rejoin_if_behind);
-        # off: the recorder and the scorer still wait for every step, which a rejoin skips
-        self.rules.pause_rejoin = False
+        # realtime: a UAV resumed far behind rejoins instead of replaying (StepRules._rejoin_if_behind); the
+        # recorder takes the steps it skipped as a gap (records.gaps), and the scorer scores it apart
+        self.rules.pause_rejoin = self.mode == "realtime" and self.role == "uav"
         if self.receive_delay_s > 0:
             self.create_timer(0.002, self.delay.release)
         if self.mode == "lockstep":

@@ -31,6 +31,7 @@ from uav_msgs_py.topics import MARKERS, RECORDER_NODE, RECORDER_PROGRESS, expect
 from uav_sim.core.plan import topic_types
 from uav_sim.records.bag_checks import check_serialized, kind_of
 from uav_sim.records.bag_process import PipedBagWriter
+from uav_sim.records.gaps import accepted_gaps, is_skip, write_gaps
 from uav_sim.records.splitbag import SPLIT_S, Topic
 from uav_sim.ros.nodes.node_params import mission_parameters
 from uav_sim.ros.transport import intra_process
@@ -280,17 +281,32 @@ class RecorderNode(Node):
             self.publish_progress()  # the dropped node's topics no longer hold the clock back
 
     def complete(self) -> bool:
-        """Every topic holds every message of a whole mission (but those of dropped nodes)."""
+        """Every topic holds every message of a whole mission (but those of dropped nodes, and the
+        steps a node skipped when it rejoined after a pause)."""
         self._take_local()
         from uav_msgs_py.topics import DIAGNOSTICS
 
-        steps = self.scenario.steps
-        for t, c in self.counts.items():
-            if self.dropped and (self._owner.get(t) in self.dropped or t == DIAGNOSTICS):
-                continue  # ends where its node died; diagnostics then have no fixed count
-            if c < expected_messages(t, steps, self.scenario.n):
-                return False
-        return True
+        steps, n = self.scenario.steps, self.scenario.n
+        short = [t for t, c in self.counts.items() if c < expected_messages(t, steps, n)
+                 and not (self.dropped and self._owner.get(t) in self.dropped)]  # a dead node's end early
+        if not short:
+            return True
+        owned = [t for t in short if t != DIAGNOSTICS]
+        if not all(self._skipped_only(t) for t in owned):
+            return False
+        # only the diagnostics short: they have no fixed count once a node dropped out or skipped steps
+        return bool(owned or self.dropped)
+
+    def _skipped_only(self, topic: str) -> bool:
+        """realtime: a UAV topic that holds its owner's last step and misses only what a rejoin
+        after a pause skips (records.gaps.is_skip); never in lockstep, whose clock waits for every step."""
+        filled = self._filled.get(topic)
+        return (self.mode == "realtime" and filled is not None and filled[-1] == 1
+                and self._owner[topic].startswith("uav_") and is_skip(filled))  # filled[-1]: cheap first
+
+    def gaps(self) -> dict[str, list[tuple[int, int]]]:
+        """node -> the steps it did not publish, for the nodes whose gaps are accepted (records.gaps)."""
+        return accepted_gaps(self._filled, self._owner, self.dropped, self.mode == "realtime")
 
     def close(self) -> None:
         """Finish the bag (idempotent): chunk index, summary, metadata.yaml."""
@@ -298,6 +314,10 @@ class RecorderNode(Node):
             self._take_local()
             self.closed = True
             self.writer.close()
+            try:
+                write_gaps(self.bag, self.gaps())  # what lets `score` read a fault's bag offline
+            except OSError as exc:
+                self.get_logger().error(f"cannot write {self.bag}/gaps.yaml: {exc}")
 
     def report(self) -> dict[str, Any]:
         """What was recorded; retimed / skipped: messages not written as they came (topic -> reason
