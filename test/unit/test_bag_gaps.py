@@ -10,6 +10,7 @@ from uav_sim.records.gaps import (
     GAPS_FILE,
     MIN_SKIP_STEPS,
     accepted_gaps,
+    dropped_topic_done,
     is_skip,
     missing_ranges,
     read_gaps,
@@ -128,3 +129,30 @@ def test_min_separation_counts_each_pair_at_the_steps_where_both_flew():
                     if not (absent[k, i] or absent[k, j])), default=np.inf)
         assert min_separation(pos, absent_ok=True) == pytest.approx(want, rel=1e-12)
         assert np.isnan(min_separation(pos)) == bool(absent.any())  # without absent_ok a NaN is a blown-up run
+
+
+def test_a_respawned_nodes_topic_is_done_only_with_its_last_step():
+    """Else the bag could close before a respawned node's last messages came (its final error NaN)."""
+    assert dropped_topic_done(held_except((300, K)))  # killed at 300: all it will send
+    assert dropped_topic_done(held_except((0, K)))  # dropped before it sent anything
+    assert not dropped_topic_done(held_except((300, 349), (380, K)))  # back at 350, 379 the newest yet
+    assert dropped_topic_done(held_except((300, 349)))  # back at 350 and through the last step
+
+
+def test_health_sees_a_gapped_uav_pass_too_close():
+    """A UAV scored apart (a gap) still counts for the separation floor at the steps it flew."""
+    from conftest import LINE3
+    from uav_sim.config.scenario import load_scenario
+    from uav_sim.core.health import assess
+
+    s = load_scenario(LINE3)
+    steps = 50
+    state = np.zeros((steps, 3, 12))
+    state[:, :, 0] = [0.0, 5.0, 10.0]  # 5 m apart on a line
+    state[30, 1, 0] = 0.05  # uav_2 passes 0.05 m from uav_1 at step 30 ...
+    state[10:20, 1] = np.nan  # ... after a gap
+    keep = [0, 2]
+    args = (state[:, keep], state[:, keep, :3], np.zeros((steps, 2, 6)))
+    assert assess(s, *args, uav_ids=keep).healthy  # the scored UAVs alone never came close
+    h = assess(s, *args, uav_ids=keep, everyone=state)
+    assert not h.healthy and any("uav_1 and uav_2 0.05 m apart" in r for r in h.reasons), h.reasons

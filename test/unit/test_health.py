@@ -334,6 +334,9 @@ def test_assess_and_the_bag_scorer_check_the_scenario_separation_floor(paper_yam
                           dxi_c=run["ref"][1], ddxi_c=run["ref"][2], qp_status=run["qp"])
     assert bag_health(bag) == h  # the offline scorer says the same
     assert bag_health(bag, lost={0}) == h  # named as themselves when another UAV is left out
-    assert bag_health(bag, lost={1}).healthy  # uav_2 not scored: nobody too close
+    assert bag_health(bag, lost={1}) == h  # uav_2 scored apart (a gap) still counts while it flew
+    bag.state = run["state"].copy()
+    bag.state[100:, 1] = np.nan  # absent from t = 1 s: nobody too close
+    assert bag_health(bag, lost={1}).healthy
     loose = parse_scenario({**paper_yaml, "scoring": {"separation_floor": 0.1}}, "x", CONFIG)
     assert H.assess(loose, run["state"], run["r_d"], run["xi"], run["ref"], run["qp"]).healthy

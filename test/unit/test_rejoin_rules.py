@@ -270,6 +270,34 @@ def test_a_node_whose_inputs_lag_with_it_catches_up_step_by_step_after_one_tick(
     assert [e[1] for e in host.calls("compute")] == list(range(1, 62))
 
 
+def test_a_resumed_node_with_every_neighbour_left_out_catches_up_instead_of_rejoining_from_nobody():
+    """A rejoin reads the neighbours still in the sums; with none (all left out, on a starved
+    machine), UavGroup.rejoin would have nothing to take (a ValueError that ended the worker)."""
+    rules, host = realtime()
+    on_time(rules, 5)
+    for s in range(5, 105):
+        hear(rules, s)
+    rules.dropped_sources.update({"uav_3": 104, "uav_5": 104})  # left out, not heard again since
+    tick_all([rules], 106)
+    tick_all([rules], 107)
+    assert host.calls("rejoin") == [] and rules.rejoins_after_pause == 0 and rules.k == 107
+
+
+def test_a_starved_node_that_kept_ticking_catches_up_instead_of_rejoining():
+    """Behind by twice PAUSE_REJOIN_STEPS with its inputs ahead, but it never went a tick without
+    running: its vehicle flew every step, and its neighbours still hear it. A rejoin would throw
+    away the steps it flew and leave a gap in the bag."""
+    rules, host = realtime()
+    on_time(rules, 5)
+    due = 5
+    while due - rules.k <= 2 * PAUSE_REJOIN_STEPS:  # each tick 2 steps late and only 1 step run
+        due += 2
+        hear(rules, due - 1)
+        rules.tick(rules.k + 1, due)
+    tick_all([rules], due + 1)
+    assert host.calls("rejoin") == [] and rules.rejoins_after_pause == 0 and rules.k == due + 1
+
+
 def test_a_node_behind_with_its_inputs_at_the_end_of_the_mission_still_finishes():
     """The wall clock stops at the last step, so every tick's due step is the same there: the one
     tick's wait for held messages must end with that tick, or the node never finishes."""

@@ -315,12 +315,15 @@ def monitor_for(s: Any) -> HealthMonitor:
 
 def assess(s: Any, state: np.ndarray, r_d: np.ndarray, xi: np.ndarray,
            reference: Iterable[np.ndarray] = (), qp_status: np.ndarray | None = None,
-           spread_of: Sequence[int] | None = None, uav_ids: Sequence[int] | None = None) -> Health:
+           spread_of: Sequence[int] | None = None, uav_ids: Sequence[int] | None = None,
+           everyone: np.ndarray | None = None) -> Health:
     """Health of a recorded run of Scenario `s`: arrays with time first, (K+1, n, 12)
     states, (K+1, n, 3) desired positions and (K+1, n, 6) estimates of the UAVs scored (all,
     or those that flew to the end), (K+1, 6) leader reference arrays, (K+1,) governor status.
     spread_of: the UAVs (indices into those arrays) whose estimates must agree (default all);
-    uav_ids: the formation index of each UAV in the arrays (default 0, 1, ...)."""
+    uav_ids: the formation index of each UAV in the arrays (default 0, 1, ...). everyone: the
+    (K+1, n, 12) states of every UAV, NaN where one was absent (a fault's gap): the separation
+    check then covers them all, at the steps they flew, not only the UAVs scored."""
     m = monitor_for(s)
     state, r_d, xi = np.asarray(state), np.asarray(r_d), np.asarray(xi)
     reference = [np.asarray(a) for a in reference]
@@ -333,7 +336,10 @@ def assess(s: Any, state: np.ndarray, r_d: np.ndarray, xi: np.ndarray,
         m.finite(ks, "estimate", xi[c], 2)
         m.error(ks, state[c, :, :3], r_d[c])
         m.spread(ks, xi[c][:, agree])
-        m.separation(ks, state[c], uav_ids)
+        if everyone is None:
+            m.separation(ks, state[c], uav_ids)
+        else:
+            m.separation(ks, np.asarray(everyone)[c])
         for a in reference:
             m.finite(ks, "reference", a[c], 1)
         if qp_status is not None:

@@ -98,6 +98,8 @@ class StepRules:
         self.pause_rejoin = False  # realtime: resumes far behind by rejoining (a UAV node: host.rejoin)
         # the due step and the time it was first found behind at (StepRules._rejoin_if_behind)
         self.rejoins_after_pause, self._behind_since_due = 0, None
+        # realtime: the last tick's due step; a node with no tick for over PAUSE_REJOIN_STEPS is stopped until caught up
+        self._tick_due, self._stopped = 0, False
 
     def add_input(self, topic: str, owner: str) -> None:
         """An input topic that node `owner` publishes."""
@@ -308,6 +310,9 @@ class StepRules:
             self.delay.release()
         target = self.due_step() if target is None else min(self.steps, target)
         due = target if due is None else min(self.steps, due)
+        if due != self._tick_due:  # the first call of a tick (tick_all calls once per step it runs)
+            self._stopped |= due - self._tick_due > PAUSE_REJOIN_STEPS
+            self._tick_due = due
         if self.rejoin_state is not None:
             # restarted: at the due step, once the scheduled step has come and every input has been heard
             if target < due or target < self.rejoin_at[self.name] or not self.inbox.heard_all():
@@ -329,21 +334,25 @@ class StepRules:
             self.done = True
 
     def _rejoin_if_behind(self, due: int) -> bool:
-        """realtime: a node over PAUSE_REJOIN_STEPS behind the wall clock and every live input (stopped,
-        then resumed) rejoins at the due step from its neighbours' latest state, as a respawned node
-        does, instead of flying its missed steps on old values. One whose inputs lag with it (a busy
-        process) catches up step by step, after one tick's wait for the messages held while it was
-        stopped. True when this tick is done with."""
-        if not self.pause_rejoin or due - self.k <= PAUSE_REJOIN_STEPS:
+        """realtime: a node with no tick for over PAUSE_REJOIN_STEPS (stopped, then resumed), that far
+        behind the wall clock and every live input, rejoins at the due step from its neighbours'
+        latest state as a respawned node does, instead of flying its missed steps on old values.
+        One whose inputs lag with it catches up step by step after one tick's wait for the messages
+        held meanwhile; so does one that fell behind while it kept ticking (a starved process: its
+        vehicle flew every step). True when this tick is done with."""
+        if not self.pause_rejoin or due - self.k <= PAUSE_REJOIN_STEPS or not self._stopped:
             self._behind_since_due = None
+            self._stopped &= due - self.k > PAUSE_REJOIN_STEPS  # caught up: the stop is over
             return False
         estimates = self.kinematic or self.inbox.latest  # the consensus inputs, those a rejoin reads
         alive = [s for t, (s, _) in self.inbox.latest.items() if t in estimates and due - s <= STALE_STEPS]
         if alive and min(alive) - self.k > PAUSE_REJOIN_STEPS:
-            missed, self.rejoins_after_pause = due - 1 - self.k, self.rejoins_after_pause + 1
-            self.catch_up_steps += missed
             self.faults.check(due)  # a fault before the due step still acts (its steps are not computed)
             self.drop_stale(due)
+            if not {self.inbox.owner[t] for t in estimates} - set(self.dropped_sources):
+                return False  # every neighbour it would rejoin from is left out: catch up step by step
+            missed, self.rejoins_after_pause = due - 1 - self.k, self.rejoins_after_pause + 1
+            self.catch_up_steps += missed
             self.rejoin_now(due, self.inbox.realtime_inputs(due), f"{missed} steps behind after a pause")
             self.step_wall.append(time.monotonic())
             self.done = self.k >= self.steps

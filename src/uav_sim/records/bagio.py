@@ -227,10 +227,11 @@ def _only_nonfinite(bad_values: dict[str, set[int]], where: dict[str, tuple[str,
 
 def bag_health(r: BagRecord, lost: set[int] = frozenset()) -> Health:
     """uav_sim.core.health.assess of a recorded mission, over the UAVs not `lost` (a lost UAV's
-    missing steps are NaN, not a failure); the estimates must agree among those still linked
-    to the virtual leader through them (one cut off by a loss holds its own)."""
+    missing steps are NaN, not a failure), but for the separation, which counts every UAV at the
+    steps it flew; the estimates must agree among those still linked to the virtual leader
+    through them (one cut off by a loss holds its own)."""
     s = r.scenario
     keep = [i for i in range(s.n) if i not in lost]
     linked = connected_to_leader(s.graph.adjacency, s.graph.leader_links, keep)
     return assess(s, r.state[:, keep], r.r_d[:, keep], r.xi[:, keep], (r.xi_c, r.dxi_c, r.ddxi_c), r.qp_status,
-                  spread_of=[keep.index(i) for i in linked], uav_ids=keep)
+                  spread_of=[keep.index(i) for i in linked], uav_ids=keep, everyone=r.state if lost else None)

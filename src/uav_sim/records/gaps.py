@@ -17,8 +17,8 @@ import numpy as np
 
 from uav_sim.core.inbox import STALE_STEPS
 
-__all__ = ["GAPS_FILE", "MIN_SKIP_STEPS", "accepted_gaps", "is_skip", "missing_ranges", "read_gaps", "union_missing",
-           "write_gaps"]
+__all__ = ["GAPS_FILE", "MIN_SKIP_STEPS", "accepted_gaps", "dropped_topic_done", "is_skip", "missing_ranges",
+           "read_gaps", "union_missing", "write_gaps"]
 
 GAPS_FILE = "gaps.yaml"
 # a run of missing steps at least this long, with the owner's last step held, is a rejoin's skip
@@ -40,6 +40,12 @@ def is_skip(held: Sequence[bool] | bytes | bytearray | np.ndarray) -> bool:
     what a node that rejoined after a pause leaves, and lost messages do not."""
     ranges = missing_ranges(held)
     return bool(ranges) and ranges[-1][1] < len(held) - 1 and all(b - a + 1 >= MIN_SKIP_STEPS for a, b in ranges)
+
+
+def dropped_topic_done(held: bytes | bytearray) -> bool:
+    """A dropped node's topic holds all it will: the node died and did not come back (no step held
+    after a missing one), or it came back (respawned) and its last step is in."""
+    return held[-1] == 1 or held.rfind(1) < held.find(0)
 
 
 def union_missing(helds: Iterable[Sequence[bool] | bytes | bytearray | np.ndarray]) -> list[tuple[int, int]]:

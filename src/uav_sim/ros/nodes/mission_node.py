@@ -33,6 +33,7 @@ from uav_sim.analysis.latency import StepLog
 from uav_sim.core.health import monitor_for, warm_up
 from uav_sim.core.plan import expected_subscribers, mission_plan
 from uav_sim.core.step_rules import STALE_STEPS, DelayLine, StepRules, tick_all
+from uav_sim.ros.nodes import node_log
 from uav_sim.ros.nodes.node_params import mission_parameters, rejoin_schedule
 from uav_sim.ros.transport import intra_process
 from uav_sim.ros.transport.intra_process import batched, held, raw_publisher, raw_subscription
@@ -258,7 +259,7 @@ class MissionNode(Node):
 
     # --- what the rules call back -------------------------------------------------------------
     def warn(self, text: str) -> None:
-        self.get_logger().warning(text)
+        node_log.warn(self.get_logger(), text, "MissionNode.warn", __file__)  # no caller lookup: node_log
 
     def on_sources_dropped(self, nodes: set[str]) -> None:
         """Hook: neighbours left the mission (their last values stay where they are)."""

@@ -31,7 +31,7 @@ from uav_msgs_py.topics import MARKERS, RECORDER_NODE, RECORDER_PROGRESS, expect
 from uav_sim.core.plan import topic_types
 from uav_sim.records.bag_checks import check_serialized, kind_of
 from uav_sim.records.bag_process import PipedBagWriter
-from uav_sim.records.gaps import accepted_gaps, is_skip, write_gaps
+from uav_sim.records.gaps import accepted_gaps, dropped_topic_done, is_skip, write_gaps
 from uav_sim.records.splitbag import SPLIT_S, Topic
 from uav_sim.ros.nodes.node_params import mission_parameters
 from uav_sim.ros.transport import intra_process
@@ -280,6 +280,12 @@ class RecorderNode(Node):
         if self.progress_pub is not None:
             self.publish_progress()  # the dropped node's topics no longer hold the clock back
 
+    def _ends_early(self, topic: str) -> bool:
+        """A dropped node's topic, which ends where the node died; but once it came back (respawned:
+        a step held after one missing), only at the last step, or the bag could close before the
+        respawned node's last messages came."""
+        return self._owner.get(topic) in self.dropped and dropped_topic_done(self._filled[topic])
+
     def complete(self) -> bool:
         """Every topic holds every message of a whole mission (but those of dropped nodes, and the
         steps a node skipped when it rejoined after a pause)."""
@@ -288,7 +294,7 @@ class RecorderNode(Node):
 
         steps, n = self.scenario.steps, self.scenario.n
         short = [t for t, c in self.counts.items() if c < expected_messages(t, steps, n)
-                 and not (self.dropped and self._owner.get(t) in self.dropped)]  # a dead node's end early
+                 and not (self.dropped and self._ends_early(t))]
         if not short:
             return True
         owned = [t for t in short if t != DIAGNOSTICS]
