@@ -68,23 +68,24 @@ def report(runs: list[dict[str, Any]], command: str, scenario: str) -> str:
     distinct = list(dict.fromkeys(r["metrics"] for r in passed))
     walls = [r["wall_s"] for r in runs]
     differ = [i + 1 for i, r in enumerate(runs) if "metrics" in r and r["metrics"] != distinct[0]]
+    ref = next((i + 1 for i, r in enumerate(runs) if "metrics" in r), None)  # the first that passed
     failed = [(i + 1, r.get("error", f"exit {r['exit']}")) for i, r in enumerate(runs) if "metrics" not in r]
     lines = [f"# Lockstep kill-and-respawn loop ({date.today().isoformat()})", "",
              f"Command: `{command}`; {scenario}; {platform.machine()}, {os.cpu_count()} cores, "
              f"numpy {np.__version__}, Python {platform.python_version()}.", "",
-             "| runs | passes | distinct metric sets | bit-identical to run 1 | wall per run (s, median / max) |",
+             f"| runs | passes | distinct metric sets | bit-identical to run {ref} | wall per run (s, median / max) |",
              "|---|---|---|---|---|",
              f"| {len(runs)} | {len(passed)} | {len(distinct)} | {len(passed) - len(differ)} of {len(passed)} | "
              f"{statistics.median(walls):.1f} / {max(walls):.1f} |", ""]
     if distinct:
         first = json.loads(distinct[0])
-        lines.append("Run 1: " + ", ".join(f"{k} {first[k]!r}" for k in ("J_total", "final_task_error_m",
-                                                                         "min_separation_m", "respawned")
-                                          if k in first) + ".")
+        shown = ("J_total", "final_task_error_m", "min_separation_m", "respawned")
+        lines.append(f"Run {ref} (the first that passed): "
+                     + ", ".join(f"{k} {first[k]!r}" for k in shown if k in first) + ".")
     for i in differ:
         other = json.loads(runs[i - 1]["metrics"])
         keys = [k for k in first if first[k] != other.get(k)]
-        lines.append(f"- run {i} differs from run 1 in " + "; ".join(f"{k} {other.get(k)!r}" for k in keys))
+        lines.append(f"- run {i} differs from run {ref} in " + "; ".join(f"{k} {other.get(k)!r}" for k in keys))
     for i, why in failed:
         lines.append(f"- run {i} failed: {why}")
     return "\n".join(lines)

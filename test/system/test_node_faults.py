@@ -189,8 +189,7 @@ def test_bad_respawn_options_exit_2(extra, message, capsys, tmp_path):
 @pytest.mark.slow
 def test_realtime_neighbours_leave_out_a_silent_uav_and_take_it_back(no_strays, tmp_path):
     """Realtime has no clock to time out: a neighbour silent for STALE_STEPS is left out of
-    the sums and taken back when it publishes again (a pause, after which it rejoins at the due
-    step rather than replaying its missed steps); a killed one stays out."""
+    the sums and taken back when it publishes again (a pause); a killed one stays out."""
     from uav_sim.ros.nodes.mission_node import STALE_STEPS
 
     s = load_scenario(PAPER)
@@ -202,13 +201,8 @@ def test_realtime_neighbours_leave_out_a_silent_uav_and_take_it_back(no_strays, 
     _flown(r)
     record = r.record
     assert record["killed"] == ["uav_4"] and record["recorded_pct"] == 100.0
-    # uav_1 resumed 150 steps behind: it rejoined at the due step instead of replaying them, and is
-    # scored apart, as uav_4 is (min_separation_m still counts both while they flew)
-    back = record["rejoined_after_pause"]["uav_1"]
-    assert back["rejoins"] == 1 and 450 <= back["rejoin_step"] <= 520, back
-    (first, last), = record["gaps"]["uav_1"]
-    assert 300 <= first <= 310 and last == back["rejoin_step"] - 1, record["gaps"]
-    assert record["gaps"]["uav_4"] == [[600, s.steps]] and record["scored_uavs"] == 4
+    # uav_1 replays the steps it missed (pause-as-rejoin is off in the nodes): only uav_4 has a gap
+    assert record["gaps"] == {"uav_4": [[600, s.steps]]} and record["scored_uavs"] == 5
     _scores_offline_as_the_run(no_strays, record)
     reports = {r["node"]: r for r in json.loads((tmp_path / "bag.run" / "result.json").read_text())["reports"]}
     for name in hearers_of["uav_1"] - {"uav_4"}:

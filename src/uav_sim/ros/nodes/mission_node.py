@@ -125,9 +125,10 @@ class MissionNode(Node):
         self.rules = StepRules(self, name, mode=self.mode, steps=self.steps, dt=self.scenario.dt, dt_ns=self.dt_ns,
                                received_log=self.received_us, rejoin_at=rejoin_at, delay=self.delay)
         self._accept = self.rules.accept  # what InputFanout calls: straight into the rules, no frame between
-        # realtime: a UAV resumed far behind rejoins instead of replaying (StepRules._rejoin_if_behind); the
-        # recorder takes the steps it skipped as a gap (records.gaps), and the scorer scores it apart
-        self.rules.pause_rejoin = self.mode == "realtime" and self.role == "uav"
+        # realtime: a UAV resumed far behind could rejoin instead of replaying (StepRules._rejoin_if_behind;
+        # the recorder and the scorer take its gap, records.gaps). Off: with one process per node on two
+        # cores, starved processes froze past the threshold too, and the fault table got worse (faults.md)
+        self.rules.pause_rejoin = False
         if self.receive_delay_s > 0:
             self.create_timer(0.002, self.delay.release)
         if self.mode == "lockstep":
