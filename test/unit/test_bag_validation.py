@@ -292,3 +292,14 @@ def test_a_bad_gaps_file_is_one_line_and_exit_2(marked_bag, tmp_path, capsys, te
     (bag / "gaps.yaml").write_text(text)
     r = run_cli(["score", bag], capsys)
     assert r.code == 2 and message in r.err and len(r.err.strip().splitlines()) == 1, r.err
+
+
+def test_a_bag_in_which_every_uav_has_a_gap_says_so_in_one_line(marked_bag, tmp_path, capsys):
+    from conftest import run_cli
+    from uav_sim.records.gaps import write_gaps
+
+    bag = tmp_path / "line3"
+    shutil.copytree(marked_bag, bag)
+    write_gaps(bag, {f"uav_{i}": [GAP] for i in (1, 2, 3)})
+    r = run_cli(["score", bag], capsys)
+    assert r.code == 2 and "every UAV has a gap" in r.err and len(r.err.strip().splitlines()) == 1, r.err

@@ -9,7 +9,7 @@ import numpy as np
 
 from uav_sim.analysis.metrics import score_scenario
 from uav_sim.config.scenario import Scenario
-from uav_sim.records.bagio import BagRecord, bag_health, read_bag
+from uav_sim.records.bagio import BagError, BagRecord, bag_health, read_bag
 
 
 def score_bag(bag: str | Path, lost: set[int] | None = None) -> dict:
@@ -27,6 +27,9 @@ def score_record(r: BagRecord) -> dict:
         out = score_scenario(r.scenario, r.t, r.pos, r.r_d, r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status)
     else:
         s, keep = survivors(r.scenario, lost)
+        if not keep:
+            raise BagError(f"every UAV has a gap ({', '.join(sorted(r.gaps)) or 'all lost'}): no formation "
+                           "flew every step to score")
         out = score_scenario(s, r.t, r.pos[:, keep], r.r_d[:, keep], r.xi_r, r.xi_c, r.dxi_c, r.ddxi_c, r.qp_status,
                              everyone=r.pos)
     # every UAV's own error at the end (NaN for one that did not fly to the end): how a

@@ -49,9 +49,9 @@ def cmd_score(args: argparse.Namespace) -> int:
 
     try:
         r = read_bag(args.bag)
+        metrics = score_record(r)
     except BagError as exc:
         raise ConfigError(str(args.bag), "", str(exc).removeprefix(f"{args.bag}: ")) from None
-    metrics = score_record(r)
     record = {"bag": str(args.bag), "variant": variant_of(Path(args.bag)), "scenario": r.scenario.name,
               "n_uavs": r.scenario.n, "steps": r.scenario.steps, **{k: metrics[k] for k in METRIC_KEYS},
               **record_fields(metrics["health"]), "bag_rejected": r.rejected}
