@@ -215,12 +215,16 @@ def test_compare_over_the_graph_runs_every_variant(capsys, no_strays, tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("per_process", ["1", "all"])  # all: one timer ticks every node of the process
 def test_realtime_paper_scenario_matches_the_engine(capsys, no_strays, per_process):
-    record = run_cli(["run", "--mode", "realtime", "--config", PAPER, "--variant", "ref_pd", "--bag", no_strays,
-                      "--json", "--nodes-per-process", per_process], capsys).ok().record
+    run = run_cli(["run", "--mode", "realtime", "--config", PAPER, "--variant", "ref_pd", "--bag", no_strays,
+                   "--json", "--nodes-per-process", per_process], capsys).ok(0, 1)  # 1: unhealthy, still scored
+    record = run.record
     inproc = run_inproc(str(PAPER), "ref_pd", [], None)
-    if record["missed_periods_pct"] > 5.0:  # late steps fly on older values: the runs part ways
+    # late steps fly on older values: the runs part ways, and a starved one can drift apart until its
+    # health checks flag it (exit 1): that says nothing of the stack, so it is judged after this
+    if record["missed_periods_pct"] > 5.0:
         pytest.skip(f"this machine missed {record['missed_periods_pct']:.1f} % of the 100 Hz periods "
                     f"(--nodes-per-process {per_process}): too slow to compare realtime with the engine")
+    run.ok()
     # all in one process: within 10 % of the engine. Nine processes on two cores: late steps fly on
     # older neighbour values and J spreads widely (2.91, 3.18 and 5.45 against the engine's 2.34 on
     # loaded machines), so that layout must only converge: at most 4x the engine's J (no_ref, which
