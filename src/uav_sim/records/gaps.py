@@ -26,9 +26,14 @@ GAPS_FILE = "gaps.yaml"
 MIN_SKIP_STEPS = STALE_STEPS
 
 
+def _as_bool(held: Sequence[bool] | bytes | bytearray | np.ndarray) -> np.ndarray:
+    """Steps held as a bool array (a recorder's bytearray of 0/1 too)."""
+    return np.asarray(np.frombuffer(held, np.uint8) if isinstance(held, (bytes, bytearray)) else held, bool)
+
+
 def missing_ranges(held: Sequence[bool] | bytes | bytearray | np.ndarray) -> list[tuple[int, int]]:
     """(first, last) of every run of steps not held, inclusive, in step order."""
-    missing = ~np.asarray(np.frombuffer(held, np.uint8) if isinstance(held, (bytes, bytearray)) else held, bool)
+    missing = ~_as_bool(held)
     if not missing.any():
         return []
     edges = np.flatnonzero(np.diff(np.concatenate(([0], missing.view(np.int8), [0]))))
@@ -51,8 +56,7 @@ def dropped_topic_done(held: bytes | bytearray) -> bool:
 def union_missing(helds: Iterable[Sequence[bool] | bytes | bytearray | np.ndarray]) -> list[tuple[int, int]]:
     """The steps missing on any of a node's topics, as missing_ranges."""
     held = None
-    for h in helds:
-        h = np.asarray(np.frombuffer(h, np.uint8) if isinstance(h, (bytes, bytearray)) else h, bool)
+    for h in map(_as_bool, helds):
         held = h if held is None else held & h
     return [] if held is None else missing_ranges(held)
 
