@@ -123,7 +123,9 @@ def test_a_respawned_uav_rejoins_from_its_neighbours_and_the_formation_recovers(
     record = run_cli_process(["run", "--config", PAPER, "--mode", "lockstep", "--bag", bag, "--fault", "kill:uav_4@6.0",
                               "--respawn", "--json"]).ok().record
     assert record["dropped"] == {"uav_4": 600}
-    assert record["respawned"]["uav_4"]["rejoin_step"] == 700 and record["respawned"]["uav_4"]["state_from_step"] == 599
+    newcomer_log = tmp_path / "bag.run" / "logs" / "uav_4_(respawned).log"
+    assert record["respawned"]["uav_4"]["rejoin_step"] == 700, (record["fault_events"], newcomer_log.read_text())
+    assert record["respawned"]["uav_4"]["state_from_step"] == 599
     # the formation closes again; uav_4 comes back from 3 m below its place in the climbing vertical
     # line, and the safety filter holds its closing speed on uav_6 to what the horizontal authority
     # could brake (docs/DESIGN.md, safety filter): 0.62 m to go at 12 s, 0.006 m with the filter off

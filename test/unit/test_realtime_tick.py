@@ -8,7 +8,8 @@ import time
 
 import pytest
 
-from uav_sim.core.step_rules import STALE_STEPS, StepRules, tick_all
+from uav_sim.core.process_tick import tick_all
+from uav_sim.core.step_rules import STALE_STEPS, StepRules
 
 DT, DT_NS = 0.01, 10_000_000
 

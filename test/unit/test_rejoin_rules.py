@@ -9,7 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from uav_sim.core.step_rules import PAUSE_REJOIN_STEPS, STALE_STEPS, StepRules, tick_all
+from uav_sim.core.process_tick import tick_all
+from uav_sim.core.step_rules import PAUSE_REJOIN_STEPS, STALE_STEPS, StepRules
 
 DT, DT_NS = 0.01, 10_000_000
 R = 6  # the respawned uav_4's rejoin step
@@ -196,7 +197,27 @@ def test_a_late_rejoiner_no_longer_brings_its_neighbours_down_and_never_rejoins_
         m.tick(k)
     assert m.out == {"uav_4": R}, "the clock dropped the late newcomer's neighbours too"
     assert m.nodes["uav_3"].k == m.nodes["uav_5"].k == R + 3
-    assert m.nodes["uav_4"].rejoin_state == "last state"  # it never rejoined from nobody
+    newcomer = m.nodes["uav_4"]
+    assert newcomer.host.calls("rejoin") == [] and newcomer.k == -1  # it never rejoined from nobody
+    # nor waits for a step its neighbours have flown past: out of the mission, done (its worker then
+    # says so, and the mission ends instead of timing out on it)
+    assert newcomer.done and newcomer.rejoin_state is None
+    assert newcomer.source_events == [(R, "uav_4", "given up")]
+    assert sum("gave up on it" in e[1] for e in newcomer.host.calls("warn")) == 1
+
+
+def test_only_the_clock_giving_up_on_the_newcomer_at_or_after_its_rejoin_step_takes_it_out():
+    """The notice of the kill itself (uav_4 out at the kill step, before R), or one naming other
+    nodes, leaves the newcomer waiting for its rejoin step; the one at R takes it out."""
+    rules, host = lockstep("uav_4", {U3: "uav_3", U5: "uav_5"}, rejoin_at={"uav_4": R})
+    rules.rejoin_state = "last state"
+    rules.drop(3, {"uav_4"})  # the kill's notice, heard late (the topic keeps its last notice)
+    rules.drop(R, {"uav_3"})
+    assert not rules.done and rules.rejoin_state == "last state"
+    rules.drop(R, {"uav_3", "uav_4"})
+    assert rules.done and rules.rejoin_state is None and rules.k == -1
+    clock(rules, R + 1)
+    assert host.calls("rejoin", "publish", "compute") == []
 
 
 # --- catching up after a pause (realtime) -----------------------------------------------
@@ -298,14 +319,32 @@ def test_a_starved_node_that_kept_ticking_catches_up_instead_of_rejoining():
     assert host.calls("rejoin") == [] and rules.rejoins_after_pause == 0 and rules.k == due + 1
 
 
-def test_a_node_behind_with_its_inputs_at_the_end_of_the_mission_still_finishes():
+class FrozenMonotonic:
+    """The step rules' `time` with a monotonic clock that moves only when told (a loaded machine can
+    spend more than a period inside one tick, which would end the wait within it)."""
+
+    def __init__(self):
+        self.now = time.monotonic()
+
+    def monotonic(self):
+        return self.now
+
+    def __getattr__(self, name):
+        return getattr(time, name)
+
+
+def test_a_node_behind_with_its_inputs_at_the_end_of_the_mission_still_finishes(monkeypatch):
     """The wall clock stops at the last step, so every tick's due step is the same there: the one
     tick's wait for held messages must end with that tick, or the node never finishes."""
+    import uav_sim.core.step_rules as step_rules
+
     rules, host = realtime()
     on_time(rules, 5)  # then its inputs fall silent with it: none to rejoin from
+    clock = FrozenMonotonic()
+    monkeypatch.setattr(step_rules, "time", clock)
     tick_all([rules], rules.steps)
     assert not rules.done  # the one tick's wait
-    time.sleep(2 * DT)
+    clock.now += 2 * DT
     tick_all([rules], rules.steps)
     assert rules.done and rules.k == rules.steps and host.calls("rejoin") == []
 

@@ -9,7 +9,8 @@ import time
 import pytest
 
 from uav_sim.core.inbox import Inbox, realtime_inputs
-from uav_sim.core.step_rules import STALE_STEPS, DelayLine, Faults, StepRules, tick_all, tick_steps
+from uav_sim.core.process_tick import tick_all, tick_steps
+from uav_sim.core.step_rules import STALE_STEPS, DelayLine, Faults, StepRules
 
 DT, DT_NS = 0.01, 10_000_000
 A, B = "/uav_2/state", "/uav_3/state"  # the inputs of uav_1, from uav_2 and uav_3

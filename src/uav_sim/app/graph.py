@@ -131,14 +131,17 @@ def graph_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
 def unexplained_gaps(offline: Health, gaps: dict[str, list], reports: list[dict], dropped: Collection[str],
                      killed: Collection[str]) -> Health:
     """The offline verdict, unhealthy too when a node skipped steps that no fault accounts for: it was
-    neither killed nor dropped, and did not report a rejoin after a pause."""
+    neither killed nor dropped, and did not report a rejoin after a pause; or when a respawned node
+    never rejoined."""
     from uav_sim.core.health import Health
 
     rejoined = {r.get("node") for r in reports if r.get("rejoins_after_pause")}
     odd = sorted(set(gaps) - set(dropped) - set(killed) - rejoined)
-    reasons = tuple(f"{n} did not publish steps {gaps[n][0][0]}-{gaps[n][0][1]} and no fault explains it"
-                    for n in odd)
-    return Health(offline.healthy and not odd, (*offline.reasons, *reasons))
+    reasons = [f"{n} did not publish steps {gaps[n][0][0]}-{gaps[n][0][1]} and no fault explains it" for n in odd]
+    # a respawned node that never rejoined: the clock gave up on it at its rejoin step (core.step_rules)
+    reasons += [f"{n} was respawned and did not rejoin: the clock gave up on it at step {k}"
+                for r in reports for k, n, what in r.get("source_events", []) if what == "given up"]
+    return Health(offline.healthy and not reasons, (*offline.reasons, *reasons))
 
 
 def _fault_fields(record: RunRecord, plan: MissionPlan, out: dict[str, Any], dropped: dict[str, int],

@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
-from collections.abc import Callable, Sequence
-from contextlib import AbstractContextManager, nullcontext
 from typing import Any, Protocol
 
 from uav_msgs_py.validation import KinematicLimits, KinematicTrack, check_step
@@ -29,7 +27,7 @@ from uav_sim.core.inbox import STALE_STEPS, Inbox
 from uav_sim.core.kinematics import kinematic_limits  # noqa: F401 - re-exported (the nodes' check)
 
 __all__ = ["PAUSE_REJOIN_STEPS", "STALE_STEPS", "DelayLine", "Faults", "StepHost", "StepLogLike", "StepRules",
-           "kinematic_limits", "tick_all", "tick_steps"]
+           "kinematic_limits"]
 
 # realtime: a node this many steps behind the wall clock and its inputs rejoins instead of replaying
 # (docs/faults.md). STALE_STEPS: by then its neighbours have left it out as silent (inbox), so they take
@@ -164,6 +162,9 @@ class StepRules:
     # --- drop, restore, rejoin ------------------------------------------------------------
     def drop(self, k: int, nodes: set[str]) -> None:
         """lockstep: the clock gave up on these nodes at step k: stop waiting for their messages, leave them out."""
+        if self.rejoin_state is not None and self.name in nodes and k >= self.rejoin_at[self.name]:
+            self._given_up(k)
+            return
         self._give_up_rejoins(k, nodes)
         new = {n for n in nodes if n not in self.dropped_sources and n != self.name}
         mine = {n for n in new if n in self.inbox.owner.values()}
@@ -178,6 +179,16 @@ class StepRules:
         self.host.warn(f"dropped {', '.join(sorted(mine))} at step {k} (the clock timed out on it)")
         self.host.on_sources_dropped(mine)
         self.advance()
+
+    def _given_up(self, k: int) -> None:
+        """lockstep: this restarted node had not rejoined when the clock gave up on it at step k (it
+        never heard its neighbours' messages of its rejoin step): out of the mission, done, instead
+        of waiting for a step that its neighbours have flown past."""
+        self.rejoin_state, self.done = None, True
+        self.source_events.append((k, self.name, "given up"))
+        held = {t: sorted(box)[:1] + sorted(box)[-1:] for t, box in self.inbox.boxes.items()}
+        self.host.warn(f"restarted, and the clock gave up on it at step {k} before it could rejoin: out of "
+                       f"the mission (steps held of each input, first and last: {held}; clock at {self.clock_k})")
 
     def _give_up_rejoins(self, k: int, nodes: set[str]) -> None:
         """lockstep: a respawned neighbour the clock drops again at or after its rejoin step is not
@@ -376,25 +387,3 @@ class StepRules:
             host.publish_step(k)
             host.publish_diagnostics(k)
             self.k = k
-
-
-def tick_steps(rules: Sequence[StepRules], due: int) -> range:
-    """The steps one process tick at wall-clock step `due` runs: from the step after the least
-    advanced node that is still stepping (not done, not waiting to rejoin), through due."""
-    first = min((r.k for r in rules if not r.done and r.rejoin_state is None), default=due) + 1
-    return range(min(first, due), due + 1)
-
-
-def tick_all(rules: Sequence[StepRules], due: int,
-             hold: Callable[[], AbstractContextManager[Any]] = nullcontext) -> None:
-    """One realtime timer tick of a process's nodes, the wall clock at step `due` (read once
-    for the whole tick: a node late in the tick steps with the others).
-
-    A late tick runs the missed steps one at a time, every node each step, so step s uses
-    the neighbours' step s-1 values as a tick on time does (not each node all of its missed
-    steps on values frozen at the tick's start). Each node's step runs inside hold() (the
-    ROS node's intra-process hand-over of its messages once its step is done)."""
-    for step in tick_steps(rules, due):
-        for r in rules:
-            with hold():
-                r.tick(step, due)

@@ -33,6 +33,7 @@ from uav_sim.ros.launch.workers import (
     Worker,
     kill_group,
     log_tail,
+    not_done,
     short_topics,
     start_discovery_server,
     start_worker,
@@ -308,8 +309,8 @@ class Mission:
         self._write_info({**self.info, "started_at": start_at})
         t1 = time.monotonic()
         limit = STALL_TIMEOUT_S + 10.0 * self.s.duration  # lockstep slower than 0.1x real time = stuck
-        self._wait(lambda: all(w.done for w in self._mission_workers()), limit, lambda: "the mission (not done: "
-                   + ", ".join(n for w in self._mission_workers() if not w.done for n in w.nodes) + ")")
+        self._wait(lambda: all(w.done for w in self._mission_workers()), limit,
+                   lambda: f"the mission (not done: {not_done(self._mission_workers())})")
         self.timing["mission_wall_s"] = time.monotonic() - t1
         self._wait_for_recorder()
         self.killed_in_teardown, errors = stop_workers(self.workers, self.events)  # STOP, reports, exits
@@ -363,9 +364,8 @@ class Mission:
 
         reports = [r for w in self.workers for r in w.reports]
         pooled = latency.pair(reports)  # realtime: publish and receive logs -> input latency
-        clock = next((r for r in reports if r.get("role") == Role.CLOCK), None)
-        if clock and clock.get("stepping_wall_s"):
-            self.timing["stepping_wall_s"] = clock["stepping_wall_s"]
+        if wall := next((r.get("stepping_wall_s") for r in reports if r.get("role") == Role.CLOCK), None):
+            self.timing["stepping_wall_s"] = wall
         out = {"reports": reports, "timing": dict(self.timing), "faults": list(self.fault_log)}
         if self.killed_in_teardown:
             out["killed_in_teardown"] = self.killed_in_teardown

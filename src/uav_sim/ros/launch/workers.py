@@ -78,6 +78,15 @@ def log_tail(log: Path | None) -> str:
     return lines[-1][:300] if lines else ""
 
 
+def not_done(workers: list[Worker]) -> str:
+    """The nodes of workers that have not said DONE, each with its log's last line (what it waits for)."""
+    parts = []
+    for w in (w for w in workers if not w.done):
+        tail = log_tail(w.log)
+        parts.append(", ".join(w.nodes) + (f" (its log: {tail})" if tail else ""))
+    return "; ".join(parts)
+
+
 def stop_workers(workers: list[Worker], events: queue.Queue) -> tuple[list[str], list[str]]:
     """STOP every worker, wait for their reports and exits, kill whatever is left.
 

@@ -32,7 +32,8 @@ from uav_msgs_py.validation import check_sender
 from uav_sim.analysis.latency import StepLog
 from uav_sim.core.health import monitor_for, warm_up
 from uav_sim.core.plan import expected_subscribers, mission_plan
-from uav_sim.core.step_rules import STALE_STEPS, DelayLine, StepRules, tick_all
+from uav_sim.core.process_tick import tick_all
+from uav_sim.core.step_rules import STALE_STEPS, DelayLine, StepRules
 from uav_sim.ros.nodes import node_log
 from uav_sim.ros.nodes.node_params import mission_parameters, rejoin_schedule
 from uav_sim.ros.transport import intra_process
