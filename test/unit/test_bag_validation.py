@@ -163,6 +163,53 @@ def test_mixed_in_bad_messages_leave_the_arrays_and_metrics_of_the_clean_bag(cle
     assert fb.rejected == mixed_bag[1] and fa.rejected == {}
 
 
+def _forgeries(clean: Path, topic: str, steps: range, dx: float, dv: float) -> list[tuple[str, int, bytes]]:
+    """Well-formed messages under the owner's exact name, `dx` and `dv` off its own estimate and rate at
+    each step, each logged 1 ns before the owner's message of its step (so a reader meets it first)."""
+    with AnyReader([clean], default_typestore=STORE) as reader:
+        conn = next(c for c in reader.connections if c.topic == topic)
+        genuine = [(t, reader.deserialize(raw, conn.msgtype)) for _, t, raw in reader.messages(connections=[conn])]
+    out = []
+    for t, msg in genuine:
+        st = msg.header.stamp
+        k = (st.sec * 10**9 + st.nanosec) // 10_000_000
+        if k in steps:
+            out.append((topic, t - 1, joint(msg.header.frame_id, st.sec * 10**9 + st.nanosec,
+                                            list(msg.position + dx), list(msg.velocity + dv))))
+    return out
+
+
+def test_interleaved_forgeries_are_caught_by_their_kinematics_and_the_metrics_stay_clean(clean_bag, tmp_path):
+    """The forgery of the issue, replayed into a bag: every step from 20 to 120 of uav_2's consensus
+    (and the leader's reference) comes first from a second publisher, 0.5 m and 0.3 m/s off the
+    owner's own values. Sender, size, bounds and step are all valid; only the kinematic check (the
+    nodes' second line) can tell. Plus one stamped 60 steps ahead and logged at the start: a track
+    it seeded would turn the owner's own steps away."""
+    from uav_sim.analysis.bag_score import score_bag
+    from uav_sim.records.bagio import read_bag
+
+    extra = _forgeries(clean_bag, CONS, range(20, 121), 0.5, 0.3) + _forgeries(clean_bag, REF, range(20, 121), 0.5, 0.3)
+    extra.append((CONS, 5 * 10_000_000 + 1, joint("uav_2", 65 * 10_000_000, [9.0] * 6, [0.0] * 6)))
+    bag = mixed_copy(clean_bag, tmp_path / "forged", extra)
+    a, b = read_bag(clean_bag), read_bag(bag)
+    assert b.rejected == {CONS: {"kinematic": 102}, REF: {"kinematic": 101}}
+    for name in ("xi", "xi_c", "dxi_c"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    clean, forged = score_bag(clean_bag), score_bag(bag)
+    assert {k: clean[k] for k in METRIC_KEYS} == {k: forged[k] for k in METRIC_KEYS}
+    # without the kinematic check the first message of each step would have won: the forgery
+    from uav_sim.records import bagio
+
+    bagio_tracks = bagio.kinematic_tracks
+    try:
+        bagio.kinematic_tracks = lambda *_: {}
+        unchecked = read_bag(bag)
+    finally:
+        bagio.kinematic_tracks = bagio_tracks
+    off = np.abs(unchecked.xi[20:121, 1] - a.xi[20:121, 1]).max(axis=1)
+    assert np.median(off) == pytest.approx(0.5) and off[65 - 20] > 5.0  # and step 65 would be the 9.0 one
+
+
 def test_score_of_the_mixed_bag_exits_0_with_the_clean_metrics_and_the_counts(clean_bag, mixed_bag, capsys):
     from conftest import run_cli
 

@@ -8,6 +8,8 @@ inputs (sender, sizes, finite values, physical bounds) and these rules of a fini
 - its step (header stamp // dt) lies within the mission's steps 0..K: "future_step" past K
   (validation.check_step, as the nodes reject steps the clock cannot have reached), and
   "before_start" for a negative stamp;
+- a consensus estimate or the leader's reference must follow from its sender's last accepted
+  message (validation.KinematicTrack, the nodes' second line against forgery): "kinematic";
 - the first accepted message of a step wins; a later one is "duplicate_step". Each owner
   publishes a step once, and a lockstep node computes as soon as it holds a step's inputs,
   so the first message is the one the mission flew on. Last-wins would let anyone rewrite a
@@ -122,3 +124,27 @@ def check_serialized(data: bytes, kind: str, owner: bytes, dt_ns: int, K: int,
     if kind == "leader_correction":
         return _correction_reason(a, b, c), k
     return check_vector(a, b, c), k
+
+
+KINEMATIC_KINDS = ("consensus", "leader_reference")  # the streams the UAV nodes check kinematically
+
+
+def kinematic_tracks(s: Any, topics: Any) -> dict[str, Any]:
+    """topic -> the nodes' kinematic check of a consensus input (uav_node: KinematicTrack seeded with
+    the step-0 estimate the scenario gives everyone), for the topics of KINEMATIC_KINDS."""
+    import numpy as np
+
+    from uav_msgs_py.validation import KinematicTrack
+    from uav_sim.core.kinematics import kinematic_limits
+
+    limits = kinematic_limits(s)
+    xi0, dxi0, _ = s.reference.sample(np.zeros(1))
+    tracks = {}
+    for topic, kind in topics:
+        if kind in KINEMATIC_KINDS:
+            tracks[topic] = KinematicTrack(limits)
+            if kind == "leader_reference":
+                tracks[topic].seed(0, xi0[0], dxi0[0])
+            else:
+                tracks[topic].seed(0, s.reference.start, np.zeros(6))
+    return tracks

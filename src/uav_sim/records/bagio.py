@@ -8,13 +8,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from uav_msgs_py.topics import LEADER_CORRECTION, LEADER_DESIRED, LEADER_REFERENCE, uav_topic
 from uav_sim.config.scenario import ConfigError, Scenario, load_scenario
 from uav_sim.core.health import Health, assess, connected_to_leader
-from uav_sim.records.bag_checks import VALUE_REASONS, check_message
+from uav_sim.records.bag_checks import DUPLICATE_STEP, VALUE_REASONS, check_message, kinematic_tracks
 
 SCENARIO_FILE = "scenario.yaml"
 
@@ -77,7 +78,8 @@ def read_bag(bag: str | Path, lost: set[int] | None = None) -> BagRecord:
         lost = {int(node.split("_")[1]) - 1 for node in gaps}
     steps = _StepArrays.empty(n, K)
     where = _topic_index(n)
-    counts, rejected, bad_values = _read_messages(bag, where, steps, int(round(scenario.dt * 1e9)), K)
+    tracks = kinematic_tracks(scenario, ((t, kind) for t, (kind, _) in where.items()))
+    counts, rejected, bad_values = _read_messages(bag, where, steps, int(round(scenario.dt * 1e9)), K, tracks)
     skipped = {t: sum(r.values()) for t, r in rejected.items()}
     nonfinite = _only_nonfinite(bad_values, where, steps)
     missing = [t for t in where if counts.get(t, 0) + len(nonfinite.get(t, ())) < K + 1 and where[t][1] not in lost]
@@ -144,10 +146,11 @@ def _topic_index(n: int) -> dict[str, tuple[str, int | None]]:
     return where
 
 
-def _read_messages(bag: Path, where: dict[str, tuple[str, int | None]], steps: _StepArrays, dt_ns: int,
-                   K: int) -> tuple[dict[str, int], dict[str, dict[str, int]], dict[str, set[int]]]:
-    """Fill `steps` from the bag with what the nodes would accept (records.bag_checks): (accepted per
-    topic, rejected per topic and reason, steps the owner sent only non-finite or out-of-bounds values for)."""
+def _read_messages(bag: Path, where: dict[str, tuple[str, int | None]], steps: _StepArrays, dt_ns: int, K: int,
+                   tracks: dict[str, Any]) -> tuple[dict[str, int], dict[str, dict[str, int]], dict[str, set[int]]]:
+    """Fill `steps` from the bag with what the nodes would accept (records.bag_checks; the kinematic check of
+    `tracks`): (accepted per topic, rejected per topic and reason, steps the owner sent only non-finite or
+    out-of-bounds values for)."""
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.serde import SerdeError
     from rosbags.typesys import Stores, get_typestore
@@ -159,6 +162,7 @@ def _read_messages(bag: Path, where: dict[str, tuple[str, int | None]], steps: _
     bad_values: dict[str, set[int]] = {t: set() for t in where}
     owner = {t: expected_sender(t) for t in where}
     filled = {t: np.zeros(K + 1, dtype=bool) for t in where}  # first wins (bag_checks)
+    pending: dict[str, list[tuple[int, int, Any]]] = {}  # tracked topic -> (step, arrival, value)
     try:
         with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
             conns = [c for c in reader.connections if c.topic in where]
@@ -170,22 +174,43 @@ def _read_messages(bag: Path, where: dict[str, tuple[str, int | None]], steps: _
                     _count(rejected, topic, "wrong_size")
                     continue
                 kind, i = where[topic]
-                taken = filled[topic]
-                reason, k, value = check_message(msg, kind, owner[topic], dt_ns, K, taken.__getitem__)
+                tracked = topic in tracks  # its duplicates and its kinematics are judged once all is read
+                taken = _never if tracked else filled[topic].__getitem__
+                reason, k, value = check_message(msg, kind, owner[topic], dt_ns, K, taken)
                 if reason is not None:
                     _count(rejected, topic, reason)
                     if reason in VALUE_REASONS:  # by the owner's name; a finite value may still come
                         bad_values[topic].add(int(k))
-                    continue
-                taken[k] = True
-                counts[topic] = counts.get(topic, 0) + 1
-                _store(steps, kind, i, k, value)
+                elif tracked:
+                    pending.setdefault(topic, []).append((k, len(pending.get(topic, ())), value))
+                else:
+                    _accept(steps, where[topic], topic, k, value, filled, counts)
     except BagError:
         raise
     except Exception as exc:  # rosbags raises several types for damaged files
         reason = " ".join(str(exc).split())  # the readers' messages can span lines: one line here
         raise BagError(f"{bag}: cannot read the bag ({type(exc).__name__}: {reason})") from None
+    for topic, candidates in pending.items():
+        # in step order, and in arrival order within a step: what a node held when it computed, whatever the
+        # bag's log times are (a forgery stamped ahead cannot seed the track before the owner's steps)
+        for k, _, value in sorted(candidates, key=lambda c: c[:2]):
+            reason = DUPLICATE_STEP if filled[topic][k] else tracks[topic].check(k, value[0], value[1])
+            if reason is not None:
+                _count(rejected, topic, reason)
+            else:
+                _accept(steps, where[topic], topic, k, value, filled, counts)
     return counts, rejected, bad_values
+
+
+def _never(_: int) -> bool:
+    return False
+
+
+def _accept(steps: _StepArrays, where: tuple[str, int | None], topic: str, k: int, value: Any,
+            filled: dict[str, np.ndarray], counts: dict[str, int]) -> None:
+    filled[topic][k] = True
+    counts[topic] = counts.get(topic, 0) + 1
+    _store(steps, where[0], where[1], k, value)
 
 
 def _count(rejected: dict[str, dict[str, int]], topic: str, reason: str) -> None:
