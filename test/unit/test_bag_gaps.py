@@ -117,8 +117,13 @@ def test_a_gap_no_fault_explains_makes_the_run_unhealthy():
     assert unexplained_gaps(Health(False, ("r",)), {}, [], {}, set()) == Health(False, ("r",))
     # a respawned uav_4 that the clock gave up on before it rejoined: its gap is the kill's, but the run is not healthy
     given_up = [{"node": "uav_4", "source_events": [[700, "uav_4", "given up"]]}]
-    h = unexplained_gaps(Health(), {"uav_4": [[600, 1200]]}, given_up, dropped={"uav_4": 600}, killed={"uav_4"})
+    h = unexplained_gaps(Health(), {"uav_4": [[600, 1200]]}, given_up, {"uav_4": 600}, {"uav_4"}, ["uav_4"])
     assert h == Health(False, ("uav_4 was respawned and did not rejoin: the clock gave up on it at step 700",))
+    # realtime: the mission ended before the new process was up (no event at all), or it rejoined
+    h = unexplained_gaps(Health(), {"uav_4": [[400, 3000]]}, [{"node": "uav_4"}], {}, {"uav_4"}, ["uav_4"])
+    assert h == Health(False, ("uav_4 was respawned and did not rejoin: the mission ended before it was up",))
+    back = [{"node": "uav_4", "source_events": [[1424, "uav_4", "rejoined"]]}]
+    assert unexplained_gaps(Health(), {"uav_4": [[400, 1423]]}, back, {}, {"uav_4"}, ["uav_4"]) == Health()
 
 
 def test_min_separation_counts_each_pair_at_the_steps_where_both_flew():

@@ -106,8 +106,8 @@ def graph_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
         wall_s=timing.get("stepping_wall_s", timing.get("mission_wall_s")), startup_s=timing.get("startup_s"),
         bag=str(o.bag), domain=out["domain"], tuned=str(plan.tuned_used) if plan.tuned_used else None,
         metrics={k: metrics[k] for k in metric_keys()},
-        **record_fields(run_health(unexplained_gaps(metrics["health"], metrics["gaps"], reports, dropped, killed),
-                                   reports, killed)),
+        **record_fields(run_health(unexplained_gaps(metrics["health"], metrics["gaps"], reports, dropped, killed,
+                                                    respawned_nodes(out)), reports, killed)),
         recorded_pct=delivery["total_pct"], bag_rejected=metrics["bag_rejected"],
         killed_in_teardown=out.get("killed_in_teardown"),
         delivery=delivery, reports=reports, fault_events=out.get("faults", []))
@@ -128,8 +128,13 @@ def graph_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
     return record
 
 
+def respawned_nodes(out: dict[str, Any]) -> list[str]:
+    """The nodes a respawn restarted (the orchestrator's fault log)."""
+    return [f["nodes"][0] for f in out.get("faults", []) if f["fault"] == "respawn"]
+
+
 def unexplained_gaps(offline: Health, gaps: dict[str, list], reports: list[dict], dropped: Collection[str],
-                     killed: Collection[str]) -> Health:
+                     killed: Collection[str], respawned: Collection[str] = ()) -> Health:
     """The offline verdict, unhealthy too when a node skipped steps that no fault accounts for: it was
     neither killed nor dropped, and did not report a rejoin after a pause; or when a respawned node
     never rejoined."""
@@ -138,10 +143,18 @@ def unexplained_gaps(offline: Health, gaps: dict[str, list], reports: list[dict]
     rejoined = {r.get("node") for r in reports if r.get("rejoins_after_pause")}
     odd = sorted(set(gaps) - set(dropped) - set(killed) - rejoined)
     reasons = [f"{n} did not publish steps {gaps[n][0][0]}-{gaps[n][0][1]} and no fault explains it" for n in odd]
-    # a respawned node that never rejoined: the clock gave up on it at its rejoin step (core.step_rules)
-    reasons += [f"{n} was respawned and did not rejoin: the clock gave up on it at step {k}"
-                for r in reports for k, n, what in r.get("source_events", []) if what == "given up"]
+    reasons += failed_rejoins(reports, respawned)
     return Health(offline.healthy and not reasons, (*offline.reasons, *reasons))
+
+
+def failed_rejoins(reports: list[dict], respawned: Collection[str]) -> list[str]:
+    """A reason for each respawned node that never rejoined: the lockstep clock gave up on it at its
+    rejoin step (core.step_rules), or, in realtime, the mission ended before its new process was up."""
+    events = [(k, n, what) for r in reports for k, n, what in r.get("source_events", [])]
+    rejoined = {n for _, n, what in events if what == "rejoined"}
+    given_up = {n: k for k, n, what in events if what == "given up"}
+    return [f"{n} was respawned and did not rejoin: " + (f"the clock gave up on it at step {given_up[n]}"
+            if n in given_up else "the mission ended before it was up") for n in sorted(set(respawned) - rejoined)]
 
 
 def _fault_fields(record: RunRecord, plan: MissionPlan, out: dict[str, Any], dropped: dict[str, int],
