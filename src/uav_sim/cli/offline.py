@@ -1,4 +1,4 @@
-"""The commands that need no mission graph: check, score, tune, report, bag recover, scenario new."""
+"""The commands that need no mission graph: check, score, tune, report, bag recover and info, scenario new."""
 
 from __future__ import annotations
 
@@ -117,6 +117,24 @@ def cmd_bag(args: argparse.Namespace) -> int:
     cut = (f"; rewrote {', '.join(rep.cut_files)} from its complete chunks ({rep.kept_from_cut} messages kept, "
            "the original kept as .mcap.cut)") if rep.cut_files else "; no file was cut short"
     print(f"{args.bag}: {rep.messages} messages in {rep.files} files, metadata.yaml rewritten{cut}")
+    return 0
+
+
+def cmd_bag_info(args: argparse.Namespace) -> int:
+    """bag info: a bag's metadata as `ros2 bag info` prints it (-t: topic names only; --json)."""
+    import dataclasses
+    import json
+
+    from uav_sim.records.bag_info import format_info, format_topic_names, read_info
+
+    try:
+        info = read_info(Path(args.bag))
+    except (ValueError, OSError) as exc:
+        raise ConfigError(str(args.bag), "", str(exc).removeprefix(f"{args.bag}: ")) from None
+    if args.json:
+        print(json.dumps(dataclasses.asdict(info), indent=2))
+    else:
+        print(format_topic_names(info) if args.topic_name else format_info(info), end="")
     return 0
 
 

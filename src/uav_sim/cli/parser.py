@@ -158,6 +158,11 @@ def _file_commands(sub: argparse._SubParsersAction) -> None:
     b_rec = bsub.add_parser("recover", help="make a bag cut short by a crash readable (keeps every complete chunk)")
     b_rec.add_argument("bag", help="bag directory")
     b_rec.set_defaults(func=offline.cmd_bag)
+    b_info = bsub.add_parser("info", help="files, duration, messages and topics of a bag (like ros2 bag info)")
+    b_info.add_argument("bag", help="bag directory")
+    b_info.add_argument("-t", "--topic-name", action="store_true", help="only the topic names")
+    b_info.add_argument("--json", action="store_true", help="the same as JSON")
+    b_info.set_defaults(func=offline.cmd_bag_info)
 
     scen = sub.add_parser("scenario", help="scenario files")
     ssub = scen.add_subparsers(dest="scenario_command", required=True)
