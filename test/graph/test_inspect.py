@@ -120,6 +120,11 @@ def test_info_counts_endpoints_and_shows_qos(mission):
     assert "Type: sensor_msgs/msg/JointState" in r.out
     assert "Publisher count: 1" in r.out and f"Subscription count: {linked + 1}" in r.out
     assert "Node name: virtual_leader" in r.out and "Reliability: RELIABLE" in r.out
+    # the line ros2 topic info -v has (rclpy's TopicEndpointInfo), the hash as rosbags computes it
+    from rosbags.typesys import Stores, get_typestore
+
+    want = get_typestore(Stores.ROS2_JAZZY).hash_rihs01("sensor_msgs/msg/JointState")
+    assert r.out.count(f"Topic type hash: {want}") == 1 + linked + 1, r.out
 
 
 @pytest.mark.slow

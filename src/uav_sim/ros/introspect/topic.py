@@ -89,7 +89,8 @@ def topic_info(insp: Inspector, topic: str, verbose: bool, wait: float = DISCOVE
 def _endpoint_lines(info: Any) -> list[str]:
     gid = ".".join(f"{b:02x}" for b in info.endpoint_gid)
     return [f"Node name: {info.node_name}", f"Node namespace: {info.node_namespace}",
-            f"Topic type: {info.topic_type}", f"Endpoint type: {info.endpoint_type.name}",
+            f"Topic type: {info.topic_type}", f"Topic type hash: {info.topic_type_hash}",
+            f"Endpoint type: {info.endpoint_type.name}",
             f"GID: {gid}", *qos_lines(info.qos_profile)]
 
 
