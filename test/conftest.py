@@ -91,6 +91,23 @@ class CliRun(NamedTuple):
         return self
 
 
+def bag_steps(bag: Path, dt_ns: int, with_messages: bool = False) -> dict[str, list]:
+    """topic -> the step of each recorded message, from its stamp (header stamp; a Clock's time), not
+    from its log time, which is later for a message that reached the recorder late (records.splitbag).
+    Messages with neither (marker arrays) are left out. with_messages: (step, message) pairs."""
+    from rosbags.highlevel import AnyReader
+
+    steps: dict[str, list] = {}
+    with AnyReader([bag]) as reader:
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            stamp = msg.header.stamp if hasattr(msg, "header") else getattr(msg, "clock", None)
+            if stamp is not None:
+                k = (stamp.sec * 1_000_000_000 + stamp.nanosec) // dt_ns
+                steps.setdefault(conn.topic, []).append((k, msg) if with_messages else k)
+    return steps
+
+
 def run_cli(args: Sequence[str | os.PathLike], capsys: pytest.CaptureFixture) -> CliRun:
     """Call `uav_sim.cli.main(args)` in this process; what it prints is captured with capsys."""
     from uav_sim.cli import main

@@ -19,7 +19,7 @@ import time
 
 import pytest
 
-from conftest import CLI, LINE3, PAPER, foreign_publisher, kill_strays, run_cli, run_cli_process
+from conftest import CLI, LINE3, PAPER, bag_steps, foreign_publisher, kill_strays, run_cli, run_cli_process
 from uav_msgs_py.topics import all_topics, expected_messages
 from uav_sim.analysis.metrics import METRIC_KEYS
 from uav_sim.app.inproc import run_inproc
@@ -142,7 +142,6 @@ def test_two_missions_at_once_stay_apart(no_strays, tmp_path):
 
 @pytest.mark.slow
 def test_sigkill_of_the_recorder_then_bag_recover_keeps_every_complete_chunk(ros_domain, no_strays, tmp_path):
-    from rosbags.highlevel import AnyReader
 
     paper = PAPER
     bag = no_strays
@@ -173,12 +172,7 @@ def test_sigkill_of_the_recorder_then_bag_recover_keeps_every_complete_chunk(ros
     assert r.code == 0, r.err
     assert "metadata.yaml rewritten" in r.out
     s = load_scenario(paper)
-    dt_ns = round(s.dt * 1e9)
-    steps: dict[str, list[int]] = {}
-    with AnyReader([bag]) as reader:
-        for conn, t, raw in reader.messages():
-            reader.deserialize(raw, conn.msgtype)
-            steps.setdefault(conn.topic, []).append(t // dt_ns)
+    steps = bag_steps(bag, round(s.dt * 1e9))  # every message deserializes
     per_step_topics = [t for t in all_topics(s.n, lockstep=True) if t not in ("/formation/markers", "/diagnostics")]
     for topic in per_step_topics:
         got = sorted(steps.get(topic, []))

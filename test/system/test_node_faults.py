@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import LINE3, PAPER, CliRun, run_cli, run_cli_process
+from conftest import LINE3, PAPER, CliRun, bag_steps, run_cli, run_cli_process
 from uav_sim.config.scenario import load_scenario
 from uav_sim.core.plan import mission_plan
 
@@ -51,7 +51,6 @@ def _flown(r: CliRun) -> None:
 
 @pytest.mark.slow
 def test_a_killed_uav_neither_hangs_the_mission_nor_crashes_its_neighbours(no_strays, tmp_path):
-    from rosbags.highlevel import AnyReader
 
     bag = no_strays
     record = run_cli_process(["run", "--config", PAPER, "--mode", "lockstep", "--bag", bag, "--fault", "kill:uav_4@6.0",
@@ -64,11 +63,7 @@ def test_a_killed_uav_neither_hangs_the_mission_nor_crashes_its_neighbours(no_st
     hearers = {p.name for p in mission_plan(s, "lockstep") if p.role == "uav" and "/uav_4/consensus" in p.subscribes}
     for name in hearers:
         assert reports[name]["dropped_sources"] == {"uav_4": 600} and reports[name]["steps"] == s.steps
-    dt_ns = round(s.dt * 1e9)
-    steps: dict[str, list[int]] = {}
-    with AnyReader([bag]) as reader:
-        for conn, t, _ in reader.messages():
-            steps.setdefault(conn.topic, []).append(t // dt_ns)
+    steps = bag_steps(bag, round(s.dt * 1e9))
     for kind in ("state", "consensus", "maxdist", "desired"):
         assert sorted(steps[f"/uav_4/{kind}"]) == list(range(600))  # everything it sent before the kill
         assert sorted(steps[f"/uav_1/{kind}"]) == list(range(s.steps + 1))
@@ -90,26 +85,15 @@ def _scores_offline_as_the_run(bag: Path, record: dict) -> None:
 
 
 def _steps_of(bag) -> dict[str, list[int]]:
-    from rosbags.highlevel import AnyReader
 
-    dt_ns = round(load_scenario(PAPER).dt * 1e9)
-    steps: dict[str, list[int]] = {}
-    with AnyReader([bag]) as reader:
-        for conn, t, _ in reader.messages():
-            steps.setdefault(conn.topic, []).append(t // dt_ns)
-    return steps
+    return bag_steps(bag, round(load_scenario(PAPER).dt * 1e9))
 
 
 def _consensus_at(bag, topic: str, step: int) -> tuple[np.ndarray, np.ndarray]:
-    from rosbags.highlevel import AnyReader
 
-    dt_ns = round(load_scenario(PAPER).dt * 1e9)
-    with AnyReader([bag]) as reader:
-        conns = [c for c in reader.connections if c.topic == topic]
-        for conn, t, raw in reader.messages(connections=conns):
-            if t // dt_ns == step:
-                m = reader.deserialize(raw, conn.msgtype)
-                return np.array(m.position), np.array(m.velocity)
+    for k, m in bag_steps(bag, round(load_scenario(PAPER).dt * 1e9), with_messages=True).get(topic, []):
+        if k == step:
+            return np.array(m.position), np.array(m.velocity)
     raise AssertionError(f"{topic} has no step {step}")
 
 

@@ -47,6 +47,12 @@ def clean_bag(tmp_path_factory) -> Path:
     return bag
 
 
+def _stamp_ns(msg) -> int:
+    """A message's header stamp, a Clock's time; -1 for a message with neither (a marker array)."""
+    stamp = msg.header.stamp if hasattr(msg, "header") else getattr(msg, "clock", None)
+    return -1 if stamp is None else stamp.sec * 10**9 + stamp.nanosec
+
+
 def _stamp(t_ns: int):
     Time = STORE.types["builtin_interfaces/msg/Time"]
     return Time(sec=t_ns // 10**9, nanosec=t_ns % 10**9)  # floor: a negative time has sec < 0
@@ -72,13 +78,14 @@ def odometry_like(raw: bytes, x: float) -> bytes:
 def mixed_copy(clean: Path, dst: Path, extra: list[tuple[str, int, bytes]],
                drop: tuple[str, int] | Callable[[str, int], bool] | None = None) -> Path:
     """The clean bag rewritten with the project's writer, `extra` (topic, log time ns, bytes) mixed in
-    and the message of (topic, log time) `drop` left out (or those for which drop(topic, t) is true)."""
+    and the message of (topic, stamp) `drop` left out (or those for which drop(topic, stamp) is true)."""
     from uav_sim.records.splitbag import SplitBagWriter, Topic
 
     dropped = drop if callable(drop) else lambda topic, t: (topic, t) == drop
     with AnyReader([clean], default_typestore=STORE) as reader:
         conns = reader.connections
-        messages = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages() if not dropped(c.topic, t)]
+        messages = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()
+                    if not dropped(c.topic, _stamp_ns(reader.deserialize(raw, c.msgtype)))]
         topics = {c.topic: Topic(c.topic, c.msgtype, c.msgdef.data, c.digest, []) for c in conns}
     w = SplitBagWriter(dst, split_s=100.0)
     for t in topics.values():
@@ -98,11 +105,15 @@ def bad_messages(clean: Path) -> tuple[list[tuple[str, int, bytes]], dict[str, d
 
     s = load_scenario(clean / "scenario.yaml")
     dt_ns, K = int(round(s.dt * 1e9)), s.steps
+    k = 50 * dt_ns
     with AnyReader([clean], default_typestore=STORE) as reader:
         conn = next(c for c in reader.connections if c.topic == STATE)
-        state_raw = [bytes(raw) for _, t, raw in reader.messages(connections=[conn]) if t == dt_ns][0]  # step 1
+        state_raw = [bytes(raw) for _, t, raw in reader.messages(connections=[conn])][1]  # step 1
+        cons = next(c for c in reader.connections if c.topic == CONS)
+        # the log time of the owner's step 50: its stamp, or later if it reached the recorder late
+        logged_50 = next(t for c, t, raw in reader.messages(connections=[cons])
+                         if _stamp_ns(reader.deserialize(raw, c.msgtype)) == k)
     six = [0.1] * 6
-    k = 50 * dt_ns
     before = k - 1  # logged before the step's real message: a rejection must not use up the step
     extra = [
         (CONS, before, joint("uav_2", k, [0.1] * 5)),  # the 5-element message of the issue
@@ -112,7 +123,7 @@ def bad_messages(clean: Path) -> tuple[list[tuple[str, int, bytes]], dict[str, d
         (CONS, before, joint("uav_3", k, six)),  # another UAV's name on uav_2's topic
         (CONS, before, joint("uav_2", (K + 5) * dt_ns, six)),  # after the mission's last step
         (CONS, 0, joint("uav_2", -dt_ns, six)),  # before its first
-        (CONS, k + dt_ns // 2, joint("uav_2", k, [5.0] * 6)),  # a second message for step 50: the first wins
+        (CONS, logged_50 + 1, joint("uav_2", k, [5.0] * 6)),  # a second message for step 50: the first wins
         (STATE, dt_ns - 1, odometry_like(state_raw, math.inf)),  # step 1, logged just before the real one
         (REF, before, joint(LEADER_NODE, k, [0.0] * 7)),
     ]

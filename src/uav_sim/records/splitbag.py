@@ -76,6 +76,7 @@ class SplitBagWriter:
         self._stream = None
         self._channels: dict[str, int] = {}
         self._window_end = None
+        self._newest_ns = 0  # the newest log time written: a late message is logged at it
         self.closed = False
 
     def add_topic(self, topic: Topic) -> None:
@@ -112,18 +113,25 @@ class SplitBagWriter:
             self._open(t_ns)
 
     def write(self, topic: str, t_ns: int, data: bytes | memoryview) -> None:
-        """Add one message at log time t_ns; ValueError, before anything is written, for a
-        time that is no uint64 (an MCAP log time), so the file stays whole."""
+        """Add one message stamped t_ns; ValueError, before anything is written, for a time that
+        is no uint64 (an MCAP log time), so the file stays whole.
+
+        The log time is t_ns, or the newest log time written if t_ns is older (a message that
+        arrived late): log times then never go back, within a file or across the split files,
+        and each file holds one contiguous range of them, as a recorder logging at receive
+        time writes. The stamp itself stays in the message's publish time (and its header)."""
         if self.closed:
             return
         if not 0 <= t_ns <= MAX_LOG_NS:
             raise ValueError(f"log time {t_ns} ns is outside 0..2^64-1")
-        if self._writer is None or t_ns >= self._window_end:
-            self._open(t_ns)
-        self._writer.add_message(channel_id=self._channels[topic], log_time=t_ns, publish_time=t_ns,
+        log_ns = t_ns if t_ns > self._newest_ns else self._newest_ns
+        self._newest_ns = log_ns
+        if self._writer is None or log_ns >= self._window_end:
+            self._open(log_ns)
+        self._writer.add_message(channel_id=self._channels[topic], log_time=log_ns, publish_time=t_ns,
                                  data=bytes(data))
         self._stream.flush()  # cheap unless the writer just emitted a chunk
-        self.files[-1].add(topic, t_ns)
+        self.files[-1].add(topic, log_ns)
 
     def _finish_file(self) -> None:
         if self._writer is not None:
