@@ -88,3 +88,15 @@ def test_a_bag_that_exists_is_refused_with_a_one_line_reason(tmp_path):
     with pytest.raises(BagProcessError) as err:
         writer(tmp_path / "bag")
     assert "File exists" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_the_offered_qos_durations_are_the_infinite_the_live_graph_offers():
+    """rosbag2 records each endpoint's offered QoS as discovery reports it; a duration left at its
+    default is offered as Infinite (RMW_DURATION_INFINITE), not 0/0."""
+    from rclpy.duration import Infinite
+
+    sec, nsec = divmod(Infinite.nanoseconds, 10**9)
+    for topic in ("/clock", "/uav_1/state", "/leader/reference"):
+        q = bag_qos(topic)[0]
+        for key in ("deadline", "lifespan", "liveliness_lease_duration"):
+            assert q[key] == {"sec": sec, "nsec": nsec} == {"sec": 9223372036, "nsec": 854775807}, (topic, key)

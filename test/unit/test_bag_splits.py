@@ -88,3 +88,32 @@ def test_a_recovered_bag_keeps_the_contiguous_files(tmp_path):
     recover(bag)
     logs = [t for f in per_file(bag) for t, _ in f]
     assert logs == sorted(logs) and logs
+
+
+def _file_records(path) -> tuple[dict[str, dict[str, str]], list[tuple[str, dict[str, str]]]]:
+    """(topic -> channel metadata, [(name, metadata record)]) of one MCAP file, read with mcap."""
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        channels = {c.topic: dict(c.metadata) for c in reader.get_summary().channels.values()}
+        f.seek(0)
+        records = [(m.name, dict(m.metadata)) for m in make_reader(f).iter_metadata()]
+    return channels, records
+
+
+def test_every_file_carries_what_rosbag2s_mcap_plugin_writes(tmp_path):
+    """Each split file on its own (`ros2 bag info x_1.mcap`, `ros2 bag reindex`): the channels' type hash
+    and offered QoS, and the "rosbag2" metadata record with the ROS distro (mcap_storage.cpp); also
+    in a file that recover rewrote."""
+    bag = tmp_path / "b"
+    w = write(bag, late_arrivals(1, n=300), close=False)
+    w._stream.flush()
+    w._stream.close()  # killed in its third file
+    recover(bag)
+    files = sorted(bag.glob("*.mcap"))
+    assert len(files) == 3
+    for path in files:
+        channels, records = _file_records(path)
+        assert records == [("rosbag2", {"ROS_DISTRO": "jazzy"})], path.name
+        if path != files[-1]:  # the cut one was cut before its first chunk: no channel survived in it
+            assert channels["/clock"]["topic_type_hash"] == STORE.hash_rihs01(CLOCK), path.name
+            assert "offered_qos_profiles" in channels["/clock"]

@@ -24,6 +24,7 @@ METADATA = "metadata.yaml"
 SPLIT_S = 2.0
 CHUNK_BYTES = 128 * 1024  # smaller chunks: less is lost with the open split
 MAX_LOG_NS = 2**64 - 1  # MCAP log and publish times are uint64 nanoseconds
+ROS_DISTRO = "jazzy"
 
 
 def qos_yaml(profiles: list[dict[str, Any]]) -> str:
@@ -99,9 +100,13 @@ class SplitBagWriter:
         for t in self.topics.values():
             if t.type_name not in schemas:
                 schemas[t.type_name] = w.register_schema(name=t.type_name, encoding="ros2msg", data=t.msgdef.encode())
+            # the channel metadata rosbag2's MCAP plugin writes (mcap_storage.cpp, create_topic)
             self._channels[t.name] = w.register_channel(topic=t.name, message_encoding="cdr",
                                                         schema_id=schemas[t.type_name],
-                                                        metadata={"offered_qos_profiles": t.qos_text})
+                                                        metadata={"offered_qos_profiles": t.qos_text,
+                                                                  "topic_type_hash": t.rihs01})
+        # the plugin's metadata record (update_metadata), from which a lone file gives its ROS distro
+        w.add_metadata(name="rosbag2", data={"ROS_DISTRO": ROS_DISTRO})
         self._writer = w
         self.files.append(FileSummary(path))
         self._window_end = (t_ns // self.split_ns + 1) * self.split_ns
@@ -174,7 +179,7 @@ def write_metadata(bag: Path, files: list[FileSummary], topics: dict[str, Topic]
                    "duration": {"nanoseconds": (f.end_ns or 0) - (f.start_ns or 0)}, "message_count": f.count}
                   for f in files],
         "custom_data": None,
-        "ros_distro": "jazzy",
+        "ros_distro": ROS_DISTRO,
     }
     path = bag / METADATA
     tmp = bag / (METADATA + ".tmp")
@@ -283,6 +288,7 @@ def _rewrite(path: Path, schemas: dict, channels: dict, messages: list) -> None:
         cid = {old: w.register_channel(topic=c.topic, message_encoding=c.message_encoding,
                                        schema_id=sid.get(c.schema_id, 0), metadata=dict(c.metadata))
                for old, c in channels.items()}
+        w.add_metadata(name="rosbag2", data={"ROS_DISTRO": ROS_DISTRO})
         for m in messages:
             if m.channel_id in cid:
                 w.add_message(channel_id=cid[m.channel_id], log_time=m.log_time, publish_time=m.publish_time,

@@ -42,15 +42,17 @@ from uav_sim.ros.transport.qos_profiles import profile_for
 SCENARIO_FILE = "scenario.yaml"
 STAMP_SLACK_S = 1.0  # a log time may be this much after the mission's last step; later ones are absurd
 _STAMP = struct.Struct("<iI")
-_ZERO = {"sec": 0, "nsec": 0}
+# what the live graph offers for a duration left at its default (rclpy's Infinite, RMW_DURATION_INFINITE
+# {9223372036, 854775807}), and so what rosbag2 records from the discovered endpoints (qos.cpp writes sec, nsec)
+_INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
 
 def bag_qos(topic: str, steps: int | None = None) -> list[dict[str, Any]]:
     """rosbag2's form of the QoS the project offers on a topic (offered_qos_profiles)."""
     q = qos_for(topic, steps)
-    return [{"avoid_ros_namespace_conventions": False, "deadline": dict(_ZERO), "depth": q.depth,
-             "durability": q.durability, "history": q.history, "lifespan": dict(_ZERO),
-             "liveliness": "automatic", "liveliness_lease_duration": dict(_ZERO), "reliability": q.reliability}]
+    return [{"avoid_ros_namespace_conventions": False, "deadline": dict(_INFINITE), "depth": q.depth,
+             "durability": q.durability, "history": q.history, "lifespan": dict(_INFINITE),
+             "liveliness": "automatic", "liveliness_lease_duration": dict(_INFINITE), "reliability": q.reliability}]
 
 
 def stamp_offset(topic: str) -> int:
