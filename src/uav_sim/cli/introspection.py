@@ -1,4 +1,4 @@
-"""The commands that look at a running mission: topic list/echo/hz/info, node list, graph."""
+"""The commands that talk to a live graph: topic list/echo/hz/info, node list, graph, bag play."""
 
 from __future__ import annotations
 
@@ -80,3 +80,25 @@ def cmd_graph(args: argparse.Namespace) -> int:
     else:
         print("\n".join(ins.format_graph(diff, target.domain)))
     return 0 if diff.ok else 1
+
+
+def cmd_bag_play(args: argparse.Namespace) -> int:
+    """bag play: the bag's messages back on their topics, with their recorded QoS and pace."""
+    import math
+
+    from uav_sim.ros.playback import play
+
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        raise ConfigError("--rate", "", f"must be a number > 0, got {args.rate}")
+    if not (math.isfinite(args.delay) and args.delay >= 0):
+        raise ConfigError("--delay", "", f"must be a number >= 0, got {args.delay}")
+    if args.domain is not None and not 0 <= args.domain <= 232:
+        raise ConfigError("--domain", "", f"must be 0..232, got {args.domain}")
+    try:
+        n = play(args.bag, rate=args.rate, loop=args.loop, delay_s=args.delay, topics=args.topics, domain=args.domain)
+    except ValueError as exc:
+        raise ConfigError(str(args.bag), "", str(exc).removeprefix(f"{args.bag}: ")) from None
+    except KeyboardInterrupt:
+        return 130
+    print(f"{args.bag}: published {n} messages", file=sys.stderr)
+    return 0

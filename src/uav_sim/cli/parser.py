@@ -163,6 +163,15 @@ def _file_commands(sub: argparse._SubParsersAction) -> None:
     b_info.add_argument("-t", "--topic-name", action="store_true", help="only the topic names")
     b_info.add_argument("--json", action="store_true", help="the same as JSON")
     b_info.set_defaults(func=offline.cmd_bag_info)
+    b_play = bsub.add_parser("play", help="publish a recorded mission back onto its topics (like ros2 bag play)")
+    b_play.add_argument("bag", help="bag directory")
+    b_play.add_argument("--rate", type=float, default=1.0, help="times the recorded pace (default 1)")
+    b_play.add_argument("--loop", action="store_true", help="play again from the start until Ctrl-C")
+    b_play.add_argument("--delay", type=float, default=0.0, help="seconds to wait before the first message, "
+                        "so that subscribers match (default 0)")
+    b_play.add_argument("--topics", nargs="+", default=(), help="only these topics")
+    b_play.add_argument("--domain", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else 0)")
+    b_play.set_defaults(func=introspection.cmd_bag_play)
 
     scen = sub.add_parser("scenario", help="scenario files")
     ssub = scen.add_subparsers(dest="scenario_command", required=True)

@@ -1,0 +1,89 @@
+"""`uav-formation bag play`: a recorded bag back on its topics, with its recorded QoS, heard by a
+subscriber in another process as it was recorded (every message, in order, byte for byte)."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+import time
+
+import numpy as np
+import pytest
+from rosbags.typesys import Stores, get_typestore
+
+from conftest import domain_env, foreign_publisher, run_cli, run_cli_process
+from uav_sim.records.splitbag import SplitBagWriter, Topic
+from uav_sim.ros.nodes.recorder import bag_qos
+
+pytestmark = [pytest.mark.ros]
+
+STORE = get_typestore(Stores.ROS2_JAZZY)
+JOINTS = "sensor_msgs/msg/JointState"
+TOPIC = "/uav_1/consensus"
+N = 60
+
+LISTENER = textwrap.dedent("""
+    import json, os, sys
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    out = sys.argv[1]
+    rclpy.init()
+    node = rclpy.create_node("listener")
+    got = []
+
+    def heard(msg):
+        got.append([msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, list(msg.position)])
+        with open(out + ".tmp", "w") as f:
+            json.dump(got, f)
+        os.replace(out + ".tmp", out)
+
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(JointState, sys.argv[2], heard, qos)
+    print("ready", flush=True)
+    rclpy.spin(node)
+""")
+
+
+def _bag(path):
+    """N consensus messages of uav_1, 10 ms apart, x = k / 10, as the recorder writes them."""
+    msgdef, _ = STORE.generate_msgdef(JOINTS, ros_version=2)
+    w = SplitBagWriter(path, split_s=0.25)
+    w.add_topic(Topic(TOPIC, JOINTS, msgdef, STORE.hash_rihs01(JOINTS), bag_qos(TOPIC)))
+    Time, Header = STORE.types["builtin_interfaces/msg/Time"], STORE.types["std_msgs/msg/Header"]
+    for k in range(N):
+        t = k * 10_000_000
+        msg = STORE.types[JOINTS](header=Header(stamp=Time(sec=0, nanosec=t), frame_id="uav_1"), name=["x"] * 6,
+                                  position=np.full(6, k / 10), velocity=np.zeros(6), effort=np.zeros(0))
+        w.write(TOPIC, t, bytes(STORE.serialize_cdr(msg, JOINTS)))
+    w.close()
+    return path
+
+
+@pytest.mark.slow
+def test_a_played_bag_is_heard_whole_in_order_by_another_process(ros_domain, tmp_path):
+    bag, heard = _bag(tmp_path / "bag"), tmp_path / "heard.json"
+    with foreign_publisher(LISTENER, ros_domain, str(heard), TOPIC) as domain:
+        r = run_cli_process(["bag", "play", bag, "--rate", "4", "--delay", "1.5", "--domain", domain], timeout=60,
+                            env=domain_env(domain))
+        assert r.code == 0 and f"published {N} messages" in r.err, r.err
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and len(json.loads(heard.read_text()) if heard.is_file() else []) < N:
+            time.sleep(0.05)
+    got = json.loads(heard.read_text())
+    assert [t for t, _ in got] == [k * 10_000_000 for k in range(N)]  # every message, in order
+    assert [p[0] for _, p in got] == pytest.approx([k / 10 for k in range(N)], abs=0)
+
+
+@pytest.mark.parametrize("extra, message", [(["--rate", "0"], "--rate"), (["--rate", "nan"], "--rate"),
+                                            (["--delay", "-1"], "--delay"), (["--topics", "/nope"], "none of /nope")])
+def test_bad_play_options_are_one_line_and_exit_2(tmp_path, capsys, extra, message):
+    bag = _bag(tmp_path / "bag")
+    r = run_cli(["bag", "play", str(bag), *extra], capsys)  # refused before any node is made
+    assert r.code == 2 and message in r.err and len(r.err.strip().splitlines()) == 1, r.err
+
+
+def test_not_a_bag_is_exit_2(tmp_path, capsys):
+    r = run_cli(["bag", "play", str(tmp_path / "nothing")], capsys)
+    assert r.code == 2 and "not a bag directory" in r.err
