@@ -71,22 +71,44 @@ def test_report_writes_every_figure(bags, tmp_path, capsys):
     assert "| ref_pd |" in md and "| no_ref |" in md and "paper whole (s)" in md
 
 
-def test_notebook_runs_clean(bags):
+def _run_notebook(runs: Path) -> str:
+    """Execute the notebook on a folder of bags; its text output (it must raise nothing)."""
+    import os
+
     import nbformat
     from nbclient import NotebookClient
 
     nb = nbformat.read(ROOT / "notebooks" / "analyse_runs.ipynb", as_version=4)
-    import os
-
-    os.environ["UAV_RUNS"] = str(bags["ref_pd"].parent)
+    os.environ["UAV_RUNS"] = str(runs)
     try:
         NotebookClient(nb, timeout=300, kernel_name="python3",
                        resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
     finally:
         del os.environ["UAV_RUNS"]
-    outputs = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
-    assert "2 bags in" in outputs
     assert not [o for c in nb.cells for o in c.get("outputs", []) if o.get("output_type") == "error"]
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
+    return "".join(o.get("text", "") + str(o.get("data", {}).get("text/plain", "")) for o in outputs)
+
+
+def test_notebook_runs_clean_and_compares_lockstep_with_realtime(bags, tmp_path):
+    """The two lockstep bags, and ref_pd flown in realtime beside them: the notebook pairs the modes."""
+    runs = tmp_path / "line3"
+    runs.mkdir()
+    for bag in bags.values():
+        for path in (bag, bag.with_name(bag.name + ".run")):
+            (runs / path.name).symlink_to(path, target_is_directory=True)
+    with reaped(tmp_path):
+        code = main(["run", "--mode", "realtime", "--config", str(LINE3), "--variant", "ref_pd", "--bag",
+                     str(runs / "ref_pd-realtime"), "--json"])
+    assert code in (0, 1)  # a starved machine flies it unhealthy: the bag is whole all the same
+    out = _run_notebook(runs)
+    assert "3 bags in" in out and "ref_pd (realtime)" in out and "variants flown in both modes: ref_pd" in out
+    assert "ref_pd {'lockstep':" in out  # J_total of both modes
+
+
+def test_notebook_on_an_empty_folder_says_so(tmp_path):
+    out = _run_notebook(tmp_path)
+    assert "0 bags in" in out and "No bags in" in out and "make demo" in out
 
 
 def test_bad_bags_exit_2_without_traceback(bags, tmp_path, capsys):

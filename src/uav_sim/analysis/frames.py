@@ -99,11 +99,24 @@ def load_bag(bag: str | Path) -> BagFrames:
                      metrics.pop("health"), r.rejected, r.gaps)
 
 
-def variant_of(bag: Path) -> str:
-    """The variant a run recorded (run.json beside the bag), else the bag's name."""
+def _run_info(bag: Path) -> dict:
+    """The run.json beside a bag (its run directory), {} without one or when unreadable."""
     import json
 
-    info = bag.with_name(bag.name + ".run") / "run.json"
-    if info.exists():
-        return json.loads(info.read_text()).get("variant", bag.name)
-    return bag.name
+    info = Path(bag).with_name(Path(bag).name + ".run") / "run.json"
+    try:
+        data = json.loads(info.read_text())
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def variant_of(bag: Path) -> str:
+    """The variant a run recorded (run.json beside the bag), else the bag's name."""
+    return str(_run_info(bag).get("variant", Path(bag).name))
+
+
+def mode_of(bag: Path) -> str | None:
+    """The mode a run recorded (lockstep, realtime), None without its run.json."""
+    mode = _run_info(bag).get("mode")
+    return str(mode) if mode is not None else None
