@@ -23,13 +23,3 @@ def kinematic_limits(s: Scenario) -> KinematicLimits:
     _, _, ddxi_r = s.reference.sample(np.arange(s.steps + 1) * s.dt)
     return KinematicLimits(dt=s.dt, accel=KINEMATIC_MARGIN * max(authority, float(np.abs(ddxi_r).max())),
                            max_gap=STALE_STEPS)
-
-
-def step0_estimate(s: Scenario, leader: bool) -> tuple[np.ndarray, np.ndarray]:
-    """What a consensus stream says at step 0, which seeds its kinematic check (so a forgery heard
-    before the sender's first message cannot): a UAV's estimate is xi_r(0) at rest, the leader's
-    reference its first sample. A restarted node hears much later steps: they re-seed the check."""
-    if leader:
-        xi, dxi, _ = s.reference.sample(np.zeros(1))
-        return xi[0], dxi[0]
-    return np.asarray(s.reference.start, dtype=float), np.zeros(6)

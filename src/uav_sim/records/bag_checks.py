@@ -21,24 +21,13 @@ The rejected messages are counted per topic and reason (BagRecord.rejected).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from typing import Any
 
 from uav_msgs_py import cdr
 from uav_msgs_py.fields import correction_arrays, odometry_to_state, point_array, vector_arrays
 from uav_msgs_py.topics import LEADER_CORRECTION, LEADER_DESIRED, LEADER_REFERENCE, UAV_KINDS
-from uav_msgs_py.validation import (
-    BOUNDS,
-    KinematicTrack,
-    check_extent,
-    check_sender,
-    check_state,
-    check_step,
-    check_vector,
-)
-
-if TYPE_CHECKING:
-    from uav_sim.config.scenario import Scenario
+from uav_msgs_py.validation import BOUNDS, check_extent, check_sender, check_state, check_step, check_vector
 
 BEFORE_START = "before_start"
 DUPLICATE_STEP = "duplicate_step"
@@ -140,15 +129,22 @@ def check_serialized(data: bytes, kind: str, owner: bytes, dt_ns: int, K: int,
 KINEMATIC_KINDS = ("consensus", "leader_reference")  # the streams the UAV nodes check kinematically
 
 
-def kinematic_tracks(s: Scenario, topics: Iterable[tuple[str, str]]) -> dict[str, KinematicTrack]:
-    """topic -> the nodes' kinematic check of a consensus stream (seeded as a UAV node seeds it,
-    core.kinematics.step0_estimate), for the (topic, kind) pairs of KINEMATIC_KINDS."""
-    from uav_sim.core.kinematics import kinematic_limits, step0_estimate
+def kinematic_tracks(s: Any, topics: Any) -> dict[str, Any]:
+    """topic -> the nodes' kinematic check of a consensus input (uav_node: KinematicTrack seeded with
+    the step-0 estimate the scenario gives everyone), for the topics of KINEMATIC_KINDS."""
+    import numpy as np
+
+    from uav_msgs_py.validation import KinematicTrack
+    from uav_sim.core.kinematics import kinematic_limits
 
     limits = kinematic_limits(s)
+    xi0, dxi0, _ = s.reference.sample(np.zeros(1))
     tracks = {}
     for topic, kind in topics:
         if kind in KINEMATIC_KINDS:
             tracks[topic] = KinematicTrack(limits)
-            tracks[topic].seed(0, *step0_estimate(s, leader=kind == "leader_reference"))
+            if kind == "leader_reference":
+                tracks[topic].seed(0, xi0[0], dxi0[0])
+            else:
+                tracks[topic].seed(0, s.reference.start, np.zeros(6))
     return tracks

@@ -66,10 +66,9 @@ def read_info(bag: str | Path) -> BagInfo:
     from uav_sim.config.model import ConfigError
     from uav_sim.config.reader import load_yaml
     from uav_sim.records.gaps import read_gaps
-    from uav_sim.records.splitbag import METADATA
 
     bag = Path(bag)
-    meta_path = bag / METADATA
+    meta_path = bag / "metadata.yaml"
     if not meta_path.is_file():
         raise ValueError(f"{bag}: not a bag directory (no metadata.yaml)")
     try:
@@ -101,12 +100,11 @@ def _scenario_line(bag: Path) -> str | None:
     """The scenario the bag's mission flew, in a few words (None without scenario.yaml)."""
     from uav_sim.config.model import ConfigError
     from uav_sim.config.scenario import load_scenario
-    from uav_sim.records.bagio import SCENARIO_FILE
 
-    if not (bag / SCENARIO_FILE).is_file():
+    if not (bag / "scenario.yaml").is_file():
         return None
     try:
-        s = load_scenario(bag / SCENARIO_FILE)
+        s = load_scenario(bag / "scenario.yaml")
     except ConfigError as exc:
         return f"unreadable ({exc.problem[:80]})"
     return f"{s.name}: {s.n} UAVs, {s.steps} steps of {s.dt * 1e3:g} ms"

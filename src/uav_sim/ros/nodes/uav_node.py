@@ -18,8 +18,8 @@ from uav_msgs_py import cdr
 from uav_msgs_py.topics import LEADER_REFERENCE, XI_NAMES, ZETA_NAMES, uav_name, uav_topic
 from uav_msgs_py.validation import check_extent, check_state, check_vector
 from uav_sim.core.agents import UavGroup
-from uav_sim.core.kinematics import kinematic_limits, step0_estimate
 from uav_sim.core.local_world import LocalWorld
+from uav_sim.core.step_rules import kinematic_limits
 from uav_sim.core.vehicle import step_vehicles_corrected
 from uav_sim.core.wiring import uav_group, uav_wiring
 from uav_sim.ros.nodes.mission_node import MissionNode
@@ -75,7 +75,7 @@ class UavNode(MissionNode):
         for topic, (_, kind) in self.world.row_of_topic.items():
             self.input(Odometry if kind == "state" else JointState, topic, parsers[kind]())
             if kind == "consensus":  # an estimate must follow on from its sender's last one (from step 0's)
-                self.rules.check_kinematics(topic, limits, step0_estimate(self.scenario, topic == LEADER_REFERENCE))
+                self.rules.check_kinematics(topic, limits, self._step0_estimate(topic))
         self.pub_consensus = self.output(JointState, uav_topic(i, "consensus"))
         self.pub_maxdist = self.output(JointState, uav_topic(i, "maxdist"))
         self.pub_desired = self.output(PointStamped, uav_topic(i, "desired"))
@@ -96,6 +96,14 @@ class UavNode(MissionNode):
         # and the vehicle step with a safety correction, which the first close approach needs
         step_vehicles_corrected(warm.veh, warm.r_d, warm.v_d, warm.a_d, warm.p, s.dt, 1, warm.u, warm.cmd,
                                 np.full((1, 3), 1e-3))
+
+    def _step0_estimate(self, topic: str) -> tuple[np.ndarray, np.ndarray]:
+        """What a consensus input says at step 0: a UAV's estimate is xi_r(0) at rest, the leader's
+        reference its first sample (a restarted node hears much later steps: they re-seed the track)."""
+        if topic == LEADER_REFERENCE:
+            xi, dxi, _ = self.scenario.reference.sample(np.zeros(1))
+            return xi[0], dxi[0]
+        return self.scenario.reference.start, np.zeros(6)
 
     def _rows_of(self, nodes: set[str]) -> set[int]:
         rows = set()
