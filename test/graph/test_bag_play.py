@@ -65,7 +65,8 @@ def _bag(path):
 def test_a_played_bag_is_heard_whole_in_order_by_another_process(ros_domain, tmp_path):
     bag, heard = _bag(tmp_path / "bag"), tmp_path / "heard.json"
     with foreign_publisher(LISTENER, ros_domain, str(heard), TOPIC) as domain:
-        r = run_cli_process(["bag", "play", bag, "--rate", "4", "--delay", "1.5", "--domain", domain], timeout=60,
+        play = ["bag", "play", bag, "--rate", "4", "--wait-for-subscribers", "1", "--delay", "0.5", "--domain", domain]
+        r = run_cli_process(play, timeout=60,
                             env=domain_env(domain))
         assert r.code == 0 and f"published {N} messages" in r.err, r.err
         deadline = time.monotonic() + 5
@@ -77,7 +78,8 @@ def test_a_played_bag_is_heard_whole_in_order_by_another_process(ros_domain, tmp
 
 
 @pytest.mark.parametrize("extra, message", [(["--rate", "0"], "--rate"), (["--rate", "nan"], "--rate"),
-                                            (["--delay", "-1"], "--delay"), (["--topics", "/nope"], "none of /nope")])
+                                            (["--delay", "-1"], "--delay"), (["--topics", "/nope"], "none of /nope"),
+                                            (["--wait-for-subscribers", "-1"], "--wait-for-subscribers")])
 def test_bad_play_options_are_one_line_and_exit_2(tmp_path, capsys, extra, message):
     bag = _bag(tmp_path / "bag")
     r = run_cli(["bag", "play", str(bag), *extra], capsys)  # refused before any node is made

@@ -94,8 +94,11 @@ def cmd_bag_play(args: argparse.Namespace) -> int:
         raise ConfigError("--delay", "", f"must be a number >= 0, got {args.delay}")
     if args.domain is not None and not 0 <= args.domain <= 232:
         raise ConfigError("--domain", "", f"must be 0..232, got {args.domain}")
+    if args.wait_for_subscribers < 0:
+        raise ConfigError("--wait-for-subscribers", "", f"must be >= 0, got {args.wait_for_subscribers}")
     try:
-        n = play(args.bag, rate=args.rate, loop=args.loop, delay_s=args.delay, topics=args.topics, domain=args.domain)
+        n = play(args.bag, rate=args.rate, loop=args.loop, delay_s=args.delay, topics=args.topics, domain=args.domain,
+                 wait_for=args.wait_for_subscribers)
     except ValueError as exc:
         raise ConfigError(str(args.bag), "", str(exc).removeprefix(f"{args.bag}: ")) from None
     except KeyboardInterrupt:

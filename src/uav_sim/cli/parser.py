@@ -169,6 +169,8 @@ def _file_commands(sub: argparse._SubParsersAction) -> None:
     b_play.add_argument("--loop", action="store_true", help="play again from the start until Ctrl-C")
     b_play.add_argument("--delay", type=float, default=0.0, help="seconds to wait before the first message, "
                         "so that subscribers match (default 0)")
+    b_play.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                        help="start once every played topic has N matched subscribers (default 0: do not wait)")
     b_play.add_argument("--topics", nargs="+", default=(), help="only these topics")
     b_play.add_argument("--domain", type=int, help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else 0)")
     b_play.set_defaults(func=introspection.cmd_bag_play)

@@ -5,7 +5,8 @@ re-encode) on its topic, with the QoS its publisher offered (the bag's `offered_
 reliability, durability, history and depth), in log-time order, spaced by the log times
 divided by `rate`. So Foxglove, RViz or a node of yours hears the mission again. A
 subscriber that matches late misses what went out before, as with ros2 bag play; `delay`
-gives discovery time first.
+gives discovery time first, and `wait_for` holds the first message until every played topic
+has that many matched subscribers (a script that starts its own listener needs no guess).
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ def recorded_profile(offered: Sequence[Any]) -> Any:
 
 def play(bag: str | Path, rate: float = 1.0, loop: bool = False, delay_s: float = 0.0,
          topics: Sequence[str] = (), domain: int | None = None,
-         progress: Callable[[int], None] | None = None) -> int:
+         progress: Callable[[int], None] | None = None, wait_for: int = 0) -> int:
     """Publish the bag's messages (only `topics`, if given) at `rate` times their recorded pace, once
     or, with `loop`, until interrupted; the number published. ValueError for a bag it cannot read."""
     from rosbags.highlevel import AnyReader, AnyReaderError
@@ -55,7 +56,7 @@ def play(bag: str | Path, rate: float = 1.0, loop: bool = False, delay_s: float 
             if topics and not conns:
                 raise ValueError(f"{bag}: none of {', '.join(topics)} is in the bag")
             classes = {c.id: _message_class(c) for c in conns}  # before any ROS: a bad bag costs no node
-            return _publish(reader, conns, classes, rate, loop, delay_s, domain, progress)
+            return _publish(reader, conns, classes, rate, loop, delay_s, domain, progress, wait_for)
     except (AnyReaderError, OSError) as exc:
         raise ValueError(f"{bag}: cannot play the bag ({type(exc).__name__}: {exc})") from None
 
@@ -70,7 +71,7 @@ def _message_class(conn: Any) -> type:
 
 
 def _publish(reader: Any, conns: list, classes: dict[int, type], rate: float, loop: bool, delay_s: float,
-             domain: int | None, progress: Callable[[int], None] | None) -> int:
+             domain: int | None, progress: Callable[[int], None] | None, wait_for: int = 0) -> int:
     """Publish the connections' messages on a node of its own context; the number published."""
     import rclpy
 
@@ -82,6 +83,8 @@ def _publish(reader: Any, conns: list, classes: dict[int, type], rate: float, lo
         pubs = {c.id: node.create_publisher(classes[c.id], c.topic,
                                             recorded_profile(getattr(c.ext, "offered_qos_profiles", None) or []))
                 for c in conns}
+        while any(p.get_subscription_count() < wait_for for p in pubs.values()):
+            time.sleep(0.02)  # matching is DDS discovery's work, in its own threads: no spin needed
         time.sleep(max(0.0, delay_s))
         while True:
             start_wall, first = time.monotonic(), None
