@@ -345,6 +345,20 @@ def test_realtime_a_restarted_node_rejoins_once_due_at_its_step_with_every_input
     assert rules.source_events == [(6, "uav_1", "rejoined")]
 
 
+@pytest.mark.parametrize("after_end, out", [(STALE_STEPS - 5, False), (STALE_STEPS + 5, True)])
+def test_realtime_a_restarted_node_not_up_when_the_mission_is_over_leaves_it(after_end, out):
+    rules, host = node("realtime", steps=20, rejoin_at={"uav_1": 5})
+    rules.rejoin_state = "last state"
+    rules.start_realtime(time.time() - (20 + after_end) * DT)
+    heard(rules, A, 19)  # uav_3 never heard: it cannot rejoin
+    rules.tick()
+    assert rules.done is out and rules.k == -1 and not host.calls("rejoin", "publish")
+    assert (rules.rejoin_state is None) is out
+    assert [e[1] for e in host.calls("warn") if "mission ended" in e[1]] == (
+        ["restarted, and the mission ended before it could rejoin (every input heard: False): out of the mission"]
+        if out else [])
+
+
 def test_the_due_step_follows_the_wall_clock_from_t0():
     # steps of a second: a loaded machine cannot blur the step
     rules = StepRules(Host(), "uav_1", mode="realtime", steps=10, dt=1.0, dt_ns=10 ** 9, received_log=Ages())

@@ -327,6 +327,7 @@ class StepRules:
         if self.rejoin_state is not None:
             # restarted: at the due step, once the scheduled step has come and every input has been heard
             if target < due or target < self.rejoin_at[self.name] or not self.inbox.heard_all():
+                self._out_if_mission_over()
                 return
             self.rejoin_now(target, dict(self.inbox.latest))
             self.step_wall.append(time.monotonic())
@@ -343,6 +344,16 @@ class StepRules:
             self.step_wall.append(time.monotonic())
         if self.k >= self.steps:
             self.done = True
+
+    def _out_if_mission_over(self) -> None:
+        """realtime: a restarted node still not up STALE_STEPS steps of wall time after the last step
+        (time enough for its neighbours' last messages to arrive) is out of the mission: done, instead
+        of waiting for messages that no longer come (the run says it never rejoined)."""
+        if (time.monotonic() - self.t0_mono) / self.dt < self.steps + STALE_STEPS:
+            return
+        self.rejoin_state, self.done = None, True
+        self.host.warn(f"restarted, and the mission ended before it could rejoin (every input heard: "
+                       f"{self.inbox.heard_all()}): out of the mission")
 
     def _rejoin_if_behind(self, due: int) -> bool:
         """realtime: a node with no tick for over PAUSE_REJOIN_STEPS (stopped, then resumed), that far
