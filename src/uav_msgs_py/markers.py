@@ -91,6 +91,9 @@ class FormationMarkersWriter:
         self._desired = [doubles(a[0], 3) for a in at[1::2]]
         self._links = doubles(links, 6 * len(pairs)).reshape(-1, 3)
         self._arrows = [doubles(a, 6).reshape(2, 3) for a in arrows]
+        # the rotation kernel compiled (or loaded from numba's cache) now, in the node's set-up: on
+        # the first marker it blocked the recorder's process for seconds, in the mission
+        self.encode(0, np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(6))
 
     def encode(self, t_ns: int, positions: np.ndarray, desired: np.ndarray, xi_c: np.ndarray) -> bytes:
         """The view at time t_ns: UAV positions, desired positions (n x 3) and the reference xi_c."""

@@ -75,3 +75,16 @@ def test_marker_bytes_decode_with_rosbags():
     assert [m.ns for m in msg.markers] == ["uavs", "desired"] * 3 + ["links"] + ["reference_frame"] * 3
     assert msg.markers[2].pose.position.y == pos[1, 1]
     assert [(p.x, p.y, p.z) for p in msg.markers[6].points] == [tuple(pos[k]) for k in (0, 1, 1, 2)]
+
+
+def test_making_a_writer_compiles_its_kernel_so_no_marker_pays_for_it_in_the_mission():
+    import subprocess
+    import sys
+
+    code = ("from uav_consensus.frames import rotation\n"
+            "assert not rotation.signatures\n"  # a fresh process: nothing compiled or loaded yet
+            "from uav_msgs_py.markers import FormationMarkersWriter\n"
+            "FormationMarkersWriter(3, [(0, 1)], 'world')\n"
+            "print(len(rotation.signatures))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and int(out.stdout) >= 1, out.stderr
