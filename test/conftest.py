@@ -26,6 +26,8 @@ import os
 import signal
 import subprocess
 import sys
+import textwrap
+import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -195,6 +197,41 @@ def foreign_publisher(code: str, domain: int, *args: str) -> Iterator[int]:
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.communicate()
+
+
+def listener_program(msg_class: str, record: str, qos: str = "10") -> str:
+    """A program for foreign_publisher that subscribes to argv[2] with `msg_class` ("sensor_msgs.msg.JointState")
+    and writes, after every message, the list of `record` (a Python expression of `msg`) as JSON to argv[1]."""
+    module, _, name = msg_class.rpartition(".")
+    return textwrap.dedent(f"""
+        import json, os, sys
+        import rclpy
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from {module} import {name}
+
+        out = sys.argv[1]
+        rclpy.init()
+        node = rclpy.create_node("listener")
+        got = []
+
+        def heard(msg):
+            got.append({record})
+            with open(out + ".tmp", "w") as f:
+                json.dump(got, f)
+            os.replace(out + ".tmp", out)
+
+        node.create_subscription({name}, sys.argv[2], heard, {qos})
+        print("ready", flush=True)
+        rclpy.spin(node)
+    """)
+
+
+def heard_messages(path: Path, n: int, timeout_s: float = 5.0) -> list:
+    """What a listener_program wrote to `path`, once it holds n messages (or after timeout_s)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and len(json.loads(path.read_text()) if path.is_file() else []) < n:
+        time.sleep(0.05)
+    return json.loads(path.read_text()) if path.is_file() else []
 
 
 @contextlib.contextmanager

@@ -3,15 +3,11 @@ subscriber in another process as it was recorded (every message, in order, byte 
 
 from __future__ import annotations
 
-import json
-import textwrap
-import time
-
 import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from conftest import domain_env, foreign_publisher, run_cli, run_cli_process
+from conftest import domain_env, foreign_publisher, heard_messages, listener_program, run_cli, run_cli_process
 from uav_sim.records.splitbag import SplitBagWriter, Topic
 from uav_sim.ros.nodes.recorder import bag_qos
 
@@ -22,28 +18,9 @@ JOINTS = "sensor_msgs/msg/JointState"
 TOPIC = "/uav_1/consensus"
 N = 60
 
-LISTENER = textwrap.dedent("""
-    import json, os, sys
-    import rclpy
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState
-
-    out = sys.argv[1]
-    rclpy.init()
-    node = rclpy.create_node("listener")
-    got = []
-
-    def heard(msg):
-        got.append([msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, list(msg.position)])
-        with open(out + ".tmp", "w") as f:
-            json.dump(got, f)
-        os.replace(out + ".tmp", out)
-
-    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    node.create_subscription(JointState, sys.argv[2], heard, qos)
-    print("ready", flush=True)
-    rclpy.spin(node)
-""")
+LISTENER = listener_program("sensor_msgs.msg.JointState",
+                            "[msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, list(msg.position)]",
+                            "QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)")
 
 
 def _bag(path):
@@ -69,10 +46,7 @@ def test_a_played_bag_is_heard_whole_in_order_by_another_process(ros_domain, tmp
         r = run_cli_process(play, timeout=60,
                             env=domain_env(domain))
         assert r.code == 0 and f"published {N} messages" in r.err, r.err
-        deadline = time.monotonic() + 5
-        while time.monotonic() < deadline and len(json.loads(heard.read_text()) if heard.is_file() else []) < N:
-            time.sleep(0.05)
-    got = json.loads(heard.read_text())
+        got = heard_messages(heard, N)
     assert [t for t, _ in got] == [k * 10_000_000 for k in range(N)]  # every message, in order
     assert [p[0] for _, p in got] == pytest.approx([k / 10 for k in range(N)], abs=0)
 

@@ -1,4 +1,4 @@
-"""Inspection commands (topic list/echo/hz/info, node list, graph) against a live mission.
+"""Inspection commands (topic list/echo/hz/bw/info/pub, node list/info, graph) against a live mission.
 
 One realtime mission of the paper scenario runs on its own domain (domain_coordinator,
 localhost discovery) for the module; every command runs as the installed console script,
@@ -165,6 +165,61 @@ def test_compare_links_calls_out_missing_and_unexpected():
     text = "\n".join(ins.format_graph(diff, 7))
     assert "MISSING leader" in text and "UNEXPECTED uav_3" in text and "NODE NOT RUNNING" in text
     assert ins.compare_links(expected, {k: set(v) for k, v in expected.items()}).ok
+
+
+@pytest.mark.slow
+def test_bw_reports_the_state_topics_bytes_a_second_and_message_size(mission):
+    import numpy as np
+
+    from uav_msgs_py import cdr
+
+    domain, _, tmp = mission
+    r = run_cli_process(["topic", "bw", "/uav_1/state", "--duration", "3.5", "--domain", domain], timeout=60, cwd=tmp)
+    assert r.code == 0, r.err
+    assert r.out.startswith("Subscribed to [/uav_1/state]\n"), r.out
+    size = len(cdr.OdometryWriter("uav_1").encode(0, np.zeros(12)))  # every state message has this size
+    got = re.findall(r"([0-9.]+) KB/s from (\d+) messages\n\tMessage size mean: ([0-9.]+) KB min: ([0-9.]+) KB "
+                     r"max: ([0-9.]+) KB", r.out)
+    assert got, r.out
+    rate, n, mean, low, high = got[-1]
+    assert float(mean) == float(low) == float(high) == round(size / 1e3, 2) and int(n) == 100, r.out
+    assert 0.6 * size * 100 / 1e3 < float(rate) < 1.4 * size * 100 / 1e3, r.out  # about 100 Hz
+
+
+@pytest.mark.slow
+def test_node_info_lists_a_uavs_endpoints_as_ros2_node_info_does(mission):
+    from uav_sim.core.plan import mission_plan
+
+    domain, _, tmp = mission
+    r = run_cli_process(["node", "info", "/uav_1", "--domain", domain], timeout=60, cwd=tmp)
+    assert r.code == 0, r.err
+    lines = r.out.splitlines()
+    assert lines[0] == "/uav_1"
+    heads = [i for i, line in enumerate(lines) if line.startswith("  ") and not line.startswith("    ")]
+    assert [lines[i].strip() for i in heads] == ["Subscribers:", "Publishers:", "Service Servers:", "Service Clients:",
+                                                "Action Servers:", "Action Clients:"]
+    section = {lines[i].strip(): lines[i + 1:j] for i, j in zip(heads, [*heads[1:], len(lines)], strict=True)}
+    plan = next(p for p in mission_plan(load_scenario(PAPER), "realtime") if p.name == "uav_1")
+    subs = {line.split(":")[0].strip() for line in section["Subscribers:"]}
+    pubs = {line.split(":")[0].strip() for line in section["Publishers:"]}
+    assert set(plan.subscribes) <= subs and set(plan.publishes) <= pubs, r.out
+    assert "    /uav_1/state: nav_msgs/msg/Odometry" in section["Publishers:"]
+    assert "    /uav_1/get_parameters: rcl_interfaces/srv/GetParameters" in section["Service Servers:"]
+    assert section["Action Servers:"] == [""] and section["Action Clients:"] == [""]  # empty: one blank line
+    missing = run_cli_process(["node", "info", "/nobody", "--wait", "1", "--domain", domain], timeout=60, cwd=tmp)
+    assert missing.code == 2 and "no such node" in missing.err and len(missing.err.strip().splitlines()) == 1
+
+
+def test_size_window_statistics_and_their_ros2_format():
+    w = ins.SizeWindow(3, [])
+    for t, n in ((0.0, 100), (0.5, 200), (1.0, 300), (1.5, 600)):
+        w.add(t, n)
+    st = w.stats(2.0)  # the last three: 1100 bytes since t = 0.5
+    assert st == {"bytes_per_s": 1100 / 1.5, "mean": 1100 / 3, "min": 200, "max": 600, "n": 3}
+    assert ins.format_bw(st) == "733.33 B/s from 3 messages\n\tMessage size mean: 366.67 B min: 200.00 B max: 600.00 B"
+    big = {"bytes_per_s": 2.5e6, "mean": 25000.0, "min": 25000, "max": 25000, "n": 100}
+    assert ins.format_bw(big).startswith("2.50 MB/s from 100 messages\n\tMessage size mean: 0.03 MB")
+    assert ins.SizeWindow(3, [(0.0, 1)]).stats(1.0) is None
 
 
 def test_rate_window_statistics():

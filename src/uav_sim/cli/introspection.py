@@ -1,4 +1,4 @@
-"""The commands that talk to a live graph: topic list/echo/hz/info, node list, graph, bag play."""
+"""The commands that talk to a live graph: topic list/echo/hz/bw/info, node list/info, graph, bag play."""
 
 from __future__ import annotations
 
@@ -19,6 +19,8 @@ def _target(args: argparse.Namespace) -> Any:
 def cmd_topic(args: argparse.Namespace) -> int:
     from uav_sim.ros.introspect import live as ins
 
+    if args.topic_command == "pub":
+        return _topic_pub(args)
     target = _target(args)
     out = sys.stdout
     with ins.inspector(target) as insp:
@@ -34,6 +36,13 @@ def cmd_topic(args: argparse.Namespace) -> int:
             if count is not None and n < count:
                 print(f"uav-formation: {args.topic}: {n} of {count} messages before the timeout", file=sys.stderr)
                 return 1
+        elif args.topic_command == "bw":
+            if args.window < 2:
+                raise ConfigError("--window", "", f"must be >= 2, got {args.window}")
+            if ins.bw(insp, args.topic, args.window, args.duration, lambda t: (out.write(t), out.flush()),
+                      args.wait) is None:
+                print(f"uav-formation: {args.topic}: fewer than 2 messages received", file=sys.stderr)
+                return 1
         else:  # hz
             if args.window < 2:
                 raise ConfigError("--window", "", f"must be >= 2, got {args.window}")
@@ -45,10 +54,49 @@ def cmd_topic(args: argparse.Namespace) -> int:
     return 0
 
 
+def _topic_pub(args: argparse.Namespace) -> int:
+    """topic pub: the message is built and checked before any node is made."""
+    import math
+
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from uav_sim.ros.introspect import live as ins
+    from uav_sim.ros.introspect.publish import build_message, parse_values, publish
+    from uav_sim.ros.transport.message_types import message_class
+
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        raise ConfigError("--rate", "", f"must be a number > 0, got {args.rate}")
+    if args.times is not None and args.times < 1:
+        raise ConfigError("--times", "", f"must be >= 1, got {args.times}")
+    if not 1 <= args.qos_depth <= 10_000:
+        raise ConfigError("--qos-depth", "", f"must be 1..10000, got {args.qos_depth}")
+    try:
+        cls = message_class(args.message_type)
+    except (ImportError, AttributeError, ValueError):
+        raise ConfigError(args.message_type, "", "not a message type installed here (e.g. std_msgs/msg/String)") \
+            from None
+    msg = build_message(cls, parse_values(args.values))
+    times = 1 if args.once else args.times
+    wait_for = args.wait_matching_subscriptions
+    wait_for = (1 if times is not None else 0) if wait_for is None else max(0, wait_for)
+    qos = QoSProfile(depth=args.qos_depth, reliability=ReliabilityPolicy[args.qos_reliability.upper()],
+                     durability=DurabilityPolicy[args.qos_durability.upper()])
+    with ins.inspector(_target(args)) as insp:
+        try:
+            publish(insp.node, args.topic, msg, qos, args.rate, times, wait_for,
+                    lambda t: (sys.stdout.write(t), sys.stdout.flush()), insp.spin)
+        except KeyboardInterrupt:
+            return 130
+    return 0
+
+
 def cmd_node(args: argparse.Namespace) -> int:
     from uav_sim.ros.introspect import live as ins
 
     with ins.inspector(_target(args)) as insp:
+        if args.node_command == "info":
+            print("\n".join(ins.node_info(insp, args.node, args.include_hidden, args.wait)))
+            return 0
         for name in ins.nodes(insp, args.include_hidden):
             print(name)
     return 0

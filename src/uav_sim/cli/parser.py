@@ -134,10 +134,27 @@ def _topic_and_node_commands(sub: argparse._SubParsersAction) -> None:
     t_hz.add_argument("topic")
     t_hz.add_argument("--window", type=int, default=10000, help="messages in the statistics window")
     t_hz.add_argument("--duration", type=float, help="stop after this many seconds (default: Ctrl-C)")
+    t_bw = tsub.add_parser("bw", help="bandwidth: bytes a second and message sizes")
+    t_bw.add_argument("topic")
+    t_bw.add_argument("-w", "--window", type=int, default=100, help="messages in the statistics window (default 100)")
+    t_bw.add_argument("--duration", type=float, help="stop after this many seconds (default: Ctrl-C)")
+    t_pub = tsub.add_parser("pub", help="publish a message built from YAML values")
+    t_pub.add_argument("topic")
+    t_pub.add_argument("message_type", help="e.g. std_msgs/msg/String")
+    t_pub.add_argument("values", nargs="?", default="", help="YAML mapping of field values, e.g. \"{data: hi}\"")
+    t_pub.add_argument("-r", "--rate", type=float, default=1.0, help="publishing rate in Hz (default 1)")
+    once = t_pub.add_mutually_exclusive_group()
+    once.add_argument("-1", "--once", action="store_true", help="publish one message and exit")
+    once.add_argument("-t", "--times", type=int, help="publish this many messages and exit")
+    t_pub.add_argument("-w", "--wait-matching-subscriptions", type=int, metavar="N",
+                       help="wait for N matching subscriptions first (default 1 with --once or --times, else 0)")
+    t_pub.add_argument("--qos-reliability", choices=("reliable", "best_effort"), default="reliable")
+    t_pub.add_argument("--qos-durability", choices=("volatile", "transient_local"), default="volatile")
+    t_pub.add_argument("--qos-depth", type=int, default=10)
     t_info = tsub.add_parser("info", help="type, publisher and subscription counts, QoS")
     t_info.add_argument("topic")
     t_info.add_argument("-v", "--verbose", action="store_true", help="every endpoint with its QoS")
-    for p in (t_list, t_echo, t_hz, t_info):
+    for p in (t_list, t_echo, t_hz, t_bw, t_pub, t_info):
         inspect_options(p)
         p.add_argument("--wait", type=float, default=6.0, help="seconds to wait for the topic to appear")
         p.set_defaults(func=introspection.cmd_topic)
@@ -146,8 +163,13 @@ def _topic_and_node_commands(sub: argparse._SubParsersAction) -> None:
     nsub = node.add_subparsers(dest="node_command", required=True)
     n_list = nsub.add_parser("list", help="node names")
     n_list.add_argument("--include-hidden", action="store_true")
-    inspect_options(n_list)
-    n_list.set_defaults(func=introspection.cmd_node)
+    n_info = nsub.add_parser("info", help="a node's publishers, subscribers, services and actions")
+    n_info.add_argument("node", help="node name, e.g. /uav_1")
+    n_info.add_argument("--include-hidden", action="store_true", help="also hidden topics and services")
+    n_info.add_argument("--wait", type=float, default=6.0, help="seconds to wait for the node to appear")
+    for p in (n_list, n_info):
+        inspect_options(p)
+        p.set_defaults(func=introspection.cmd_node)
 
 
 def _file_commands(sub: argparse._SubParsersAction) -> None:

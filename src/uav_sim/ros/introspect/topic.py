@@ -1,4 +1,4 @@
-"""`topic info`, `topic echo` and `topic hz` on a live mission, printed in the ros2 CLI's shapes."""
+"""`topic info`, `topic echo`, `topic hz` and `topic bw` on a live mission, printed in the ros2 CLI's shapes."""
 
 from __future__ import annotations
 
@@ -104,7 +104,9 @@ def _subscription_qos(node: Any, topic: str) -> Any:
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def subscribe(insp: Inspector, topic: str, callback: Callable[[Any], None], wait: float) -> Any:
+def subscribe(insp: Inspector, topic: str, callback: Callable[[Any], None], wait: float, raw: bool = False) -> Any:
+    """A subscription to `topic` once it has a publisher, with a QoS that matches them all (raw: the
+    callback gets the serialized bytes)."""
     from uav_sim.ros.transport.message_types import message_class
 
     node = insp.node
@@ -113,7 +115,7 @@ def subscribe(insp: Inspector, topic: str, callback: Callable[[Any], None], wait
         cls = message_class(type_name)
     except (ImportError, AttributeError, ValueError):
         raise ConfigError(topic, "", f"message type {type_name} is not installed here") from None
-    return node.create_subscription(cls, topic, callback, _subscription_qos(node, topic))
+    return node.create_subscription(cls, topic, callback, _subscription_qos(node, topic), raw=raw)
 
 
 def echo(insp: Inspector, topic: str, field: str | None, count: int | None, timeout: float | None,
@@ -178,3 +180,55 @@ def hz(insp: Inspector, topic: str, window: int, duration: float | None, write: 
                 last = st
                 write(format_rate(st) + "\n")
     return rates.stats() or last
+
+
+@dataclass
+class SizeWindow:
+    """Receive times and sizes of the last `window` messages -> ros2-topic-bw statistics."""
+
+    window: int
+    samples: list[tuple[float, int]]
+
+    def add(self, t: float, size: int) -> None:
+        self.samples.append((t, size))
+        if len(self.samples) > self.window:
+            del self.samples[0]
+
+    def stats(self, now: float) -> dict[str, float] | None:
+        """Bytes a second over the window (its sizes over the time since its first message), and the sizes."""
+        if len(self.samples) < 2 or now <= self.samples[0][0]:
+            return None
+        sizes = [n for _, n in self.samples]
+        return {"bytes_per_s": sum(sizes) / (now - self.samples[0][0]), "mean": sum(sizes) / len(sizes),
+                "min": min(sizes), "max": max(sizes), "n": len(sizes)}
+
+
+def format_bw(st: dict[str, float]) -> str:
+    """As ros2 topic bw prints it: one unit (B, KB or MB, by the rate) for every figure."""
+    rate = st["bytes_per_s"]
+    unit, scale = ("B", 1.0) if rate < 1000 else ("KB", 1e3) if rate < 1e6 else ("MB", 1e6)
+
+    def f(x: float) -> str:
+        return f"{x / scale:.2f} {unit}"
+    return (f"{f(rate)}/s from {st['n']} messages\n"
+            f"\tMessage size mean: {f(st['mean'])} min: {f(st['min'])} max: {f(st['max'])}")
+
+
+def bw(insp: Inspector, topic: str, window: int, duration: float | None, write: Callable[[str], None],
+       wait: float = DISCOVERY_LIMIT_S) -> dict[str, float] | None:
+    """Print the topic's bandwidth every second (like `ros2 topic bw`), from the serialized size of
+    each message; returns the last statistics."""
+    sizes = SizeWindow(window, [])
+    subscribe(insp, topic, lambda data: sizes.add(time.monotonic(), len(data)), wait, raw=True)
+    write(f"Subscribed to [{topic}]\n")
+    t0 = time.monotonic()
+    next_print, last = t0 + 1.0, None
+    while duration is None or time.monotonic() - t0 < duration:
+        insp.spin(0.02)
+        if time.monotonic() >= next_print:
+            next_print += 1.0
+            st = sizes.stats(time.monotonic())
+            if st:
+                last = st
+                write(format_bw(st) + "\n")
+    return last
