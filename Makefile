@@ -6,7 +6,7 @@ CLI    := $(VENV)/bin/uav-formation
 STAMP  := $(VENV)/.installed-stamp
 PYTEST_ARGS ?=
 
-.PHONY: setup system-deps demo test test-fast lint bench bench-optimizers bench-tuners bench-faults bench-respawn bench-robustness bench-delay lock clean
+.PHONY: setup system-deps demo test test-fast lint bench bench-optimizers bench-tuners bench-faults bench-respawn bench-respawn-standby bench-robustness bench-delay lock clean
 
 setup: system-deps $(STAMP)
 
@@ -70,6 +70,10 @@ bench-faults: system-deps $(STAMP)
 # Fifty lockstep kill-and-respawn missions in a row (8-UAV circle): every run must pass with the first's metrics.
 bench-respawn: $(STAMP)
 	$(PY) benchmarks/respawn_loop.py --runs 50 --out benchmarks/results/respawn_loop.md
+
+# Five realtime kill-and-respawn missions (--respawn-after 0): how soon the standby publishes again.
+bench-respawn-standby: $(STAMP)
+	$(PY) benchmarks/respawn_standby.py --runs 5 --out benchmarks/results/respawn_standby.md
 
 # Every variant on 300 drawn scenarios, in-process (about 1 CPU-second per run, 1500 runs).
 bench-robustness: $(STAMP)

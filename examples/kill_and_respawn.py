@@ -3,9 +3,10 @@
     python examples/kill_and_respawn.py [--config config/paper.yaml] [--uav uav_4] [--at 6.0]
         [--after 1.0] [--set duration=8.0] [--runs runs] [--without]
 
-The respawned node takes its state from the recorder and its estimates from its neighbours,
-and rejoins --after seconds of mission time after the kill. --without also flies the same
-kill without a respawn, in parallel, on its own ROS_DOMAIN_ID: the study's baseline.
+The respawned node (a warm standby made with the mission) resumes from its UAV's last state,
+takes its estimates from its neighbours, and rejoins --after seconds of mission time after
+the kill. --without also flies the same kill without a respawn, in parallel, on its own
+ROS_DOMAIN_ID: the study's baseline.
 """
 
 from __future__ import annotations

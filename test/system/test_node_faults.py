@@ -1,7 +1,7 @@
 """A UAV node killed, respawned or silent mid-mission, in lockstep and in realtime.
 
 A killed UAV is dropped by the clock (lockstep) or left out by its neighbours once silent
-(realtime); with `--respawn` a new process rejoins from its neighbours' state and the
+(realtime); with `--respawn` its warm standby rejoins from its neighbours' state and the
 formation closes again. Realtime runs on a machine too slow to hold 100 Hz skip, saying why.
 """
 
@@ -100,14 +100,14 @@ def _consensus_at(bag, topic: str, step: int) -> tuple[np.ndarray, np.ndarray]:
 @pytest.mark.slow
 def test_a_respawned_uav_rejoins_from_its_neighbours_and_the_formation_recovers(no_strays, tmp_path):
     """kill:uav_4@6 --respawn (lockstep): the clock drops uav_4, holds before step 700 until
-    the new process is up; uav_4 publishes again from step 700 with the neighbours' consensus
+    its warm standby has taken over; uav_4 publishes again from step 700 with the neighbours' consensus
     state (not xi_r(0)), its neighbours take it back at step 701, and the formation that the
     kill alone leaves broken (uav_5's only neighbour was uav_4) closes again."""
     bag = no_strays
     record = run_cli_process(["run", "--config", PAPER, "--mode", "lockstep", "--bag", bag, "--fault", "kill:uav_4@6.0",
                               "--respawn", "--json"]).ok().record
     assert record["dropped"] == {"uav_4": 600}
-    newcomer_log = tmp_path / "bag.run" / "logs" / "uav_4_(respawned).log"
+    newcomer_log = tmp_path / "bag.run" / "logs" / "uav_4_(standby).log"
     assert record["respawned"]["uav_4"]["rejoin_step"] == 700, (record["fault_events"], newcomer_log.read_text())
     assert record["respawned"]["uav_4"]["state_from_step"] == 599
     # the formation closes again; uav_4 comes back from 3 m below its place in the climbing vertical
@@ -128,7 +128,7 @@ def test_a_respawned_uav_rejoins_from_its_neighbours_and_the_formation_recovers(
     want = np.mean([xi + s.dt * dxi for xi, dxi in parts], axis=0)
     got, _ = _consensus_at(bag, "/uav_4/consensus", 700)
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
-    # the same mission when the new process is up before the clock even drops uav_4 (a long
+    # the same mission when the standby takes over before the clock even drops uav_4 (a long
     # node timeout): the clock then never holds, and the run is still the same to the last bit
     again = run_cli_process(["run", "--config", PAPER, "--mode", "lockstep", "--bag", tmp_path / "bag5",
                              "--fault", "kill:uav_4@6.0", "--respawn", "--node-timeout", "5", "--json"]).ok().record
@@ -139,21 +139,20 @@ def test_a_respawned_uav_rejoins_from_its_neighbours_and_the_formation_recovers(
 
 @pytest.mark.slow
 def test_a_respawned_uav_rejoins_a_realtime_mission(no_strays, tmp_path):
-    """In realtime the new process rejoins when it is up (4.7-5.0 s after the kill on a busy
-    2-core machine; 7.4-7.6 s when the machine ran 2.5x slower), from the state it was killed
-    in: the formation has moved on meanwhile, and with 0.49 m/s^2 of horizontal authority it
-    takes seconds to catch up, so the mission runs 30 s instead of 12 (a rejoin 4.7 s late
-    left 2.5 m to go at 12 s, 0.007 m at 20 s; one 7.6 s late 1.1 m at 20 s)."""
+    """In realtime with --respawn-after 0 the standby rejoins at the first tick after it took
+    over, from the state its UAV was killed in (step 399), and flies back into its place."""
     r = run_cli_process(["run", "--config", PAPER, "--mode", "realtime", "--bag", no_strays,
-                         "--fault", "kill:uav_4@4.0", "--respawn", "--set", "duration=30", "--json"])
+                         "--fault", "kill:uav_4@4.0", "--respawn", "--respawn-after", "0", "--set", "duration=12",
+                         "--json"])
     _skip_if_starved(tmp_path / "bag.run" / "result.json", {"uav_4"})
     _flown(r)
     record = r.record
     back = record["respawned"]["uav_4"]
     assert back["state_from_step"] == 399, back
-    assert 500 <= back["rejoin_step"] <= 1600, back  # no sooner than 1 s after the kill, and up within 12 s
+    assert 400 <= back["rejoin_step"] <= 1200 and back["back_after_kill_s"] > 0, back  # reported (benchmarks: speed)
     assert back["final_task_error_m"] < 0.5 and record["recorded_pct"] == 100.0, back  # it flew back
     reports = {r["node"]: r for r in json.loads((tmp_path / "bag.run" / "result.json").read_text())["reports"]}
+    assert reports["uav_4"]["took_over"]["state_step"] == 399
     for name in ("uav_5", "uav_6"):
         kinds = [e[2] for e in reports[name]["source_events"] if e[1] == "uav_4"]
         assert kinds and kinds[0] == "dropped" and kinds[-1] == "restored", kinds

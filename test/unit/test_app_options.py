@@ -75,15 +75,16 @@ def test_enums_read_as_their_strings():
     (RunRecord("ref_pd", "lockstep", "line3", 200, 2.0, True, "", n_uavs=3, metrics=_metrics(), startup_s=9.0,
                bag="runs/x", domain=7, recorded_pct=100.0), GRAPH_KEYS),
     (RunRecord("ref_pd", "realtime", "line3", 200, 2.0, False, "formation error", n_uavs=3, metrics=_metrics(),
-               startup_s=9.0, bag="runs/x", domain=7, tuned="t.yaml", recorded_pct=99.5, missed_periods_pct=None,
+               startup_s=9.0, bag="runs/x", domain=7, tuned="t.yaml", recorded_pct=99.5,
+               cpu_ms_per_step={"uav_1": 0.55, "recorder+formation_view": 1.1}, missed_periods_pct=None,
                latency_p50_ms=0.4, latency_p99_ms=None, killed_in_teardown=["uav_1"], delay_ms=5.0,
                delay_emulated="receive path", loss_pct=10, radio_packets=1000, radio_dropped_pct=9.8,
                faults=["kill:uav_3@step 50"], dropped={}, killed=["uav_3"], scored_uavs=2,
                respawned={"uav_3": {"rejoin_step": 100, "state_from_step": 49, "final_task_error_m": 0.03}},
                rejoined_after_pause={"uav_1": {"rejoins": 1, "rejoin_step": 160, "final_task_error_m": 0.2}},
                gaps={"uav_1": [[80, 159]], "uav_3": [[50, 99]]}),
-     [*GRAPH_KEYS, "missed_periods_pct", "latency_p50_ms", "latency_p99_ms", "killed_in_teardown", "delay_ms",
-      "delay_emulated", "loss_pct", "radio_packets", "radio_dropped_pct", "faults", "dropped", "killed",
+     [*GRAPH_KEYS, "cpu_ms_per_step", "missed_periods_pct", "latency_p50_ms", "latency_p99_ms", "killed_in_teardown",
+      "delay_ms", "delay_emulated", "loss_pct", "radio_packets", "radio_dropped_pct", "faults", "dropped", "killed",
       "scored_uavs", "respawned", "rejoined_after_pause", "gaps"]),
     (RunRecord("ref_pd", "lockstep", "line3", 200, 2.0, True, "", part=["uav_1"], startup_s=9.0, domain=7),
      PARTIAL_KEYS),
@@ -151,15 +152,28 @@ def test_the_worker_command_line_round_trips():
                     "--kill-at", "600", "--ros-args", "--params-file", "run/params.yaml"]
     parsed, ros_args = WorkerArgs.parse(argv)
     assert parsed == args and ros_args == ["--ros-args", "--params-file", "run/params.yaml"]
-    paused = WorkerArgs(nodes=("uav_1", "uav_2"), pause_at=10, pause_s=0.5, rejoin_state="s.json")
+    paused = WorkerArgs(nodes=("uav_1", "uav_2"), pause_at=10, pause_s=0.5)
+    standby = WorkerArgs(nodes=("uav_4",), standby=True)
+    assert "--standby" in standby.argv() and WorkerArgs.parse(standby.argv())[0] == standby
     assert WorkerArgs.parse(paused.argv())[0] == paused
 
 
 def test_the_lines_between_orchestrator_and_worker_round_trip():
     assert command_line(Command.START, 12.5) == "START 12.500000"
-    assert parse_command("LAST /uav_4/state 599\n") == (Command.LAST, ["/uav_4/state", "599"])
+    assert parse_command("TAKEOVER 599\n") == (Command.TAKEOVER, ["599"])
     assert parse_command(command_line(Command.LOST, "uav_1", "uav_2")) == (Command.LOST, ["uav_1", "uav_2"])
     assert parse_command("") is None and parse_command("HELLO") is None
     line = event_line(Event.READY, nodes=["uav_1"])
     assert json.loads(line) == {"event": "ready", "nodes": ["uav_1"]} and parse_event(line + "\n")["event"] == "ready"
     assert parse_event("a stray print") is None and parse_event("[1, 2]") is None
+
+
+def test_cpu_per_step_is_each_processs_mission_cpu_over_the_steps():
+    from uav_sim.app.graph import cpu_per_step
+
+    reports = [{"node": "uav_1", "process_pid": 11, "mission_cpu_s": 1.2},
+               {"node": "recorder", "process_pid": 12, "mission_cpu_s": 2.4},
+               {"node": "formation_view", "process_pid": 12, "mission_cpu_s": 2.4},
+               {"node": "uav_2", "process_pid": 13, "mission_cpu_s": None}]  # never reached its last step
+    assert cpu_per_step(reports, 1200) == {"uav_1": 1.0, "recorder+formation_view": 2.0}
+    assert cpu_per_step([{"node": "uav_1", "mission_cpu_s": 1.0}], 1200) is None  # an older worker's report

@@ -227,14 +227,11 @@ def test_a_second_publisher_makes_the_run_unhealthy_with_the_reason_on_top():
     assert run_health(Health(), [_report("uav_1", {}), _report("uav_3", {})]).healthy
 
 
-def test_a_respawned_nodes_old_endpoint_is_not_a_second_publisher():
-    """A killed UAV's endpoint stays in the DDS graph until its lease runs out: one extra is expected."""
+def test_a_killed_nodes_topics_get_no_allowance_for_a_second_publisher():
+    """A respawn's standby stands in from the start: a node does not count it (mission_node), so any
+    extra publisher a node reports on a killed UAV's topics is one more than the owner and its standby."""
     from uav_sim.app.graph import run_health
     from uav_sim.core.health import Health
 
-    reports = [_report("uav_5", {"/uav_4/consensus": 1, "/uav_4/maxdist": 1})]
-    assert run_health(Health(), reports, killed={"uav_4"}).healthy
-    assert not run_health(Health(), reports, killed={"uav_3"}).healthy
-    two = [_report("uav_5", {"/uav_4/consensus": 2})]  # the old endpoint and a forger
-    h = run_health(Health(), two, killed={"uav_4"})
+    h = run_health(Health(), [_report("uav_5", {"/uav_4/consensus": 1})])
     assert not h.healthy and h.reasons[0].startswith("second publisher on /uav_4/consensus (1 besides")

@@ -147,8 +147,12 @@ def check_respawn(o: MissionOptions, scenario: Scenario, faults: list[Fault]) ->
     if o.only or o.roles:
         raise ConfigError("--respawn", "", "a respawn needs the whole mission on this host (no --only/--role)")
     after = o.respawn_after_s
-    if not (math.isfinite(after) and after >= 2 * scenario.dt):
-        raise ConfigError("--respawn-after", "", f"must be at least 2 steps ({2 * scenario.dt:g} s), got {after}")
+    if o.mode == Mode.REALTIME and not (math.isfinite(after) and after >= 0):
+        raise ConfigError("--respawn-after", "", f"must be a number >= 0, got {after}")
+    if o.mode != Mode.REALTIME and not (math.isfinite(after) and after >= 2 * scenario.dt):
+        # lockstep: the clock holds the mission at the rejoin step, after the kill step it gave up on
+        raise ConfigError("--respawn-after", "", f"must be at least 2 steps ({2 * scenario.dt:g} s) in lockstep, "
+                          f"got {after}")
     for f in kills:
         if f.step + round(after / scenario.dt) > scenario.steps:
             raise ConfigError("--respawn-after", "", f"{f.node} would rejoin after the end of the mission")

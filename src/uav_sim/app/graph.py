@@ -36,7 +36,7 @@ def run_graph(plan: MissionPlan, cancel: threading.Event | None = None) -> RunRe
     return record
 
 
-def node_health(reports: list[dict], killed: Collection[str] = ()) -> dict[str, Health]:
+def node_health(reports: list[dict]) -> dict[str, Health]:
     """What each node said of its own health at the end of a graph run (its report's "health"),
     unhealthy too when another process published on one of its inputs (second_publishers)."""
     from uav_sim.core.health import Health
@@ -45,32 +45,29 @@ def node_health(reports: list[dict], killed: Collection[str] = ()) -> dict[str, 
     for r in reports:
         if isinstance(r.get("health"), dict):
             h = Health.from_dict(r["health"])
-            intruders = second_publishers([r], killed)
+            intruders = second_publishers([r])
             out[r["node"]] = Health(False, (*intruders, *h.reasons)) if intruders else h
     return out
 
 
-def second_publishers(reports: list[dict], killed: Collection[str] = ()) -> tuple[str, ...]:
-    """One reason per UAV input topic that had a publisher besides its owner (seen by any node).
-    A killed node's endpoint stays in the DDS graph until its lease runs out, so on the topics
-    of a `killed` owner (a respawn publishes them again) one extra publisher is expected."""
-    from uav_msgs_py.topics import expected_sender
-
+def second_publishers(reports: list[dict]) -> tuple[str, ...]:
+    """One reason per UAV input topic that had a publisher besides its owner (seen by any node;
+    a node does not count a respawn's standby of the owner, ros.nodes.mission_node)."""
     seen: dict[str, int] = {}
     for r in reports:
         for topic, n in (r.get("extra_publishers") or {}).items():
-            seen[topic] = max(seen.get(topic, 0), int(n) - (expected_sender(topic) in killed))
+            seen[topic] = max(seen.get(topic, 0), int(n))
     return tuple(f"second publisher on {t} ({n} besides its owner): another process claims its name"
                  for t, n in sorted(seen.items()) if n > 0)
 
 
-def run_health(offline: Health, reports: list[dict], killed: Collection[str] = ()) -> Health:
+def run_health(offline: Health, reports: list[dict]) -> Health:
     """The run's verdict (core.health.merge of the offline one and the nodes'), with every second
     publisher on a UAV input topic first among the reasons, however many others there are."""
     from uav_sim.core.health import Health, merge
 
-    merged = merge(offline, node_health(reports, killed))
-    intruders = second_publishers(reports, killed)
+    merged = merge(offline, node_health(reports))
+    intruders = second_publishers(reports)
     rest = tuple(r for r in merged.reasons if not any(r.endswith(i) for i in intruders))
     return Health(merged.healthy and not intruders, (*intruders, *rest))
 
@@ -87,7 +84,7 @@ def partial_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
     o, s, timing = plan.options, plan.scenario, out["timing"]
     return RunRecord(variant=o.variant, mode=o.mode, scenario=s.name, part=sorted(plan.part), steps=s.steps,
                      wall_s=timing.get("mission_wall_s"), startup_s=timing.get("startup_s"), domain=out["domain"],
-                     reports=out["reports"], **record_fields(run_health(Health(), out["reports"], killed_nodes(out))))
+                     reports=out["reports"], **record_fields(run_health(Health(), out["reports"])))
 
 
 def graph_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
@@ -107,8 +104,9 @@ def graph_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
         bag=str(o.bag), domain=out["domain"], tuned=str(plan.tuned_used) if plan.tuned_used else None,
         metrics={k: metrics[k] for k in metric_keys()},
         **record_fields(run_health(unexplained_gaps(metrics["health"], metrics["gaps"], reports, dropped, killed,
-                                                    respawned_nodes(out)), reports, killed)),
-        recorded_pct=delivery["total_pct"], bag_rejected=metrics["bag_rejected"],
+                                                    respawned_nodes(out)), reports)),
+        recorded_pct=delivery["total_pct"], cpu_ms_per_step=cpu_per_step(reports, s.steps),
+        bag_rejected=metrics["bag_rejected"],
         killed_in_teardown=out.get("killed_in_teardown"),
         delivery=delivery, reports=reports, fault_events=out.get("faults", []))
     if o.mode is Mode.REALTIME:  # how well the wall clock was kept, and how fast messages went
@@ -126,6 +124,19 @@ def graph_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
     if plan.faults or dropped or metrics["gaps"]:
         _fault_fields(record, plan, out, dropped, killed, metrics)
     return record
+
+
+def cpu_per_step(reports: list[dict], steps: int) -> dict[str, float] | None:
+    """Each process's CPU (its nodes "+"-joined -> ms) a mission step: what it spent from the start
+    to its last step, over the mission's steps. None when no report says (an older worker)."""
+    by_pid: dict[int, list[dict]] = {}
+    for r in reports:
+        if r.get("process_pid") is not None and r.get("mission_cpu_s") is not None:
+            by_pid.setdefault(int(r["process_pid"]), []).append(r)
+    if not by_pid or steps <= 0:
+        return None
+    return {"+".join(r["node"] for r in rs): round(1e3 * float(rs[0]["mission_cpu_s"]) / steps, 4)
+            for rs in by_pid.values()}
 
 
 def respawned_nodes(out: dict[str, Any]) -> list[str]:
@@ -177,8 +188,11 @@ def _fault_fields(record: RunRecord, plan: MissionPlan, out: dict[str, Any], dro
     if respawns:  # scored without them (they have a gap); here is how each one came back
         rejoined = {n: k for r in out["reports"] if r.get("role") == Role.UAV
                     for k, n, what in r.get("source_events", []) if what == "rejoined"}
+        back = {r["node"]: r["took_over"].get("back_after_kill_s") for r in out["reports"] if r.get("took_over")}
         record.respawned = {f["nodes"][0]: {
             "rejoin_step": rejoined.get(f["nodes"][0]), "state_from_step": f["state_step"],
+            # realtime: wall seconds from its kill step's due time to its first message again
+            "back_after_kill_s": back.get(f["nodes"][0]),
             "final_task_error_m": per_uav[int(f["nodes"][0].split("_")[1]) - 1]} for f in respawns}
 
 

@@ -5,7 +5,8 @@ reports, tests and users' scripts read them:
 
 - every run: variant, mode, scenario, n_uavs, steps, wall_s; a graph run then startup_s, bag
   and domain; then tuned, the metrics (analysis.metrics.METRIC_KEYS), healthy and health;
-- a graph run then recorded_pct; realtime adds missed_periods_pct and the input latency;
+- a graph run then recorded_pct and cpu_ms_per_step (per process); realtime adds
+  missed_periods_pct and the input latency;
   killed_in_teardown, the delay, the measured loss and the faults appear when they happened;
 - a partial run (this host ran part of the graph, another scores the bag) keeps only
   variant, mode, scenario, part, wall_s, startup_s, domain, steps, healthy and health.
@@ -66,6 +67,8 @@ class RunRecord:
     domain: int | None = None
     part: list[str] | None = None  # a partial run: this host's node names
     recorded_pct: float | None = None  # messages the recorder holds, of those the nodes sent
+    # process (its nodes, "+"-joined) -> CPU ms a mission step, from the start to its last step
+    cpu_ms_per_step: dict[str, float] | None = None
     missed_periods_pct: float | None = None  # realtime
     latency_p50_ms: float | None = None  # realtime
     latency_p99_ms: float | None = None  # realtime
@@ -109,7 +112,7 @@ class RunRecord:
         out.update({"healthy": self.healthy, "health": self.health})
         if not self.mode.graph:
             return out
-        keys = ["recorded_pct"]
+        keys = ["recorded_pct"] + (["cpu_ms_per_step"] if self.cpu_ms_per_step is not None else [])
         if self.mode is Mode.REALTIME:
             keys += _REALTIME_KEYS
         if self.killed_in_teardown is not None:

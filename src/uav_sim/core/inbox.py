@@ -16,6 +16,12 @@ from collections.abc import Container
 from typing import Any
 
 STALE_STEPS = 50  # realtime: a neighbour silent this many steps (0.5 s at 100 Hz) is left out until it returns
+# realtime: a node this many steps behind the wall clock and its inputs rejoins instead of replaying
+# (StepRules, docs/faults.md). STALE_STEPS: by then its neighbours have left it out as silent (inbox), so they take
+# it back as they take any returning node, faded in; a shorter lag is replayed, and they fold its late
+# messages in as they come. 12 times the worst node's period p99 in benchmarks/results/realtime_check.md
+# (40 ms): jitter never does it; and a gap this long is what the recorder takes as a skip (records.gaps)
+PAUSE_REJOIN_STEPS = STALE_STEPS
 
 
 def realtime_inputs(k: int, latest: dict[str, tuple], before: dict[str, tuple]) -> dict[str, tuple]:

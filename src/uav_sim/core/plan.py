@@ -8,6 +8,7 @@ before the mission may start; the inspection tools compare it with the live grap
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Collection
 from dataclasses import dataclass
 
 from uav_msgs_py.topics import (
@@ -81,9 +82,14 @@ def mission_plan(s: Scenario, mode: str) -> list[NodePlan]:
     return plan
 
 
-def expected_subscribers(plan: list[NodePlan]) -> Counter:
-    """topic -> number of subscriptions on it in the whole mission."""
-    return Counter(t for node in plan for t in node.subscribes)
+def expected_subscribers(plan: list[NodePlan], standbys: Collection[str] = ()) -> Counter:
+    """topic -> number of subscriptions on it in the whole mission. A respawn's warm standby of each
+    UAV in `standbys` subscribes to what its UAV does, and to the UAV's state (what it resumes from)."""
+    out = Counter(t for node in plan for t in node.subscribes)
+    for node in plan:
+        if node.name in standbys and node.uav is not None:
+            out.update((*node.subscribes, uav_topic(node.uav, "state")))
+    return out
 
 
 def topic_types(s: Scenario, mode: str) -> dict[str, str]:

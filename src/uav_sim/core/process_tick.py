@@ -18,8 +18,8 @@ __all__ = ["tick_all", "tick_steps"]
 
 def tick_steps(rules: Sequence[StepRules], due: int) -> range:
     """The steps one process tick at wall-clock step `due` runs: from the step after the least
-    advanced node that is still stepping (not done, not waiting to rejoin), through due."""
-    first = min((r.k for r in rules if not r.done and r.rejoin_state is None), default=due) + 1
+    advanced node that is still stepping (not done, not waiting to rejoin, no standby), through due."""
+    first = min((r.k for r in rules if not r.done and r.rejoin_state is None and not r.standby), default=due) + 1
     return range(min(first, due), due + 1)
 
 

@@ -19,41 +19,17 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
-from typing import Any, Protocol
+from typing import Any
 
 from uav_msgs_py.validation import KinematicLimits, KinematicTrack, check_step
 from uav_sim.core.faults import DelayLine, Faults
-from uav_sim.core.inbox import STALE_STEPS, Inbox
+from uav_sim.core.inbox import PAUSE_REJOIN_STEPS, STALE_STEPS, Inbox
 from uav_sim.core.kinematics import kinematic_limits  # noqa: F401 - re-exported (the nodes' check)
+from uav_sim.core.step_host import StepHost, StepLogLike, Verdict
 
 __all__ = ["PAUSE_REJOIN_STEPS", "STALE_STEPS", "DelayLine", "Faults", "StepHost", "StepLogLike", "StepRules",
            "kinematic_limits"]
 
-# realtime: a node this many steps behind the wall clock and its inputs rejoins instead of replaying
-# (docs/faults.md). STALE_STEPS: by then its neighbours have left it out as silent (inbox), so they take
-# it back as they take any returning node, faded in; a shorter lag is replayed, and they fold its late
-# messages in as they come. 12 times the worst node's period p99 in benchmarks/results/realtime_check.md
-# (40 ms): jitter never does it; and a gap this long is what the recorder takes as a skip (records.gaps)
-PAUSE_REJOIN_STEPS = STALE_STEPS
-Verdict = tuple[int, Any, str | None]  # (step, payload, reason to reject it or None) of a decoded input
-
-
-class StepHost(Protocol):
-    """What the rules call on the node: its algorithms, its outputs and its log."""
-
-    def compute(self, k: int, inputs: dict[str, tuple]) -> None: ...
-    def publish_step(self, k: int) -> None: ...
-    def publish_diagnostics(self, k: int) -> None: ...
-    def rejoin(self, k: int, inputs: dict[str, tuple]) -> None: ...
-    def on_sources_dropped(self, nodes: set[str]) -> None: ...
-    def on_sources_restored(self, nodes: set[str]) -> None: ...
-    def warn(self, text: str) -> None: ...
-
-
-class StepLogLike(Protocol):
-    """Where a message's age at arrival goes (uav_sim.analysis.latency.StepLog)."""
-
-    def mark(self, topic: str, step: int, us_after_due: int) -> None: ...
 
 
 class StepRules:
@@ -63,7 +39,8 @@ class StepRules:
     it has published step `steps`. dropped_sources maps a neighbour left out to the step it
     was dropped at; source_events lists (step, node, "dropped" | "restored" | "rejoined").
     A restarted node has rejoin_state set (its last true state, which host.rejoin reads) and
-    comes back at its step in rejoin_at."""
+    comes back at its step in rejoin_at. A warm standby (standby set) hears its inputs and steps
+    nothing until take_over makes it the restarted node."""
 
     def __init__(self, host: StepHost, name: str, *, mode: str, steps: int, dt: float, dt_ns: int,
                  received_log: StepLogLike, rejoin_at: dict[str, int] | None = None,
@@ -82,6 +59,8 @@ class StepRules:
         self.source_events: list[tuple[int, str, str]] = []
         self.rejoin_at = rejoin_at if rejoin_at is not None else {}
         self.rejoin_state: Any = None
+        self.standby = False  # a respawn's warm standby of this node, until take_over
+        self.rejoined_wall: float | None = None  # time.time() of the rejoin (its first step published again)
         self._rejoined_sources: set[str] = set()  # respawned neighbours settled: taken back, or given up on
         self._said_no_neighbour = False
         self.faults = Faults()
@@ -242,9 +221,23 @@ class StepRules:
             self.host.warn("restarted, and every neighbour is gone: no neighbour to rejoin from, waiting")
         return False
 
+    def take_over(self, state: Any) -> None:
+        """The standby's node was killed: from now on it is that node restarted from `state` (its
+        last true state), and rejoins as a respawned node does (its inputs are already heard)."""
+        self.standby, self.rejoin_state = False, state
+        if self.lockstep:
+            self.advance()
+
+    def _stand_by(self) -> None:
+        """lockstep: a standby keeps only what a rejoin at its step can read (the inputs of the step
+        before it), and is done with the mission if it was never needed."""
+        self.inbox.drop_before(min(self.clock_k, self.rejoin_at.get(self.name, self.clock_k)) - 1)
+        self.done = self.clock_k >= self.steps
+
     def rejoin_now(self, k: int, inputs: dict[str, tuple], why: str = "restarted") -> None:
         """A restarted (or resumed, realtime) node takes its step-k state from its neighbours'
         inputs and publishes step k."""
+        self.rejoined_wall = time.time()
         self.host.rejoin(k, inputs)
         self.rejoin_state = None
         self.inbox.drop_before(k)
@@ -259,12 +252,14 @@ class StepRules:
     def on_clock(self, t_ns: int) -> None:
         """lockstep: the clock's time; step as far as it and the inbox allow."""
         self.clock_k = max(self.clock_k, t_ns // self.dt_ns)
+        if self.standby:
+            self._stand_by()
         self.advance()
 
     def advance(self) -> None:
         """lockstep: publish every step that the clock and the inbox allow."""
         host, inbox = self.host, self.inbox
-        while not self.done and self.k < self.clock_k:
+        while not self.done and not self.standby and self.k < self.clock_k:
             k = self.k + 1
             if self.rejoin_state is not None:  # restarted: come back at the scheduled step
                 k = self.rejoin_at[self.name]
@@ -297,7 +292,7 @@ class StepRules:
         self.t0_mono = time.monotonic() - (time.time() - t0_wall)
         self.catch_up_steps = 0
         self.spare_ticks = 0
-        if self.rejoin_state is not None:
+        if self.rejoin_state is not None or self.standby:
             return
         self.host.publish_step(0)
         self.host.publish_diagnostics(0)
@@ -317,6 +312,9 @@ class StepRules:
         a timer early) does nothing: step k is never published before t0 + k dt."""
         if self.done:
             return
+        if self.standby:
+            self._out_if_mission_over("a standby, and never needed")
+            return
         if self.delay is not None and self.delay.queue:
             self.delay.release()
         target = self.due_step() if target is None else min(self.steps, target)
@@ -327,7 +325,8 @@ class StepRules:
         if self.rejoin_state is not None:
             # restarted: at the due step, once the scheduled step has come and every input has been heard
             if target < due or target < self.rejoin_at[self.name] or not self.inbox.heard_all():
-                self._out_if_mission_over()
+                self._out_if_mission_over("restarted, and the mission ended before it could rejoin "
+                                          f"(every input heard: {self.inbox.heard_all()})")
                 return
             self.rejoin_now(target, dict(self.inbox.latest))
             self.step_wall.append(time.monotonic())
@@ -345,15 +344,14 @@ class StepRules:
         if self.k >= self.steps:
             self.done = True
 
-    def _out_if_mission_over(self) -> None:
-        """realtime: a restarted node still not up STALE_STEPS steps of wall time after the last step
-        (time enough for its neighbours' last messages to arrive) is out of the mission: done, instead
-        of waiting for messages that no longer come (the run says it never rejoined)."""
+    def _out_if_mission_over(self, why: str) -> None:
+        """realtime: a restarted node (or a standby) still not up STALE_STEPS steps of wall time after
+        the last step (time enough for its neighbours' last messages to arrive) is out of the mission:
+        done, instead of waiting for messages that no longer come (the run says it never rejoined)."""
         if (time.monotonic() - self.t0_mono) / self.dt < self.steps + STALE_STEPS:
             return
         self.rejoin_state, self.done = None, True
-        self.host.warn(f"restarted, and the mission ended before it could rejoin (every input heard: "
-                       f"{self.inbox.heard_all()}): out of the mission")
+        self.host.warn(f"{why}: out of the mission")
 
     def _rejoin_if_behind(self, due: int) -> bool:
         """realtime: a node with no tick for over PAUSE_REJOIN_STEPS (stopped, then resumed), that far

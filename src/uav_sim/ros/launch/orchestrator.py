@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from uav_msgs_py.topics import CLOCK_NODE, LEADER_NODE, RECORDER_NODE, VIEW_NODE, expected_sender, uav_topic
+from uav_msgs_py.topics import CLOCK_NODE, LEADER_NODE, RECORDER_NODE, VIEW_NODE
 from uav_sim.config.options import Discovery, MissionOptions, Mode, Role, Transport
 from uav_sim.config.scenario import ConfigError, Scenario, dump_scenario
 from uav_sim.ros.launch.layout import ALL_IN_ONE, WORKER_MEMORY_MB, check_capacity, node_groups, reserved_domain
@@ -138,6 +138,8 @@ class Mission:
             self._build_lossy_net(groups)
         for nodes in groups:
             self._start_worker(self._worker_args(nodes, **self._fault_args(nodes)))
+        for node in self.rejoins:  # a respawn's warm standby: up and matched before the mission starts
+            self._start_worker(self._worker_args([node], standby=True), suffix=" (standby)").standby_of = node
         self._write_info(self._run_info())
 
     def _build_lossy_net(self, groups: list[list[str]]) -> None:
@@ -194,26 +196,15 @@ class Mission:
         self.workers.append(w)
         return w
 
-    def _respawn(self, node: str, event: dict) -> None:
-        """The recorder's newest state of a killed UAV is in: start its node again from it."""
-        if event.get("state") is None:
-            raise MissionError(f"cannot respawn {node}: the recorder holds no state of it")
-        path = self.run_dir / "respawn" / f"{node}.json"
-        path.parent.mkdir(exist_ok=True)
-        path.write_text(json.dumps({"node": node, "step": event["step"], "state": event["state"]}))
-        w = self._start_worker(self._worker_args([node], rejoin_state=str(path)), suffix=" (respawned)")
-        w.respawn_of = node
+    def _took_over(self, w: Worker, event: dict) -> None:
+        """A standby took over its killed UAV. lockstep: the clock goes on at once (launch.rejoin):
+        the standby's endpoints matched everyone's before the mission started, so nobody is asked."""
+        node = w.respawn_of = event["node"]
         self.fault_log.append({"fault": "respawn", "worker": w.name, "nodes": [node], "wall": time.time(),
                                "state_step": event["step"], "rejoin_step": self.rejoins[node]})
-        self._write_info({**self.info, "pids": {**self.info["pids"], w.name: w.proc.pid}})
-
-    def _rejoiner_ready(self, w: Worker) -> None:
-        """A respawned node is up: start it; lockstep: the clock goes on once all have matched it (launch.rejoin)."""
-        if self.start_at is not None:
-            w.send(Command.START, self.start_at)
         clock = next((c for c in self.workers if CLOCK_NODE in c.nodes), None)
         if clock is not None:
-            self.rejoining.newcomer(w, self.workers, clock)
+            self.rejoining.newcomer(w, (), clock)
 
     def _write_info(self, info: dict[str, Any]) -> None:
         self.info = info
@@ -241,12 +232,10 @@ class Mission:
         kind = event.get("event")
         if kind == Event.READY:
             w.ready = True
-            if w.respawn_of is not None:
-                self._rejoiner_ready(w)
         elif kind == Event.MATCHED:
             self.rejoining.matched(w, event)
-        elif kind == Event.LAST_STATE:
-            self._respawn(expected_sender(event["topic"]), event)
+        elif kind == Event.TOOK_OVER:
+            self._took_over(w, event)
         elif kind == Event.DONE:
             w.done = True
         elif kind == Event.RECORDED:
@@ -268,17 +257,16 @@ class Mission:
     def _on_exit(self, w: Worker) -> None:
         """A worker's stdout closed: the injected kill (the mission goes on), or a failure."""
         code = w.proc.wait()
-        if code == -signal.SIGKILL and w.respawn_of is None and any(
+        if code == -signal.SIGKILL and w.respawn_of is None and w.standby_of is None and any(
                 f.kind == "kill" and f.node in w.nodes for f in self.faults):
             w.faulted = True
             self.fault_log.append({"fault": "kill", "worker": w.name, "nodes": w.nodes, "wall": time.time()})
             rec = self._recorder()
             if rec is not None:
                 rec.send(Command.LOST, *w.nodes)
-                for node in w.nodes:
-                    if node in self.rejoins:  # a respawn: first the state it was last seen in
-                        kill = next(f for f in self.faults if f.kind == "kill" and f.node == node)
-                        rec.send(Command.LAST, uav_topic(int(node.split("_")[1]) - 1, "state"), kill.step - 1)
+            for standby in (s for s in self.workers if s.standby_of in w.nodes and s.respawn_of is None):
+                kill = next(f for f in self.faults if f.kind == "kill" and f.node == standby.standby_of)
+                standby.send(Command.TAKEOVER, kill.step - 1)  # a respawn: from the state before the kill
             return
         if not (w.done or w.recorded) or code != 0:
             tail = log_tail(w.log)
@@ -296,7 +284,7 @@ class Mission:
     def run(self) -> dict[str, Any]:
         """Start every worker, step the mission to its end, wait for the bag; the reports."""
         t0 = time.monotonic()
-        check_capacity(len(node_groups(self.s, self.mode, self.nodes_per_process, self.part)))
+        check_capacity(len(node_groups(self.s, self.mode, self.nodes_per_process, self.part)) + len(self.rejoins))
         self.spawn(self.prepare())
         self._wait(lambda: all(w.ready for w in self.workers), ready_timeout(len(self.workers)),
                    "every endpoint to match")

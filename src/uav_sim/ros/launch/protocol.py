@@ -42,7 +42,7 @@ class Event(str, Enum):
     DONE = "done"  # its mission nodes published the last step (nodes)
     RECORDING = "recording"  # once a second while a recorder misses messages (counts)
     RECORDED = "recorded"  # its recorder holds every message (counts)
-    LAST_STATE = "last_state"  # a recorder's newest state of a killed UAV (topic, step, state)
+    TOOK_OVER = "took_over"  # a respawn's standby took over its killed UAV (node, step: of the state it resumes)
     PAUSING = "pausing"  # an injected pause: resume the process after `seconds`
     MATCHED = "matched"  # every endpoint of its nodes matched a restarted node (node): the answer to MATCH
     REPORT = "report"  # one per node at the end (the node's report, process figures)
@@ -58,7 +58,7 @@ class Command(str, Enum):
     STOP = "STOP"  # report and exit (SIGINT and SIGTERM act alike)
     LOST = "LOST"  # LOST <node...>: dead nodes a recorder stops waiting for
     REJOINED = "REJOINED"  # REJOINED <node...>: respawned nodes that are up (the clock may go on)
-    LAST = "LAST"  # LAST <topic> <step>: ask a recorder for its newest state on a topic
+    TAKEOVER = "TAKEOVER"  # TAKEOVER <step>: a standby's UAV was killed; resume from its state of that step
     MATCH = "MATCH"  # MATCH <node> <in> <out>: answer MATCHED once your endpoints matched it (launch.rejoin)
 
 
@@ -106,7 +106,7 @@ class WorkerArgs:
     kill_at: int | None = None  # fault: SIGKILL this process before computing this step
     pause_at: int | None = None  # fault: SIGSTOP this process before this step ...
     pause_s: float = 1.0  # ... for this long (the orchestrator resumes it)
-    rejoin_state: str | None = None  # respawn: JSON file with the vehicle's last recorded state
+    standby: bool = False  # respawn: a warm standby of its one UAV node (ros.nodes.standby), until TAKEOVER
 
     def argv(self) -> list[str]:
         """The arguments after `python -m uav_sim.ros.launch.worker`."""
@@ -118,8 +118,8 @@ class WorkerArgs:
             out += ["--kill-at", str(self.kill_at)]
         if self.pause_at is not None:
             out += ["--pause-at", str(self.pause_at), "--pause-s", str(self.pause_s)]
-        if self.rejoin_state is not None:
-            out += ["--rejoin-state", self.rejoin_state]
+        if self.standby:
+            out += ["--standby"]
         if self.params_file is not None:
             out += ["--ros-args", "--params-file", self.params_file]
         return out
@@ -137,7 +137,7 @@ class WorkerArgs:
         return cls(nodes=tuple(n for n in args.nodes.split(",") if n), params_file=params,
                    executor=Executor(args.executor), intra_process=args.intra_process == "on",
                    rt_priority=args.rt_priority, kill_at=args.kill_at, pause_at=args.pause_at,
-                   pause_s=args.pause_s, rejoin_state=args.rejoin_state), ros_args
+                   pause_s=args.pause_s, standby=args.standby), ros_args
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -147,7 +147,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--kill-at", type=int, help="fault: SIGKILL this process before computing this step")
     ap.add_argument("--pause-at", type=int, help="fault: SIGSTOP this process before this step ...")
     ap.add_argument("--pause-s", type=float, default=1.0, help="... for this long (the orchestrator resumes it)")
-    ap.add_argument("--rejoin-state", help="respawn: JSON file with the vehicle's last recorded state")
+    ap.add_argument("--standby", action="store_true", help="respawn: stand by for the one UAV node, until TAKEOVER")
     ap.add_argument("--rt-priority", type=int, help="run under SCHED_FIFO at this priority (the CLI checked it)")
     ap.add_argument("--intra-process", choices=("on", "off"), default="on",
                     help="hand messages between this process's nodes over directly (transport.intra_process)")
@@ -180,7 +180,7 @@ def write_params(s: Scenario, run_dir: Path, mode: Mode, bag: Path, split_s: flo
             p["node_timeout_s"] = float(node_timeout_s)
         if node.role in (Role.UAV, Role.LEADER) and delay_ms:
             p["receive_delay_ms"] = float(delay_ms)
-        if node.role in (Role.UAV, Role.LEADER, Role.CLOCK) and rejoins:
+        if node.role in (Role.UAV, Role.LEADER, Role.CLOCK, Role.RECORDER) and rejoins:
             p["rejoins"] = [f"{n}:{k}" for n, k in sorted(rejoins.items())]
         if node.role == Role.RECORDER:
             p["bag"] = str(bag.resolve())

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import faulthandler
 import gc
-import json
 import os
 import signal
 import sys
@@ -46,7 +45,7 @@ from uav_sim.ros.launch.protocol import (
 )
 
 EXECUTORS = tuple(e.value for e in ExecutorKind)
-STATE_WAIT_S = 2.0  # a respawn: after this long, a recorder sends the newest state it holds
+STATE_WAIT_S = 2.0  # a takeover: after this long without its UAV's state of the step asked, the newest heard
 
 
 def emit(event: Event, **fields: Any) -> None:
@@ -95,7 +94,7 @@ class Control:
         self.stop = False
         self.lost: set[str] = set()  # nodes the orchestrator saw die (a recorder stops waiting for them)
         self.rejoined: set[str] = set()  # restarted nodes that are up (the clock may go on)
-        self.state_requests: dict[str, int] = {}  # topic -> step: a recorder's newest state, for a respawn
+        self.takeover: tuple[int, float] | None = None  # a standby: (the state's step, when asked)
         self.match_requests: list[list[str]] = []  # MATCH's arguments: a restarted node to answer for
         threading.Thread(target=self._read, daemon=True).start()
 
@@ -118,8 +117,8 @@ class Control:
             self.lost |= set(args)
         elif command is Command.REJOINED:
             self.rejoined |= set(args)
-        elif command is Command.LAST and len(args) == 2:
-            self.state_requests[args[0]] = int(args[1])
+        elif command is Command.TAKEOVER and len(args) == 1:
+            self.takeover = (int(args[0]), time.monotonic())
         elif command is Command.MATCH:
             self.match_requests.append(args)
 
@@ -157,7 +156,6 @@ class WorkerLoop:
             view.attach_to(self.recorders[0])  # node_groups / select_part keep the two together
         self.ready = self.started = self.done = self.recorded = False
         self.refresh_at = self.progress_at = 0.0
-        self.asked: dict[str, float] = {}  # topic -> when a recorder was asked for its state
         self.cpu_start: float | None = None
         self.cpu_done: float | None = None
         self.finished = Future()
@@ -187,7 +185,7 @@ class WorkerLoop:
             self.done = True
             self.cpu_done = cpu_now()
             emit(Event.DONE, nodes=[n.get_name() for n in stepping])
-        self._serve_state_requests()
+        self._take_over()
         for c in self.clocks:
             for name in self.control.rejoined - c.ready_rejoiners:
                 c.rejoin_ready(name)
@@ -252,17 +250,23 @@ class WorkerLoop:
             for node in done:  # endpoints: how many this worker checked (0: none on the newcomer's topics)
                 emit(Event.MATCHED, node=node, endpoints=len(self.book.wanted))
 
-    def _serve_state_requests(self) -> None:
-        """A respawn: the state of the step before the kill; after STATE_WAIT_S, the newest there is."""
+    def _take_over(self) -> None:
+        """A standby whose UAV was killed: resume from the UAV's state of the step asked (the one before
+        the kill), as soon as it has heard it; after STATE_WAIT_S, from the newest it heard."""
         for r in self.recorders:
             r.drop(self.control.lost)
-            for topic, step in list(self.control.state_requests.items()):
-                newest = r.newest_state(topic)
-                asked = self.asked.setdefault(topic, time.monotonic())
-                if (newest is not None and newest[0] >= step) or time.monotonic() - asked > STATE_WAIT_S:
-                    del self.control.state_requests[topic]
-                    emit(Event.LAST_STATE, topic=topic, step=newest[0] if newest else None,
-                         state=newest[1] if newest else None)
+        if self.control.takeover is None:
+            return
+        step, asked = self.control.takeover
+        for n in (n for n in self.mission if n.rules.standby):
+            newest = n.shadow.newest()
+            if (newest is None or newest[0] < step) and time.monotonic() - asked <= STATE_WAIT_S:
+                return
+            if newest is None:
+                raise RuntimeError(f"{n.get_name()}: a standby that heard no state of its UAV cannot take over")
+            n.take_over(newest[1], newest[0])
+            emit(Event.TOOK_OVER, node=n.get_name(), step=newest[0])
+        self.control.takeover = None
 
     def _check_recorded(self) -> None:
         if not self.recorders or self.recorded:
@@ -287,10 +291,12 @@ class WorkerLoop:
         done = self.cpu_start is not None and self.cpu_done is not None
         mission_cpu = self.cpu_done - self.cpu_start if done else None
         for n in self.nodes:
+            if getattr(getattr(n, "rules", None), "standby", False):
+                continue  # a standby never needed: it was no part of the mission
             bus = self.intra.bus()
             emit(Event.REPORT, **n.report(), process_cpu_s=cpu_now(), mission_cpu_s=mission_cpu,
                  process_intra=bus.stats() if bus is not None else None,
-                 process_nodes=len(self.nodes), process_max_rss_mb=max_rss_mb(),
+                 process_nodes=len(self.nodes), process_pid=os.getpid(), process_max_rss_mb=max_rss_mb(),
                  process_sched_fifo=os.sched_getscheduler(0) == os.SCHED_FIFO)
         emit(Event.REPORTED)  # every report is out and the bag is closed: the tear-down cannot lose anything
         return code
@@ -306,11 +312,8 @@ def start_nodes(args: WorkerArgs) -> list[Node]:
             node.kill_at_step = args.kill_at
             if args.pause_at is not None:
                 node.pause_at = (args.pause_at, args.pause_s, _pause_self)
-            if args.rejoin_state:
-                import numpy as np
-
-                with open(args.rejoin_state) as f:
-                    node.rejoin_state = np.array(json.load(f)["state"], dtype=float)
+            if args.standby:
+                node.stand_by()
     return nodes
 
 

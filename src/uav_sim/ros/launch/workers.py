@@ -31,7 +31,8 @@ class Worker:
     done: bool = False
     recorded: bool = False
     faulted: bool = False  # killed by an injected fault: its exit is expected
-    respawn_of: str | None = None  # a respawn: the killed node this process restarts
+    respawn_of: str | None = None  # a respawn: the killed node this process took over
+    standby_of: str | None = None  # a respawn's warm standby of this node (ros.nodes.standby)
     reports: list[dict] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
     reported: bool = False  # it sent every report and closed its bag (its tear-down is all that is left)

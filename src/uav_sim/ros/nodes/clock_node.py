@@ -47,7 +47,6 @@ class ClockNode(Node):
         self.scenario, _, _ = mission_parameters(self)
         self.steps = self.scenario.steps
         self.dt_ns = convert.dt_ns(self.scenario.dt)
-        self._expected = expected_subscribers(mission_plan(self.scenario, "lockstep"))[CLOCK]
         self.pub = raw_publisher(self, Clock, CLOCK, profile_for(CLOCK, self.steps))
         watched = [uav_topic(i, "state") for i in range(self.scenario.n)] + [LEADER_REFERENCE]
         self.n_watched = len(watched)
@@ -59,6 +58,7 @@ class ClockNode(Node):
         # before step-1 until the orchestrator says the new process is up (ready_rejoiners),
         # so the newcomer hears its neighbours' messages of step-1, and waits for it from then on.
         self.rejoin_at = rejoin_schedule(self)
+        self._expected = expected_subscribers(mission_plan(self.scenario, "lockstep"), standbys=self.rejoin_at)[CLOCK]
         self.ready_rejoiners: set[str] = set()
         self.rejoined: dict[str, int] = {}
         from std_msgs.msg import String

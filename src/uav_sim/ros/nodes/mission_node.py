@@ -101,7 +101,6 @@ class MissionNode(Node):
         self.scenario, self.mode, _ = mission_parameters(self)
         self.steps = self.scenario.steps
         self.dt_ns = convert.dt_ns(self.scenario.dt)
-        self._expected_subs = expected_subscribers(mission_plan(self.scenario, self.mode))
         self.sent: dict[str, int] = defaultdict(int)
         self.extra_publishers: dict[str, int] = {}  # input topic -> publishers beyond its owner
         self._parsers: dict[str, Parser] = {}
@@ -125,6 +124,7 @@ class MissionNode(Node):
         self.delay = DelayLine(self.receive_delay_s, self._handle_input)
         self.rules = StepRules(self, name, mode=self.mode, steps=self.steps, dt=self.scenario.dt, dt_ns=self.dt_ns,
                                received_log=self.received_us, rejoin_at=rejoin_at, delay=self.delay)
+        self._expected_subs = expected_subscribers(mission_plan(self.scenario, self.mode), standbys=rejoin_at)
         self._accept = self.rules.accept  # what InputFanout calls: straight into the rules, no frame between
         # realtime: a UAV resumed far behind could rejoin instead of replaying (StepRules._rejoin_if_behind;
         # the recorder and the scorer take its gap, records.gaps). Off: with one process per node on two
@@ -289,10 +289,11 @@ class MissionNode(Node):
             return
         received, rejected = self.rules.received, self.rules.rejected
         for topic, sub in self._input_subs.items():
-            extra = sub.get_publisher_count() - 1
+            owner = self.rules.inbox.owner[topic]
+            extra = sub.get_publisher_count() - 1 - (owner in self.rules.rejoin_at)  # a respawn's standby: 2
             if extra > 0 and self.extra_publishers.get(topic) != extra:
                 self.get_logger().warning(f"{topic} has {extra} publisher(s) besides its owner "
-                                          f"{self.rules.inbox.owner[topic]}: another process claims its name")
+                                          f"{owner}: another process claims its name")
             if extra > 0:
                 self.extra_publishers[topic] = extra
         n_rejected = sum(sum(r.values()) for r in rejected.values())

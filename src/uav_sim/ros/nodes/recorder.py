@@ -100,10 +100,10 @@ class RecorderNode(Node):
         self._filled = {t: bytearray(self.scenario.steps + 1) for t in self._owner}
         self.foreign: dict[str, int] = {}
         self.foreign_reasons: dict[str, dict[str, int]] = {}  # topic -> why it did not count -> count
-        # the newest true state of each UAV: what a respawned UAV node resumes its vehicle from
-        self._state_topics = {t for t in self.topics if t.endswith("/state")}
-        self.last_state: dict[str, bytes] = {}
-        self.dropped: set[str] = set()  # nodes the lockstep clock gave up on: their topics end early
+        self.dropped: set[str] = set()  # nodes the clock gave up on, or that died: their topics end early
+        from uav_sim.ros.nodes.node_params import rejoin_schedule
+
+        self.rejoin_at = rejoin_schedule(self)  # the nodes a respawn brings back: theirs end at the last step
         if self.mode == "lockstep":
             from std_msgs.msg import String
 
@@ -205,8 +205,8 @@ class RecorderNode(Node):
             if tap is not None:
                 for data in batch:
                     tap(data)
-            if self.progress_pub is not None or topic in self._state_topics:
-                for data in batch:  # lockstep progress, a UAV's newest state
+            if self.progress_pub is not None:
+                for data in batch:  # lockstep progress
                     self._count(topic, data)
             else:
                 self.counts[topic] += len(batch)
@@ -216,8 +216,6 @@ class RecorderNode(Node):
     def _count(self, topic: str, data: bytes) -> None:
         count = self.counts[topic] = self.counts[topic] + 1
         self._received += 1
-        if topic in self._state_topics:
-            self.last_state[topic] = data
         if self.progress_pub is not None and topic in self._levels_of:
             # progress can only move when the last topic at the lowest level moves up
             old = self._levels_of[topic]
@@ -254,15 +252,6 @@ class RecorderNode(Node):
             self._progress_k = k
             self.progress_pub.publish(cdr.encode_clock(k * self.dt_ns))
 
-    def newest_state(self, topic: str) -> tuple[int, list[float]] | None:
-        """(step, 12-vector) of the newest recorded state message on a UAV's state topic."""
-        self._take_local()
-        data = self.last_state.get(topic)
-        if data is None:
-            return None
-        step = cdr.stamp_ns(data) // convert.dt_ns(self.scenario.dt)
-        return int(step), [float(x) for x in cdr.decode_odometry(data)[1]]
-
     def matched(self) -> bool:
         if self.progress_pub is not None and self.progress_pub.get_subscription_count() < 1:
             return False
@@ -283,10 +272,15 @@ class RecorderNode(Node):
             self.publish_progress()  # the dropped node's topics no longer hold the clock back
 
     def _ends_early(self, topic: str) -> bool:
-        """A dropped node's topic, which ends where the node died; but once it came back (respawned:
-        a step held after one missing), only at the last step, or the bag could close before the
+        """A dropped node's topic, which ends where the node died, whatever it holds (in realtime a
+        starved recorder can lose the last samples of a writer that dies, and those in between it
+        took no more: the topic then had holes and was waited for until the mission timed out); but
+        one a respawn brings back ends only at the last step, or the bag could close before the
         respawned node's last messages came."""
-        return self._owner.get(topic) in self.dropped and dropped_topic_done(self._filled[topic])
+        owner = self._owner.get(topic)
+        if owner not in self.dropped:
+            return False
+        return dropped_topic_done(self._filled[topic]) if owner in self.rejoin_at else True
 
     def complete(self) -> bool:
         """Every topic holds every message of a whole mission (but those of dropped nodes, and the

@@ -6,6 +6,7 @@ uav_sim.core.agents.UavGroup.step, the function the in-process engine uses.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -61,7 +62,8 @@ class UavNode(MissionNode):
         s = self.scenario
         if not 1 <= uav_id <= s.n or uav_name(uav_id - 1) != name:
             raise ValueError(f"node {name}: uav_id {uav_id} does not name a UAV of the scenario (1..{s.n})")
-        i = uav_id - 1
+        i = self.uav_index = uav_id - 1
+        self.took_over: dict[str, Any] | None = None  # a standby that took over (take_over)
         declared = sorted(int(j) for j in self.get_parameter("neighbours").value if j)
         graph_nb = sorted(int(j) + 1 for j in np.flatnonzero(s.graph.adjacency[i]))
         if declared and declared != graph_nb:
@@ -133,7 +135,31 @@ class UavNode(MissionNode):
         out = super().report()
         out["isolated_steps"] = int(self.group.isolated_steps.max())
         out["safety_active_steps"] = 0 if self.group.safety is None else self.group.safety.active_steps
+        if self.took_over is not None:  # a standby that took over: when, and from which state
+            out["took_over"] = dict(self.took_over, rejoined_wall=self.rules.rejoined_wall)
+            if self.rules.t0_wall is not None and self.rules.rejoined_wall is not None:
+                # realtime: from the wall time its UAV's kill step was due (it cannot have died sooner)
+                due = self.rules.t0_wall + (self.took_over["state_step"] + 1) * self.scenario.dt
+                out["took_over"]["back_after_kill_s"] = self.rules.rejoined_wall - due
         return out
+
+    # --- a respawn's warm standby (ros.nodes.standby) ---------------------------------------
+    def stand_by(self) -> None:
+        """Be this UAV's warm standby: hear every input and the UAV's own state from now on, step
+        nothing, and take over from the UAV's last state once it is killed (take_over)."""
+        from uav_sim.ros.nodes.standby import Shadow
+        from uav_sim.ros.transport.intra_process import raw_subscription
+        from uav_sim.ros.transport.qos_profiles import profile_for
+
+        self.rules.standby = True
+        topic = uav_topic(self.uav_index, "state")
+        self.shadow = Shadow(self.get_name(), self.dt_ns, self.rules.newest_possible_step)
+        self._mission_subs.append(raw_subscription(self, Odometry, topic, self.shadow, profile_for(topic, self.steps)))
+
+    def take_over(self, state: np.ndarray, step: int) -> None:
+        """The UAV was killed: from here on this node is it, restarted from its state of `step`."""
+        self.took_over = {"state_step": int(step), "wall": time.time()}
+        self.rules.take_over(np.asarray(state, dtype=float))
 
     def compute(self, k: int, inputs: dict[str, tuple]) -> None:
         w, g = self.world, self.group
