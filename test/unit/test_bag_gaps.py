@@ -11,6 +11,7 @@ from uav_sim.records.gaps import (
     MIN_SKIP_STEPS,
     accepted_gaps,
     dropped_topic_done,
+    held_or_bad,
     is_skip,
     missing_ranges,
     read_gaps,
@@ -165,3 +166,12 @@ def test_health_sees_a_gapped_uav_pass_too_close():
     assert assess(s, *args, uav_ids=keep).healthy  # the scored UAVs alone never came close
     h = assess(s, *args, uav_ids=keep, everyone=state)
     assert not h.healthy and any("uav_1 and uav_2 0.05 m apart" in r for r in h.reasons), h.reasons
+
+
+def test_a_topic_whose_missing_steps_the_owner_sent_bad_values_for_is_complete():
+    """A run that blew up: the recorder must not wait for good values that never come (the mission timed
+    out on it); a step with no message at all still keeps the topic short."""
+    held = held_except((60, 62))
+    assert held_or_bad(held, {60, 61, 62}) and held_or_bad(held, {59, 60, 61, 62})
+    assert not held_or_bad(held, {60, 62})  # nothing came for 61
+    assert held_or_bad(held_except(), set())

@@ -256,6 +256,19 @@ def test_a_step_the_owner_sent_only_a_bad_value_for_is_there_as_nan(clean_bag, t
     assert np.isnan(r.xi[60, 1]).all() and not np.isnan(r.xi[59, 1]).any()
 
 
+def test_a_step_the_owner_sent_only_a_jumping_estimate_for_is_there_as_nan(clean_bag, tmp_path):
+    """A consensus that blew up jumps: a step whose only message fails the kinematic check is NaN
+    (the run is unhealthy), not a missing step that leaves the bag incomplete."""
+    from uav_sim.records.bagio import read_bag
+
+    s = read_bag(clean_bag).scenario
+    k = 60 * int(round(s.dt * 1e9))
+    extra = [(CONS, k, joint("uav_2", k, [40.0] * 6))]  # within bounds, 40 m off its own last estimate
+    r = read_bag(mixed_copy(clean_bag, tmp_path / "bag", extra, drop=(CONS, k)))
+    assert r.rejected == {CONS: {"kinematic": 1}} and r.nonfinite == {CONS: [60]}
+    assert np.isnan(r.xi[60, 1]).all() and not np.isnan(r.xi[61, 1]).any()
+
+
 def test_a_step_only_a_foreign_sender_filled_leaves_the_bag_incomplete(clean_bag, tmp_path):
     from uav_sim.records.bagio import BagError, read_bag
 

@@ -197,6 +197,8 @@ def _read_messages(bag: Path, where: dict[str, tuple[str, int | None]], steps: _
             reason = DUPLICATE_STEP if filled[topic][k] else tracks[topic].check(k, value[0], value[1])
             if reason is not None:
                 _count(rejected, topic, reason)
+                if reason == "kinematic":  # an estimate that jumped: the owner's own if no other came (blew up)
+                    bad_values[topic].add(int(k))
             else:
                 _accept(steps, where[topic], topic, k, value, filled, counts)
     return counts, rejected, bad_values

@@ -17,8 +17,8 @@ import numpy as np
 
 from uav_sim.core.inbox import STALE_STEPS
 
-__all__ = ["GAPS_FILE", "MIN_SKIP_STEPS", "accepted_gaps", "dropped_topic_done", "is_skip", "missing_ranges",
-           "read_gaps", "union_missing", "write_gaps"]
+__all__ = ["GAPS_FILE", "MIN_SKIP_STEPS", "accepted_gaps", "dropped_topic_done", "held_or_bad", "is_skip",
+           "missing_ranges", "read_gaps", "union_missing", "write_gaps"]
 
 GAPS_FILE = "gaps.yaml"
 # a run of missing steps at least this long, with the owner's last step held, is a rejoin's skip
@@ -51,6 +51,12 @@ def dropped_topic_done(held: bytes | bytearray) -> bool:
     """A dropped node's topic holds all it will: the node died and did not come back (no step held
     after a missing one), or it came back (respawned) and its last step is in."""
     return held[-1] == 1 or held.rfind(1) < held.find(0)
+
+
+def held_or_bad(held: bytes | bytearray, bad: Collection[int]) -> bool:
+    """Every step of a topic came from its owner: held, or sent with bad values only (a run that blew
+    up; read_bag keeps such a step as NaN), so the topic is complete for a recorder."""
+    return all(h or k in bad for k, h in enumerate(held))
 
 
 def union_missing(helds: Iterable[Sequence[bool] | bytes | bytearray | np.ndarray]) -> list[tuple[int, int]]:

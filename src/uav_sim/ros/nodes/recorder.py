@@ -29,9 +29,9 @@ from uav_msgs_py import cdr, convert
 from uav_msgs_py.qos import qos_for
 from uav_msgs_py.topics import MARKERS, RECORDER_NODE, RECORDER_PROGRESS, expected_messages, recorded_through
 from uav_sim.core.plan import topic_types
-from uav_sim.records.bag_checks import check_serialized, kind_of
+from uav_sim.records.bag_checks import VALUE_REASONS, check_serialized, kind_of
 from uav_sim.records.bag_process import PipedBagWriter
-from uav_sim.records.gaps import accepted_gaps, dropped_topic_done, is_skip, write_gaps
+from uav_sim.records.gaps import accepted_gaps, dropped_topic_done, held_or_bad, is_skip, write_gaps
 from uav_sim.records.splitbag import SPLIT_S, Topic
 from uav_sim.ros.nodes.node_params import mission_parameters
 from uav_sim.ros.transport import intra_process
@@ -99,6 +99,9 @@ class RecorderNode(Node):
         # the steps each owned topic holds: a step counts once (first wins, as read_bag reads it)
         self._filled = {t: bytearray(self.scenario.steps + 1) for t in self._owner}
         self.foreign: dict[str, int] = {}
+        # steps whose owner sent only bad values (its consensus blew up): there, as NaN in read_bag, so
+        # they complete the topic; waiting for a good one that never comes timed the mission out
+        self._bad_values: dict[str, set[int]] = {t: set() for t in self._owner}
         self.foreign_reasons: dict[str, dict[str, int]] = {}  # topic -> why it did not count -> count
         self.dropped: set[str] = set()  # nodes the clock gave up on, or that died: their topics end early
         from uav_sim.ros.nodes.node_params import rejoin_schedule
@@ -175,6 +178,8 @@ class RecorderNode(Node):
             reason, k = check_serialized(data, kind, self._owner_id[topic], self.dt_ns, self.scenario.steps,
                                          filled.__getitem__, self._readers[topic])
         if reason is not None:
+            if reason in VALUE_REASONS and k is not None and 0 <= k <= self.scenario.steps:
+                self._bad_values[topic].add(k)
             self.foreign[topic] = self.foreign.get(topic, 0) + 1
             per_topic = self.foreign_reasons.setdefault(topic, {})
             per_topic[reason] = per_topic.get(reason, 0) + 1
@@ -290,7 +295,7 @@ class RecorderNode(Node):
 
         steps, n = self.scenario.steps, self.scenario.n
         short = [t for t, c in self.counts.items() if c < expected_messages(t, steps, n)
-                 and not (self.dropped and self._ends_early(t))]
+                 and not (self.dropped and self._ends_early(t)) and not self._held_or_bad(t)]
         if not short:
             return True
         owned = [t for t in short if t != DIAGNOSTICS]
@@ -298,6 +303,10 @@ class RecorderNode(Node):
             return False
         # only the diagnostics short: they have no fixed count once a node dropped out or skipped steps
         return bool(owned or self.dropped)
+
+    def _held_or_bad(self, topic: str) -> bool:
+        bad, filled = self._bad_values.get(topic), self._filled.get(topic)
+        return bool(bad) and filled is not None and held_or_bad(filled, bad)
 
     def _skipped_only(self, topic: str) -> bool:
         """realtime: a UAV topic that holds its owner's last step and misses only what a rejoin
