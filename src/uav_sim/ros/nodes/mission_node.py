@@ -13,6 +13,7 @@ the subscriptions and the timers, decodes what arrives and hands it to the rules
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -106,6 +107,7 @@ class MissionNode(Node):
         self._parsers: dict[str, Parser] = {}
         self._sender_ids: dict[str, bytes] = {}  # the expected sender of each input, as header.frame_id bytes
         self._input_subs: dict[str, Any] = {}
+        self.held: Any = None  # a respawn's standby: its inputs, kept serialized (UavNode.stand_by)
         self._mission_pubs: dict = {}  # publisher -> its topic (rclpy's topic_name asks rcl every time)
         self._mission_subs: list = []
         # realtime: per topic and step, microseconds after the step was due (t0 + k dt) at
@@ -224,7 +226,12 @@ class MissionNode(Node):
 
     # --- inputs, into the rules -------------------------------------------------------------
     def _handle_input(self, topic: str, data: bytes) -> None:
-        """A message from DDS (or any message, without intra-process delivery)."""
+        """A message from DDS (or any message, without intra-process delivery); a standby keeps it
+        serialized until it takes over (core.held_inputs)."""
+        if self.held is not None:
+            with contextlib.suppress(cdr.CdrError):  # garbage: the rules would reject it after the takeover too
+                self.held.keep(topic, cdr.stamp_ns(data) // self.dt_ns, bytes(data))
+            return
         self._accept(topic, decode_input(data, self._parsers[topic], self._sender_ids[topic], self.dt_ns),
                      time.time_ns())
 

@@ -147,18 +147,24 @@ class UavNode(MissionNode):
     def stand_by(self) -> None:
         """Be this UAV's warm standby: hear every input and the UAV's own state from now on, step
         nothing, and take over from the UAV's last state once it is killed (take_over)."""
+        from uav_sim.core.held_inputs import HeldInputs
         from uav_sim.ros.nodes.standby import Shadow
         from uav_sim.ros.transport.intra_process import raw_subscription
         from uav_sim.ros.transport.qos_profiles import profile_for
 
         self.rules.standby = True
+        self.held = HeldInputs(self.rules.lockstep, self.rules.rejoin_at[self.get_name()])
         topic = uav_topic(self.uav_index, "state")
         self.shadow = Shadow(self.get_name(), self.dt_ns, self.rules.newest_possible_step)
         self._mission_subs.append(raw_subscription(self, Odometry, topic, self.shadow, profile_for(topic, self.steps)))
 
     def take_over(self, state: np.ndarray, step: int) -> None:
-        """The UAV was killed: from here on this node is it, restarted from its state of `step`."""
-        self.took_over = {"state_step": int(step), "wall": time.time()}
+        """The UAV was killed: from here on this node is it, restarted from its state of `step`, with
+        the inputs it kept while standing by handed to its rules first (as if heard now)."""
+        held, self.held = self.held, None
+        self.took_over = {"state_step": int(step), "wall": time.time(), "heard_standing_by": held.seen}
+        for topic, data in held.drain():
+            self._handle_input(topic, data)
         self.rules.take_over(np.asarray(state, dtype=float))
 
     def compute(self, k: int, inputs: dict[str, tuple]) -> None:
