@@ -5,12 +5,12 @@ was ready (a count cannot tell: the killed process's subscriptions stay matched 
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 from conftest import PAPER
 from uav_sim.config.options import MissionOptions
 from uav_sim.config.scenario import load_scenario
+from uav_sim.core.faults import Fault
 from uav_sim.ros.launch.protocol import Command, Event, command_line, parse_command
 from uav_sim.ros.launch.rejoin import MatchBook, RejoinGate, match_args, parse_match_args, rejoin_topics
 
@@ -22,6 +22,7 @@ class FakeWorker:
     ready: bool = True
     faulted: bool = False
     respawn_of: str | None = None
+    standby_of: str | None = None
     sent: list[tuple] = field(default_factory=list)
 
     def send(self, command: Command, *args: object) -> None:
@@ -34,47 +35,46 @@ def mission_with_workers(tmp_path):
 
     s = load_scenario(PAPER)
     m = Mission(s, MissionOptions(config=str(PAPER), mode="lockstep", bag=str(tmp_path / "bag"), respawn=True,
-                                  nodes_per_process=1))
+                                  nodes_per_process=1), faults=[Fault("kill", "uav_4", 600)])
     clock = FakeWorker("clock", ["clock"])
     others = [FakeWorker(f"uav_{i}", [f"uav_{i}"]) for i in (1, 2, 3, 5, 6)]
     dead = FakeWorker("uav_4", ["uav_4"], faulted=True)
     recorder = FakeWorker("recorder", ["recorder"])
-    newcomer = FakeWorker("uav_4 (respawned)", ["uav_4"], respawn_of="uav_4")
-    m.workers = [clock, *others, dead, recorder, newcomer]
-    return m, clock, [clock, *others, recorder], dead, newcomer
+    standby = FakeWorker("uav_4 (standby)", ["uav_4"], standby_of="uav_4")
+    m.workers = [clock, *others, dead, recorder, standby]
+    return m, clock, [clock, *others, recorder], dead, standby
 
 
 def rejoined(clock: FakeWorker) -> list[tuple]:
     return [c for c in clock.sent if c[0] is Command.REJOINED]
 
 
-def test_the_clock_hears_rejoined_only_when_every_live_worker_matched_the_newcomer(tmp_path):
-    m, clock, live, dead, newcomer = mission_with_workers(tmp_path)
-    m._handle(newcomer, {"event": Event.READY.value, "nodes": ["uav_4"]})
-    time.sleep(1.3)  # longer than the fixed wait this replaces
-    assert rejoined(clock) == []
-    asked = [w for w in live if any(c[0] is Command.MATCH for c in w.sent)]
-    assert asked == live and not dead.sent and not any(c[0] is Command.MATCH for c in newcomer.sent)
-    for w in live[:-1]:
-        m._handle(w, {"event": Event.MATCHED.value, "node": "uav_4"})
-    assert rejoined(clock) == []  # the recorder has not answered
-    m._handle(live[-1], {"event": Event.MATCHED.value, "node": "uav_4"})
-    m._handle(live[-1], {"event": Event.MATCHED.value, "node": "uav_4"})  # a repeat changes nothing
-    assert rejoined(clock) == [(Command.REJOINED, "uav_4")]
-    entry = next(e for e in m.fault_log if e["fault"] == "rejoin")
-    assert "unmatched" not in entry
+def test_the_clock_hears_rejoined_as_soon_as_the_standby_took_over_with_nobody_asked(tmp_path):
+    """The standby's endpoints matched everyone's before the mission started (every node counts its
+    subscriptions among its planned ones), so no worker is asked to match it again."""
+    m, clock, live, dead, standby = mission_with_workers(tmp_path)
+    m._handle(standby, {"event": Event.READY.value, "nodes": ["uav_4"]})  # at the start: nothing to release
+    assert rejoined(clock) == [] and standby.ready
+    m._handle(standby, {"event": Event.TOOK_OVER.value, "node": "uav_4", "step": 599})
+    assert rejoined(clock) == [(Command.REJOINED, "uav_4")] and standby.respawn_of == "uav_4"
+    assert not any(c[0] is Command.MATCH for w in [*live, dead, standby] for c in w.sent)
+    respawn = next(e for e in m.fault_log if e["fault"] == "respawn")
+    assert respawn["state_step"] == 599 and respawn["rejoin_step"] == 700 and respawn["worker"] == standby.name
+    assert "unmatched" not in next(e for e in m.fault_log if e["fault"] == "rejoin")
 
 
-def test_a_worker_that_never_answers_delays_the_rejoin_only_until_the_timeout(tmp_path):
-    m, clock, live, _, newcomer = mission_with_workers(tmp_path)
-    m.rejoining.timeout_s = 0.2
-    m._handle(newcomer, {"event": Event.READY.value, "nodes": ["uav_4"]})
-    for w in live[1:]:
-        m._handle(w, {"event": Event.MATCHED.value, "node": "uav_4"})
-    w, event = m.events.get(timeout=2.0)  # the timeout comes through the event queue
-    m._handle(w, event)
-    assert rejoined(clock) == [(Command.REJOINED, "uav_4")]
-    assert next(e for e in m.fault_log if e["fault"] == "rejoin")["unmatched"] == ["clock"]
+def test_the_kill_of_a_uav_asks_its_standby_to_take_over_from_the_state_before_the_kill(tmp_path):
+    import signal
+
+    m, _, live, _, standby = mission_with_workers(tmp_path)
+    primary = FakeWorker("uav_4", ["uav_4"])
+    primary.proc = type("Killed", (), {"wait": staticmethod(lambda: -signal.SIGKILL)})()
+    m.workers.append(primary)
+    m._on_exit(primary)
+    assert primary.faulted and standby.sent == [(Command.TAKEOVER, 599)]
+    recorder = next(w for w in live if w.name == "recorder")
+    assert recorder.sent == [(Command.LOST, "uav_4")]
+    assert [e["fault"] for e in m.fault_log] == ["kill"]
 
 
 def test_match_command_round_trips_the_newcomers_topics():
