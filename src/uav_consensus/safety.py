@@ -1,16 +1,20 @@
 """Safety barrier certificates: keep UAVs apart whatever the formation law commands.
 
 Wang, Ames & Egerstedt 2017, "Safety barrier certificates for collisions in multirobot
-systems", for double integrators p'' = a with |a| <= a_use. For UAV i and a heard UAV j
-(dp = p_i - p_j, dv = v_i - v_j, d = |dp|, Ds = radius + inflation_j):
+systems", for double integrators p'' = a within the per-axis box |a_k| <= b_k. For UAV i
+and a heard UAV j (dp = p_i - p_j, n = dp / d, dv = v_i - v_j, d = |dp|, Ds = radius + inflation_j):
 
-    h_ij = sqrt(4 a_use (d - Ds)) + dp.dv / d
+    h_ij = sqrt(4 a (d - Ds)) + dp.dv / d,    a = a(n) = (sum_k n_k^2 / b_k^2)^(-1/2)
 
-h_ij >= 0 says the closing speed can still be braked away within d - Ds when both brake
-with a_use. The certificate h' >= -gamma h^3, split half and half between i and j, is a
-half-space on i's acceleration:
+a(n) is the braking authority along the pair's line: a(n) n lies in the box (the ellipsoid
+with semi-axes b inscribed in it), so a vertical pair brakes with the vertical limit and a
+horizontal one with the horizontal limit, not both with the smallest. h_ij >= 0 says the
+closing speed can still be braked away within d - Ds when both brake with a(n). The
+certificate h' >= -gamma h^3, split half and half between i and j, is a half-space on i's
+acceleration (r = sqrt(4 a (d - Ds)); a' = grad a . n', n' = (dv - n (n.dv)) / d, the term
+of a line that turns):
 
-    -dp.a_i <= 0.5 (gamma h^3 d - (dp.dv)^2 / d^2 + |dv|^2 + 2 a_use dp.dv / sqrt(4 a_use (d - Ds)))
+    -dp.a_i <= 0.5 (gamma h^3 d - (dp.dv)^2 / d^2 + |dv|^2 + 2 a dp.dv / r + 2 d a' (d - Ds) / r)
 
 `safe_accel` returns the acceleration nearest to the nominal one within those half-spaces
 and the per-axis box |a_k| <= box_k, or the nominal one UNCHANGED (bit for bit) when it
@@ -33,8 +37,14 @@ _SING = 1e-12  # a face set whose Gram determinant is below this (relative) is d
 
 
 @njit(cache=True)
+def line_authority(n: np.ndarray, box: np.ndarray) -> float:
+    """a(n): the largest acceleration along the unit vector n whose every axis is within box."""
+    return 1.0 / np.sqrt((n[0] / box[0]) ** 2 + (n[1] / box[1]) ** 2 + (n[2] / box[2]) ** 2)
+
+
+@njit(cache=True)
 def barrier_rows(p_i: np.ndarray, v_i: np.ndarray, P: np.ndarray, V: np.ndarray, infl: np.ndarray,
-                 radius: float, gamma: float, a_use: float, G: np.ndarray, h: np.ndarray,
+                 radius: float, gamma: float, box: np.ndarray, G: np.ndarray, h: np.ndarray,
                  escape: np.ndarray) -> int:
     """Fill G[q] a <= h[q] for every heard UAV q; return how many are inside Ds.
 
@@ -57,12 +67,19 @@ def barrier_rows(p_i: np.ndarray, v_i: np.ndarray, P: np.ndarray, V: np.ndarray,
             else:
                 escape[2] += 1.0
             continue
-        root = np.sqrt(4.0 * a_use * margin)
+        n = dp / d
+        a = line_authority(n, box)
+        root = np.sqrt(4.0 * a * margin)
         pv = dp[0] * dv[0] + dp[1] * dv[1] + dp[2] * dv[2]
         hb = root + pv / d
         vv = dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]
+        turn = 0.0  # a' = -a^3 sum_k n_k n'_k / b_k^2, n' = (dv - n (n.dv)) / d
+        for k in range(3):
+            turn += n[k] * (dv[k] - n[k] * pv / d) / (d * box[k] * box[k])
+        a_dot = -a * a * a * turn
         G[q, :] = -dp
-        h[q] = 0.5 * (gamma * hb * hb * hb * d - pv * pv / (d * d) + vv + 2.0 * a_use * pv / root)
+        h[q] = 0.5 * (gamma * hb * hb * hb * d - pv * pv / (d * d) + vv + 2.0 * a * pv / root
+                      + 2.0 * d * a_dot * margin / root)
     return inside
 
 
@@ -171,7 +188,7 @@ def safe_accel(a_nom: np.ndarray, p_i: np.ndarray, v_i: np.ndarray, P: np.ndarra
     G = np.zeros((m + 6, 3))
     h = np.zeros(m + 6)
     escape = np.zeros(3)
-    if barrier_rows(p_i, v_i, P, V, infl, radius, gamma, a_use, G, h, escape) > 0:
+    if barrier_rows(p_i, v_i, P, V, infl, radius, gamma, box, G, h, escape) > 0:
         norm = np.sqrt(escape[0] ** 2 + escape[1] ** 2 + escape[2] ** 2)
         if norm <= 1e-12:
             escape[:] = 0.0

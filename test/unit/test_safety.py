@@ -15,7 +15,7 @@ import pytest
 import scipy.sparse as sp
 
 from conftest import LINE3, PAPER, run_cli
-from uav_consensus.safety import ESCAPE, FILTERED, NO_BOX, PASS, RELAXED, barrier_rows, safe_accel
+from uav_consensus.safety import ESCAPE, FILTERED, NO_BOX, PASS, RELAXED, barrier_rows, line_authority, safe_accel
 from uav_sim.analysis.metrics import score_trajectory
 from uav_sim.config.scenario import ConfigError, load_raw, load_scenario, parse_scenario, scenario_to_dict
 from uav_sim.config.variants import load_variant
@@ -38,7 +38,7 @@ def _case(rng: np.random.Generator) -> tuple:
 def _rows(case: tuple) -> tuple[np.ndarray, np.ndarray, int]:
     _, p_i, v_i, P, V, infl = case
     G, h, esc = np.zeros((P.shape[0], 3)), np.zeros(P.shape[0]), np.zeros(3)
-    inside = barrier_rows(p_i, v_i, P, V, infl, RADIUS, GAMMA, A_USE, G, h, esc)
+    inside = barrier_rows(p_i, v_i, P, V, infl, RADIUS, GAMMA, BOX, G, h, esc)
     return G, h, inside
 
 
@@ -81,6 +81,45 @@ def test_generated_configurations_are_filtered_exactly_and_deterministically():
         else:
             assert how == RELAXED
     assert {PASS, FILTERED, ESCAPE} <= seen
+
+
+def _barrier(p: np.ndarray, v: np.ndarray, pj: np.ndarray, vj: np.ndarray, infl: float) -> float:
+    dp, dv = p - pj, v - vj
+    d = np.linalg.norm(dp)
+    return np.sqrt(4 * line_authority(dp / d, BOX) * (d - RADIUS - infl)) + dp @ dv / d
+
+
+def test_the_barrier_rows_are_the_time_derivative_of_h_along_any_motion():
+    """h_row = (gamma h^3 d + d h' - dp.(a_i - a_j)) / 2 for any accelerations: checked against a
+    central difference of h along the motion, turning lines included (the a' term)."""
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        p_i, pj = rng.normal(0, 1, 3), rng.normal(0, 1, 3)
+        if np.linalg.norm(p_i - pj) < RADIUS + 0.2:
+            continue
+        v_i, vj, a_i, a_j = (rng.normal(0, 0.5, 3) for _ in range(4))
+        infl = 0.05
+        G, h, esc = np.zeros((1, 3)), np.zeros(1), np.zeros(3)
+        barrier_rows(p_i, v_i, pj[None], vj[None], np.array([infl]), RADIUS, GAMMA, BOX, G, h, esc)
+        eps = 1e-5
+
+        def at(t: float) -> float:
+            return _barrier(p_i + v_i * t + a_i * t * t / 2, v_i + a_i * t, pj + vj * t + a_j * t * t / 2,
+                            vj + a_j * t, infl)
+        dp = p_i - pj
+        d = np.linalg.norm(dp)
+        hdot = (at(eps) - at(-eps)) / (2 * eps)
+        expect = 0.5 * (GAMMA * at(0.0) ** 3 * d + d * hdot - dp @ (a_i - a_j))
+        assert h[0] == pytest.approx(expect, rel=1e-5, abs=1e-6)
+
+
+def test_a_vertical_pair_brakes_with_the_vertical_limit_and_a_horizontal_one_with_the_horizontal():
+    assert line_authority(np.array([0.0, 0.0, 1.0]), BOX) == pytest.approx(BOX[2])
+    assert line_authority(np.array([1.0, 0.0, 0.0]), BOX) == pytest.approx(BOX[0])
+    for n in np.random.default_rng(3).normal(0, 1, (200, 3)):
+        n /= np.linalg.norm(n)
+        a = line_authority(n, BOX)
+        assert BOX.min() - 1e-12 <= a and np.all(np.abs(a * n) <= BOX + 1e-12)  # in the box, never below the old
 
 
 def test_far_apart_uavs_pass_the_nominal_command_unchanged():

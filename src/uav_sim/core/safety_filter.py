@@ -116,7 +116,9 @@ class SafetyFilter:
         a_pos, a_neg = np.empty((1, 3)), np.empty((1, 3))
         accel_limits(np.zeros((1, 3)), vehicle_packed, a_pos, a_neg)  # at rest: drag shifts both ends
         self.box = settings.accel_share * np.minimum(a_pos[0], -a_neg[0])
-        self.a_use = float(self.box.min())  # the braking every UAV can do in any direction
+        # the acceleration every UAV has in any direction: what an escape from inside Ds uses
+        # (a barrier row brakes with the authority along its pair's line, from the box)
+        self.a_use = float(self.box.min())
         self.heard = np.full(csr.idx.size, HEARD, dtype=np.int64)  # HEARD, GHOST (silent) or 0 (gone)
         self._prm = np.array([settings.radius_m, settings.gamma, self.a_use, settings.lag_margin_m, *self.box])
         self._no_age = np.zeros(0)
