@@ -103,9 +103,9 @@ def test_the_barrier_rows_are_the_time_derivative_of_h_along_any_motion():
         barrier_rows(p_i, v_i, pj[None], vj[None], np.array([infl]), RADIUS, GAMMA, BOX, G, h, esc)
         eps = 1e-5
 
-        def at(t: float) -> float:
+        def at(t: float, p_i=p_i, v_i=v_i, a_i=a_i, pj=pj, vj=vj, a_j=a_j) -> float:
             return _barrier(p_i + v_i * t + a_i * t * t / 2, v_i + a_i * t, pj + vj * t + a_j * t * t / 2,
-                            vj + a_j * t, infl)
+                            vj + a_j * t, 0.05)
         dp = p_i - pj
         d = np.linalg.norm(dp)
         hdot = (at(eps) - at(-eps)) / (2 * eps)
