@@ -193,6 +193,14 @@ def decode_odometry(data: bytes | memoryview) -> tuple[bytes, np.ndarray]:
                              phi, theta, psi, twist[3], twist[4], twist[5]])
 
 
+def odometry_pose(data: bytes | memoryview) -> tuple[float, ...]:
+    """nav_msgs/Odometry -> pose.pose as it is sent: (x, y, z, qx, qy, qz, qw)."""
+    order = _order(data)
+    u32 = _U32[order]
+    o = _string_end(data, _string_end(data, _ORIGIN + 8, u32), u32)  # past frame_id and child_frame_id
+    return _doubles(data, o, 7, order)[0]
+
+
 def decode_point(data: bytes | memoryview) -> tuple[bytes, np.ndarray]:
     """geometry_msgs/PointStamped -> (frame_id, [x, y, z])."""
     order = _order(data)

@@ -13,6 +13,7 @@ UAV i (1-based) lives under /uav_<i>/; the virtual leader under /leader/.
 | /leader/correction    | sensor_msgs/msg/JointState  | c_a (position), u_r (velocity), QP status (7th entry)|
 | /clock                | rosgraph_msgs/msg/Clock     | simulated time (lockstep mode)                       |
 | /formation/markers    | visualization_msgs/msg/MarkerArray | UAVs, desired positions, links, frame axes    |
+| /tf (in the bag only) | tf2_msgs/msg/TFMessage      | world -> uav_<i>, world -> reference, per message    |
 """
 
 from __future__ import annotations
@@ -76,6 +77,15 @@ def all_topics(n: int, lockstep: bool) -> dict[str, str]:
     return topics
 
 
+TF = "/tf"  # written by the recorder into the bag (uav_sim.records.transforms_bag): no live publisher
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+
+
+def bag_topics(n: int, lockstep: bool) -> dict[str, str]:
+    """Every topic a mission's bag holds -> its type name: the recorded ones and /tf."""
+    return {**all_topics(n, lockstep), TF: TF_TYPE}
+
+
 def diagnostics_phase(node: str) -> int:
     """Step offset of a node's diagnostics: uav_<i> publishes them at steps i mod
     DIAGNOSTICS_EVERY, the leader at 0. Staggered, because the nodes of one process all
@@ -106,6 +116,10 @@ def expected_messages(topic: str, steps: int, n_uavs: int | None = None) -> int:
     """
     if topic == MARKERS:
         return steps // MARKER_EVERY + 1
+    if topic == TF:  # one transform a state message and a reference message
+        if n_uavs is None:
+            raise ValueError("expected_messages(/tf) needs n_uavs")
+        return (n_uavs + 1) * (steps + 1)
     if topic == DIAGNOSTICS:
         if n_uavs is None:
             raise ValueError("expected_messages(/diagnostics) needs n_uavs")

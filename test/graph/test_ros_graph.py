@@ -17,7 +17,7 @@ import pytest
 
 from conftest import CLI, LINE3, PAPER, kill_strays, run_cli
 from uav_msgs_py.qos import history_depth
-from uav_msgs_py.topics import all_topics, expected_messages
+from uav_msgs_py.topics import TF, bag_topics, expected_messages
 from uav_sim.analysis.bag_score import score_bag
 from uav_sim.analysis.metrics import METRIC_KEYS
 from uav_sim.app.checks import sched_fifo_allowed
@@ -35,17 +35,30 @@ def test_bag_has_every_topic_and_message(capsys, no_strays, mode):
     record = run_cli(["run", "--mode", mode, "--config", LINE3, "--variant", "ref_pd", "--bag", no_strays, "--json"],
                      capsys).ok().record
     s, _ = load_variant(LINE3, "ref_pd")
-    expected = all_topics(s.n, lockstep=mode == "lockstep")
+    expected = bag_topics(s.n, lockstep=mode == "lockstep")
 
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
     counts: dict[str, int] = {}
+    poses, transforms = {}, {}
     with AnyReader([no_strays], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         assert {c.topic: c.msgtype for c in reader.connections} == expected
         for conn, _, raw in reader.messages():
-            reader.deserialize(raw, conn.msgtype)
+            msg = reader.deserialize(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            if conn.topic.endswith("/state"):
+                p = msg.pose.pose.position
+                poses[conn.topic.split("/")[1], (msg.header.stamp.sec, msg.header.stamp.nanosec)] = (p.x, p.y, p.z)
+            elif conn.topic == TF:
+                (tf,) = msg.transforms
+                key = (tf.header.stamp.sec, tf.header.stamp.nanosec)
+                assert tf.header.frame_id == "world"
+                t = tf.transform.translation
+                transforms[tf.child_frame_id, key] = (t.x, t.y, t.z)
+    # /tf: world -> uav_i at every state, with its position, and world -> reference at every reference
+    assert {k: transforms[k] for k in poses} == poses
+    assert sum(1 for child, _ in transforms if child == "reference") == s.steps + 1
     # one message per node per step on each topic; a formation view every MARKER_EVERY steps
     assert counts == {t: expected_messages(t, s.steps, s.n) for t in expected}
     assert counts["/formation/markers"] == s.steps // 10 + 1
@@ -296,7 +309,7 @@ def test_sigint_mid_run_leaves_a_readable_bag(no_strays):
     from rosbags.highlevel import AnyReader
 
     s = load_variant(PAPER, "ref_pd")[0]
-    whole = sum(expected_messages(t, s.steps, s.n) for t in all_topics(s.n, lockstep=False))
+    whole = sum(expected_messages(t, s.steps, s.n) for t in bag_topics(s.n, lockstep=False))
     with AnyReader([bag]) as reader:
         n = sum(1 for _ in reader.messages())
     assert 0 < n < whole, (n, whole)  # some, not all: the mission was cut short

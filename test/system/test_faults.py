@@ -20,7 +20,7 @@ import time
 import pytest
 
 from conftest import CLI, LINE3, PAPER, bag_steps, foreign_publisher, kill_strays, run_cli, run_cli_process
-from uav_msgs_py.topics import all_topics, expected_messages
+from uav_msgs_py.topics import all_topics, bag_topics, expected_messages
 from uav_sim.analysis.metrics import METRIC_KEYS
 from uav_sim.app.inproc import run_inproc
 from uav_sim.config.scenario import load_scenario
@@ -137,7 +137,7 @@ def test_two_missions_at_once_stay_apart(no_strays, tmp_path):
     for b in bags:
         with AnyReader([b]) as reader:
             counts = {c.topic: c.msgcount for c in reader.connections}
-        assert counts == {t: expected_messages(t, s.steps, s.n) for t in all_topics(s.n, lockstep=True)}
+        assert counts == {t: expected_messages(t, s.steps, s.n) for t in bag_topics(s.n, lockstep=True)}
 
 
 @pytest.mark.slow

@@ -16,7 +16,7 @@ import subprocess
 import pytest
 
 from conftest import LINE3, run_cli, run_cli_process
-from uav_msgs_py.topics import all_topics, expected_messages
+from uav_msgs_py.topics import bag_topics, expected_messages
 from uav_sim.analysis.metrics import METRIC_KEYS
 from uav_sim.app.inproc import run_inproc
 from uav_sim.config.scenario import ConfigError, load_scenario
@@ -68,7 +68,7 @@ def test_lockstep_under_20_percent_loss_flies_exactly_the_in_process_run(no_stra
     s = load_scenario(LINE3)
     with AnyReader([no_strays]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-    assert counts == {t: expected_messages(t, s.steps, s.n) for t in all_topics(s.n, lockstep=True)}
+    assert counts == {t: expected_messages(t, s.steps, s.n) for t in bag_topics(s.n, lockstep=True)}
 
 
 @pytest.mark.slow

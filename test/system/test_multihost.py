@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 from conftest import CLI, PAPER, run_cli
-from uav_msgs_py.topics import all_topics, expected_messages
+from uav_msgs_py.topics import bag_topics, expected_messages
 from uav_sim.analysis.metrics import METRIC_KEYS
 from uav_sim.app.inproc import run_inproc
 from uav_sim.records.bagio import read_bag
@@ -92,7 +92,7 @@ def _check_bag_and_metrics(bag: Path, record: dict) -> None:
     s = read_bag(bag).scenario
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-    assert counts == {t: expected_messages(t, s.steps, s.n) for t in all_topics(s.n, lockstep=True)}
+    assert counts == {t: expected_messages(t, s.steps, s.n) for t in bag_topics(s.n, lockstep=True)}
     single = run_inproc(str(PAPER), "ref_pd", [], None)
     for key in METRIC_KEYS:
         assert record[key] == single[key], key

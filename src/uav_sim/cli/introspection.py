@@ -146,7 +146,9 @@ def cmd_bag_play(args: argparse.Namespace) -> int:
         raise ConfigError("--wait-for-subscribers", "", f"must be >= 0, got {args.wait_for_subscribers}")
     try:
         n = play(args.bag, rate=args.rate, loop=args.loop, delay_s=args.delay, topics=args.topics, domain=args.domain,
-                 wait_for=args.wait_for_subscribers)
+                 wait_for=args.wait_for_subscribers,
+                 skipped=lambda t, ty: print(f"{args.bag}: not playing {t} ({ty} is not installed here)",
+                                             file=sys.stderr))
     except ValueError as exc:
         raise ConfigError(str(args.bag), "", str(exc).removeprefix(f"{args.bag}: ")) from None
     except KeyboardInterrupt:

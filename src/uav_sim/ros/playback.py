@@ -42,9 +42,13 @@ def recorded_profile(offered: Sequence[Any]) -> Any:
 
 def play(bag: str | Path, rate: float = 1.0, loop: bool = False, delay_s: float = 0.0,
          topics: Sequence[str] = (), domain: int | None = None,
-         progress: Callable[[int], None] | None = None, wait_for: int = 0) -> int:
+         progress: Callable[[int], None] | None = None, wait_for: int = 0,
+         skipped: Callable[[str, str], None] | None = None) -> int:
     """Publish the bag's messages (only `topics`, if given) at `rate` times their recorded pace, once
-    or, with `loop`, until interrupted; the number published. ValueError for a bag it cannot read."""
+    or, with `loop`, until interrupted; the number published. ValueError for a bag it cannot read.
+
+    A topic whose message type is not installed here (the bag's /tf: PyPI has no tf2_msgs) is
+    left out and named to `skipped(topic, type)`, unless `topics` asks for it (ValueError)."""
     from rosbags.highlevel import AnyReader, AnyReaderError
 
     bag = Path(bag)
@@ -55,18 +59,24 @@ def play(bag: str | Path, rate: float = 1.0, loop: bool = False, delay_s: float 
             conns = [c for c in reader.connections if not topics or c.topic in topics]
             if topics and not conns:
                 raise ValueError(f"{bag}: none of {', '.join(topics)} is in the bag")
-            classes = {c.id: _message_class(c) for c in conns}  # before any ROS: a bad bag costs no node
+            classes = {c.id: _message_class(c, required=bool(topics)) for c in conns}  # before any ROS
+            for c in conns:
+                if classes[c.id] is None and skipped is not None:
+                    skipped(c.topic, c.msgtype)
+            conns = [c for c in conns if classes[c.id] is not None]
             return _publish(reader, conns, classes, rate, loop, delay_s, domain, progress, wait_for)
     except (AnyReaderError, OSError) as exc:
         raise ValueError(f"{bag}: cannot play the bag ({type(exc).__name__}: {exc})") from None
 
 
-def _message_class(conn: Any) -> type:
+def _message_class(conn: Any, required: bool = True) -> type | None:
     from uav_sim.ros.transport.message_types import message_class
 
     try:
         return message_class(conn.msgtype)
     except (ImportError, AttributeError, ValueError):
+        if not required:
+            return None
         raise ValueError(f"{conn.topic}: message type {conn.msgtype} is not installed here") from None
 
 

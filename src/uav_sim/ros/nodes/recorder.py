@@ -12,7 +12,8 @@ write them. A stamp outside the mission (negative, after its end plus STAMP_SLAC
 nanosec of 1e9 or more) is replaced by the receive time, and a message over
 MAX_MESSAGE_BYTES is skipped; the report counts both per topic and reason (`retimed`,
 `skipped`). A bag writer that fails does not end the mission: its bag is repaired at close
-and the report's health says why (uav_sim.records.bag_process).
+and the report's health says why (uav_sim.records.bag_process). The bag also gets /tf, made
+from the states and references the recorder takes (uav_sim.records.transforms_bag).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from uav_sim.records.bag_checks import VALUE_REASONS, check_serialized, kind_of
 from uav_sim.records.bag_process import PipedBagWriter
 from uav_sim.records.gaps import accepted_gaps, dropped_topic_done, held_or_bad, is_skip, write_gaps
 from uav_sim.records.splitbag import SPLIT_S, Topic
+from uav_sim.records.transforms_bag import STAMP_OFFSET, TF_QOS, TF_TOPIC, TF_TYPE, TransformsOfMessages
 from uav_sim.ros.nodes.node_params import mission_parameters
 from uav_sim.ros.transport import intra_process
 from uav_sim.ros.transport.intra_process import raw_publisher, raw_subscription
@@ -57,7 +59,7 @@ def bag_qos(topic: str, steps: int | None = None) -> list[dict[str, Any]]:
 
 def stamp_offset(topic: str) -> int:
     """Byte offset of the header stamp in a serialized project message of `topic` (header_stamp_ns)."""
-    return 8 if topic == MARKERS else 4
+    return 8 if topic in (MARKERS, TF_TOPIC) else 4  # after a sequence length: the first element's header
 
 
 def header_stamp_ns(data: bytes | memoryview, topic: str = "") -> int:
@@ -136,6 +138,9 @@ class RecorderNode(Node):
             msgdef, _ = typestore.generate_msgdef(type_name, ros_version=2)
             self.writer.add_topic(Topic(topic, type_name, msgdef, typestore.hash_rihs01(type_name),
                                         bag_qos(topic, self.scenario.steps)))
+        msgdef, _ = typestore.generate_msgdef(TF_TYPE, ros_version=2)
+        self.writer.add_topic(Topic(TF_TOPIC, TF_TYPE, msgdef, typestore.hash_rihs01(TF_TYPE), TF_QOS))
+        self._transforms = TransformsOfMessages(self.scenario.n)  # /tf, only in the bag
         self.writer.open_first()  # every mission's stamps start at t = 0; makes the bag directory
         shutil.copyfile(scenario_file, self.bag / SCENARIO_FILE)
 
@@ -189,6 +194,9 @@ class RecorderNode(Node):
         tap = self.taps.get(topic)
         if tap is not None:
             tap(data)
+        transform = self._transforms.of(topic, data)
+        if transform is not None:
+            self.writer.write_stamped(TF_TOPIC, (transform,), STAMP_OFFSET)
         self._count(topic, data)
 
     def _take_local(self) -> None:
@@ -206,6 +214,9 @@ class RecorderNode(Node):
             filled = self._filled.get(topic)
             if filled is not None:
                 batch[:] = self._new_steps(filled, batch)
+            transforms = self._transforms.of_batch(topic, batch)
+            if transforms:
+                self.writer.write_stamped(TF_TOPIC, transforms, STAMP_OFFSET)
             tap = self.taps.get(topic)
             if tap is not None:
                 for data in batch:
