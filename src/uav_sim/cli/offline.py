@@ -1,4 +1,4 @@
-"""The commands that need no mission graph: check, score, tune, report, bag recover and info, scenario new."""
+"""The commands that need no mission graph: check, score, tune, sweep, report, bag recover and info, scenario new."""
 
 from __future__ import annotations
 
@@ -104,6 +104,28 @@ def cmd_tune(args: argparse.Namespace) -> int:
     print(f"objective {t['objective']:.4g} (ref_pd {t['ref_pd_objective']:.4g}) after {t['rollouts']} rollouts "
           f"in {t['wall_s']} s; wrote {path}")
     return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """sweep: a parameter study (uav_sim.study); exit 1 when a run raised or its worker was lost."""
+    import shlex
+
+    from uav_sim.study.sweep import sweep
+
+    if args.workers < 1:
+        raise ConfigError("--workers", "", f"must be >= 1, got {args.workers}")
+    check_output_dir(args.out)
+    command = "uav-formation " + " ".join(shlex.quote(a) for a in args.argv)
+    res = sweep(args.spec, args.out, args.workers, args.scheduler, args.quiet, command)
+    c = {k: res.counts.get(k, 0) for k in ("ok", "unhealthy", "error", "lost")}
+    figures = sum(p.suffix == ".png" for p in res.files)
+    print(f"{res.runs} runs ({res.executed} run now on {res.where}, {res.reused} from the cache): "
+          + ", ".join(f"{n} {k}" for k, n in c.items())
+          + f"; wrote runs.parquet, runs.csv, study.md and {figures} figure(s) to {args.out}")
+    failed = c["error"] + c["lost"]
+    if failed:
+        print(f"uav-formation: warning: {failed} run(s) failed; see {Path(args.out) / 'study.md'}", file=sys.stderr)
+    return EXIT_UNHEALTHY if failed else 0
 
 
 def cmd_bag(args: argparse.Namespace) -> int:

@@ -8,7 +8,8 @@ Exit codes:
        estimates passed its bound, a value went non-finite, the governor failed): `run`,
        `compare` and `score` print their output, then one warning line a run on stderr;
        or a failed mission (a node crashed, the graph stalled); `graph`: a link differs
-       from the scenario; `topic echo/hz`: too few messages
+       from the scenario; `topic echo/hz`: too few messages; `sweep`: a run raised or its
+       worker was lost
   2    bad input (configs, overrides, paths, options)
   130  interrupted (Ctrl-C; the bag is closed and readable)
 """
@@ -111,6 +112,17 @@ def _offline_commands(sub: argparse._SubParsersAction) -> None:
     tune.add_argument("--out", required=True, help="tuned-parameter YAML to write")
     tune.add_argument("--quiet", action="store_true", help="no progress bar")
     tune.set_defaults(func=offline.cmd_tune)
+
+    sweep = sub.add_parser("sweep", help="a parameter study: a grid or sample of scenario keys, variants and "
+                                         "seeds, in-process; a table, figures and study.md (docs/sweep.md)", **EPILOG)
+    sweep.add_argument("spec", help="study spec YAML (base / generate / draw, variants, seeds, set, grid / sample)")
+    sweep.add_argument("--out", required=True, help="folder for runs.parquet, runs.csv, runs.jsonl (the cache "
+                                                     "a second call resumes from), figures/ and study.md")
+    sweep.add_argument("--workers", type=int, default=2, help="local processes for the runs (default 2)")
+    sweep.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                       help="run on the workers of this Dask scheduler instead (--workers is then theirs)")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    sweep.set_defaults(func=offline.cmd_sweep)
 
     report = sub.add_parser("report", help="paper-style figures and a markdown report from bags")
     report.add_argument("bags", nargs="+", help="bag directories (runs of one scenario)")
