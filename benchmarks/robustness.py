@@ -27,7 +27,6 @@ import inspect
 import io
 import json
 import math
-import multiprocessing as mp
 import operator
 import shlex
 import subprocess
@@ -48,6 +47,7 @@ from uav_sim.config.draws import draw_scenarios
 from uav_sim.config.scenario import ConfigError, Scenario, merge_overrides, parse_scenario
 from uav_sim.config.variants import _OVERRIDES, VARIANTS, read_tuned
 from uav_sim.engine.inproc import run
+from uav_sim.study.executor import Rollouts
 
 ROOT = Path(__file__).resolve().parents[1]
 TUNED = ROOT / "config" / "tuned" / "paper.yaml"
@@ -316,17 +316,9 @@ def main(argv: list[str] | None = None) -> int:
     tasks = [(doc, meta, v, overrides[v]) for doc, meta in draws for v in args.variants]
 
     wall0 = time.perf_counter()
-    records = []
-    with tqdm(total=len(tasks), file=sys.stderr, unit="run", desc="robustness") as bar:
-        if args.workers == 1:
-            for t in tasks:
-                records.append(run_one(t))
-                bar.update()
-        else:
-            with mp.Pool(args.workers) as pool:
-                for rec in pool.imap_unordered(run_one, tasks, chunksize=1):
-                    records.append(rec)
-                    bar.update()
+    with tqdm(total=len(tasks), file=sys.stderr, unit="run", desc="robustness") as bar, \
+            Rollouts(run_one, args.workers, progress=bar) as pool:  # the executor of sweep and tune
+        records = [rec for _, rec in pool.unordered(tasks)]
     wall = time.perf_counter() - wall0
     order = {v: i for i, v in enumerate(args.variants)}
     records.sort(key=lambda r: (r["index"], order[r["variant"]]))

@@ -9,14 +9,14 @@ Objective, averaged over the given scenarios (lower is better):
     + 20 accel_violation_s                      (a second over the limits costs 20)
     + 0.05 qp_infeasible_steps
     + (10 + 500 (0.2 - min_separation_m))  if min_separation_m < 0.2 m
-Rollouts of a population run on worker processes (fork: the numba kernels compiled once
-in the parent are shared), with a progress bar.
+Rollouts of a population run on the shared executor (uav_sim.study.executor, as `sweep`'s
+runs do): worker processes forked after a first rollout here, so the numba kernels compiled
+once in the parent are shared, with a progress bar.
 """
 
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -30,6 +30,7 @@ import yaml
 from uav_consensus.aasca import OPTIMIZERS as AASCA_FAMILY
 from uav_consensus.aasca import BoundsError, PopulationOptimizer
 from uav_sim.config.scenario import ConfigError
+from uav_sim.study.executor import Rollouts
 
 
 @dataclass(frozen=True)
@@ -111,28 +112,23 @@ def _eval_point(u: np.ndarray) -> float:
 
 
 class Evaluator:
-    """Vectorised objective over a batch of points, on `workers` forked processes."""
+    """Vectorised objective over a batch of points, on `workers` forked processes (Rollouts)."""
 
     def __init__(self, configs: Sequence[str], workers: int, progress: Any = None):  # a tqdm bar
         global _CONFIGS
         _CONFIGS = list(configs)
         evaluate(_CONFIGS, None)  # compile / load every kernel before forking
-        self.pool = mp.get_context("fork").Pool(workers) if workers > 1 else None
-        self.progress = progress
+        self.rollouts = Rollouts(_eval_point, workers, progress=progress)
         self.nfev = 0
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         X = np.atleast_2d(X)
-        out = np.array(self.pool.map(_eval_point, list(X), chunksize=1) if self.pool else [_eval_point(x) for x in X])
+        out = np.array(self.rollouts.map(list(X)))  # in the batch's order, whichever worker ran a point
         self.nfev += len(X)
-        if self.progress is not None:
-            self.progress.update(len(X))
         return out
 
     def close(self) -> None:
-        if self.pool is not None:
-            self.pool.close()
-            self.pool.join()
+        self.rollouts.close()
 
 
 def _run_family(name: str, f: Evaluator, box, budget: int, pop: int, seed: int) -> tuple[np.ndarray, float]:
