@@ -6,7 +6,7 @@ CLI    := $(VENV)/bin/uav-formation
 STAMP  := $(VENV)/.installed-stamp
 PYTEST_ARGS ?=
 
-.PHONY: setup system-deps demo test test-fast lint bench bench-optimizers bench-tuners bench-faults bench-respawn bench-respawn-standby bench-robustness bench-delay lock clean
+.PHONY: setup system-deps demo test test-fast lint bench bench-optimizers bench-tuners bench-faults bench-respawn bench-respawn-standby bench-robustness bench-sweep bench-delay lock clean
 
 setup: system-deps $(STAMP)
 
@@ -78,6 +78,10 @@ bench-respawn-standby: $(STAMP)
 # Every variant on 300 drawn scenarios, in-process (about 1 CPU-second per run, 1500 runs).
 bench-robustness: $(STAMP)
 	$(PY) benchmarks/robustness.py --seed 1 --count 300 --out benchmarks/results/robustness.md
+
+# A sweep of 1000 in-process paper runs against tune's rollouts on the same 2 workers (runs/s per core).
+bench-sweep: $(STAMP)
+	$(PY) benchmarks/sweep_throughput.py --runs 1000 --out benchmarks/results/sweep_throughput.md
 
 bench-delay: $(STAMP)
 	$(PY) benchmarks/delay_margin.py --out benchmarks/results/delay_margin.md
