@@ -54,6 +54,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/graph_speed.py --out benchmarks/results/graph_speed.md
 	$(PY) benchmarks/scale.py --out benchmarks/results/scale.md
 	$(PY) benchmarks/delivery_floor.py --out benchmarks/results/delivery_floor.md
+	$(PY) benchmarks/process_floor.py --out benchmarks/results/process_floor.md
 	$(PY) benchmarks/executor_wakeup.py --out benchmarks/results/executor_wakeup.md
 	$(PY) benchmarks/summary.py --out benchmarks/results/BENCHMARKS.md
 
