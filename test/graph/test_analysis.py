@@ -104,6 +104,7 @@ def test_notebook_runs_clean_and_compares_lockstep_with_realtime(bags, tmp_path)
     out = _run_notebook(runs)
     assert "3 bags in" in out and "ref_pd (realtime)" in out and "variants flown in both modes: ref_pd" in out
     assert "ref_pd {'lockstep':" in out  # J_total of both modes
+    assert "timing of 3 runs" in out and "latency p50 (ms)" in out  # the realtime run measured its latency
 
 
 def test_notebook_on_an_empty_folder_says_so(tmp_path):

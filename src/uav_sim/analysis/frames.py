@@ -111,6 +111,27 @@ def _run_info(bag: Path) -> dict:
     return data if isinstance(data, dict) else {}
 
 
+def run_timing(bag: str | Path) -> dict:
+    """What the run that recorded a bag measured of its own timing and nodes (result.json in its run
+    directory): latency, missed periods (realtime), start-up, CPU a step, and per node what it
+    rejected and the second publishers it saw. {} for a bag without a run directory."""
+    import json
+
+    try:
+        r = json.loads((Path(bag).with_name(Path(bag).name + ".run") / "result.json").read_text())
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(r, dict):
+        return {}
+    cpu = r.get("cpu_ms_per_step") or {}
+    reports = [x for x in r.get("reports") or [] if isinstance(x, dict)]
+    return {"latency p50 (ms)": r.get("latency_p50_ms"), "latency p99 (ms)": r.get("latency_p99_ms"),
+            "missed periods (%)": r.get("missed_periods_pct"), "start-up (s)": r.get("startup_s"),
+            "max process CPU a step (ms)": max(cpu.values()) if cpu else None,
+            "rejected by the nodes": sum(sum((x.get("rejected") or {}).values()) for x in reports),
+            "second publishers seen": sorted({t for x in reports for t in (x.get("extra_publishers") or {})})}
+
+
 def variant_of(bag: Path) -> str:
     """The variant a run recorded (run.json beside the bag), else the bag's name."""
     return str(_run_info(bag).get("variant", Path(bag).name))
