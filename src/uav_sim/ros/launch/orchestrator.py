@@ -96,7 +96,7 @@ class Mission:
         self.start_at: float | None = None
         self.net = None
         self.fault_log: list[dict[str, Any]] = []
-        self.rejoining = Rejoins(s, self.mode.value, lambda w, e: self.events.put((w, e)), self.fault_log.append)
+        self.rejoining = Rejoins(self.fault_log.append)
         self.server: subprocess.Popen | None = None
         self.coordinator = None
         self.recording: dict[str, int] = {}  # the recorder's latest counts while it is incomplete
@@ -198,13 +198,13 @@ class Mission:
 
     def _took_over(self, w: Worker, event: dict) -> None:
         """A standby took over its killed UAV. lockstep: the clock goes on at once (launch.rejoin):
-        the standby's endpoints matched everyone's before the mission started, so nobody is asked."""
+        the standby's endpoints matched everyone's before the mission started."""
         node = w.respawn_of = event["node"]
         self.fault_log.append({"fault": "respawn", "worker": w.name, "nodes": [node], "wall": time.time(),
                                "state_step": event["step"], "rejoin_step": self.rejoins[node]})
         clock = next((c for c in self.workers if CLOCK_NODE in c.nodes), None)
         if clock is not None:
-            self.rejoining.newcomer(w, (), clock)
+            self.rejoining.newcomer(w, clock)
 
     def _write_info(self, info: dict[str, Any]) -> None:
         self.info = info
@@ -232,8 +232,6 @@ class Mission:
         kind = event.get("event")
         if kind == Event.READY:
             w.ready = True
-        elif kind == Event.MATCHED:
-            self.rejoining.matched(w, event)
         elif kind == Event.TOOK_OVER:
             self._took_over(w, event)
         elif kind == Event.DONE:

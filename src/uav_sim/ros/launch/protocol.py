@@ -5,7 +5,7 @@
 - the parameter file: one section per node, its scenario file, mode and identity (write_params);
 - the environment: domain, discovery, transport (ros_environment);
 - stdin, orchestrator -> worker, one command a line: START <t0 wall>, STOP, LOST <node...>,
-  REJOINED <node...>, LAST <topic> <step>, MATCH <node> <in topics> <out topics> (Command);
+  REJOINED <node...>, TAKEOVER <step> (Command);
 - stdout, worker -> orchestrator, one JSON object a line with an "event" key (Event).
 
 Pure Python: no rclpy here, so both sides and the tests import it cheaply.
@@ -44,7 +44,6 @@ class Event(str, Enum):
     RECORDED = "recorded"  # its recorder holds every message (counts)
     TOOK_OVER = "took_over"  # a respawn's standby took over its killed UAV (node, step: of the state it resumes)
     PAUSING = "pausing"  # an injected pause: resume the process after `seconds`
-    MATCHED = "matched"  # every endpoint of its nodes matched a restarted node (node): the answer to MATCH
     REPORT = "report"  # one per node at the end (the node's report, process figures)
     REPORTED = "reported"  # every report is out and the bag is closed
     ERROR = "error"  # message (one line), trace (to the log)
@@ -59,7 +58,6 @@ class Command(str, Enum):
     LOST = "LOST"  # LOST <node...>: dead nodes a recorder stops waiting for
     REJOINED = "REJOINED"  # REJOINED <node...>: respawned nodes that are up (the clock may go on)
     TAKEOVER = "TAKEOVER"  # TAKEOVER <step>: a standby's UAV was killed; resume from its state of that step
-    MATCH = "MATCH"  # MATCH <node> <in> <out>: answer MATCHED once your endpoints matched it (launch.rejoin)
 
 
 def event_line(event: Event, **fields: Any) -> str:

@@ -95,7 +95,6 @@ class Control:
         self.lost: set[str] = set()  # nodes the orchestrator saw die (a recorder stops waiting for them)
         self.rejoined: set[str] = set()  # restarted nodes that are up (the clock may go on)
         self.takeover: tuple[int, float] | None = None  # a standby: (the state's step, when asked)
-        self.match_requests: list[list[str]] = []  # MATCH's arguments: a restarted node to answer for
         threading.Thread(target=self._read, daemon=True).start()
 
     def _read(self) -> None:
@@ -119,8 +118,6 @@ class Control:
             self.rejoined |= set(args)
         elif command is Command.TAKEOVER and len(args) == 1:
             self.takeover = (int(args[0]), time.monotonic())
-        elif command is Command.MATCH:
-            self.match_requests.append(args)
 
     def on_signal(self, *_: Any) -> None:
         self.stop = True
@@ -160,8 +157,6 @@ class WorkerLoop:
         self.cpu_done: float | None = None
         self.finished = Future()
         self._timer: Any = None
-        self.matches: Any = None  # transport.matching.EndpointMatches, from readiness on
-        self.book: Any = None  # launch.rejoin.MatchBook: the restarted nodes asked about
 
     def poll(self) -> None:
         """Every 20 ms of wall time: readiness, start, completion, stop (kept off the hot path)."""
@@ -174,10 +169,7 @@ class WorkerLoop:
             bus.refresh()  # a reader of another process matched since (topic echo) gets DDS from now on
         if not self.ready and all(n.matched() for n in self.nodes):
             self.ready = True
-            self._count_matches()
             emit(Event.READY, nodes=[n.get_name() for n in self.nodes])
-        if self.ready and (self.control.match_requests or self.book.pending):
-            self._answer_matches()
         if self.ready and not self.started and self.control.start_at is not None:
             self.start()
         stepping = self.mission + self.clocks
@@ -222,33 +214,6 @@ class WorkerLoop:
                 n.start_realtime(start_at)
         for c in self.clocks:
             c.start()
-
-    def _count_matches(self) -> None:
-        """Readiness: every endpoint's match count, against which a restarted node's matches count."""
-        from uav_sim.ros.launch.rejoin import MatchBook
-        from uav_sim.ros.transport.matching import EndpointMatches
-
-        self.matches = EndpointMatches(self.nodes)
-        self.book = MatchBook(self.matches.totals())
-
-    def _answer_matches(self) -> None:
-        """MATCH: say MATCHED once every endpoint on the restarted node's topics has matched it; then
-        the publishers' counts are read again, so the first publish after its rejoin goes to DDS."""
-        from uav_sim.ros.launch.rejoin import parse_match_args
-
-        while self.control.match_requests:  # the stdin thread appends: take one at a time
-            parsed = parse_match_args(self.control.match_requests.pop(0))
-            if parsed is not None:
-                self.book.ask(*parsed)
-        if not self.book.pending:
-            return
-        done = self.book.answer(self.matches.totals())
-        if done:
-            bus = self.intra.bus()
-            if bus is not None:
-                bus.refresh()
-            for node in done:  # endpoints: how many this worker checked (0: none on the newcomer's topics)
-                emit(Event.MATCHED, node=node, endpoints=len(self.book.wanted))
 
     def _take_over(self) -> None:
         """A standby whose UAV was killed: resume from the UAV's state of the step asked (the one before
