@@ -72,3 +72,29 @@ def test_the_kill_of_a_uav_asks_its_standby_to_take_over_from_the_state_before_t
     recorder = next(w for w in live if w.name == "recorder")
     assert recorder.sent == [(Command.LOST, "uav_4")]
     assert [e["fault"] for e in m.fault_log] == ["kill"]
+
+
+def test_a_slow_mission_that_still_records_is_waited_for_and_a_silent_one_times_out(tmp_path, monkeypatch):
+    """lockstep under heavy loss runs slower than the time limit allows; while the recorder's counts
+    still grow the orchestrator waits, and STALL_TIMEOUT_S after their last rise it gives up."""
+    import time
+
+    import pytest
+
+    from uav_sim.ros.launch import orchestrator
+
+    monkeypatch.setattr(orchestrator, "STALL_TIMEOUT_S", 0.3)
+    m, *_ = mission_with_workers(tmp_path)
+    t0 = time.monotonic()
+    count = {"n": 0}
+
+    def growing() -> int:
+        count["n"] += 1
+        return count["n"] if time.monotonic() - t0 < 0.8 else 10**6  # grows for 0.8 s, then once more, then stays
+
+    done = lambda: time.monotonic() - t0 > 0.9  # noqa: E731
+    m._wait(done, 0.1, "the mission", progress=growing)  # 0.1 s limit, 0.9 s of progress: no timeout
+    t1 = time.monotonic()
+    with pytest.raises(orchestrator.MissionError, match="waiting for the mission"):
+        m._wait(lambda: False, 0.1, "the mission", progress=lambda: 5)  # never grows: the limit holds
+    assert time.monotonic() - t1 < 0.3 + 1.0

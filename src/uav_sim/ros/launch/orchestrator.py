@@ -212,14 +212,21 @@ class Mission:
         tmp.write_text(json.dumps(info, indent=2))
         tmp.replace(self.run_dir / "run.json")  # readers never see a half-written file
 
-    def _wait(self, predicate: Callable[[], bool], timeout: float, what: str | Callable[[], str]) -> None:
-        deadline = time.monotonic() + timeout
+    def _wait(self, predicate: Callable[[], bool], timeout: float, what: str | Callable[[], str],
+              progress: Callable[[], int] | None = None) -> None:
+        """Handle events until predicate() holds; MissionError after `timeout`, which `progress`
+        (a count that grows while the mission moves) pushes back to STALL_TIMEOUT_S after its last rise."""
+        start = time.monotonic()
+        deadline, seen = start + timeout, progress() if progress is not None else 0
         while not predicate():
             if self.cancel is not None and self.cancel.is_set():
                 raise MissionStopped(f"stopped while waiting for {what() if callable(what) else what}")
+            if progress is not None and progress() > seen:
+                seen, deadline = progress(), max(deadline, time.monotonic() + STALL_TIMEOUT_S)
             remaining = deadline - time.monotonic()
             if remaining <= 0:
-                raise MissionError(f"timed out after {timeout:.0f} s waiting for {what() if callable(what) else what}")
+                waited = time.monotonic() - start
+                raise MissionError(f"timed out after {waited:.0f} s waiting for {what() if callable(what) else what}")
             if self.coordinator is not None:
                 self.coordinator.poll(0.02)
             try:
@@ -294,9 +301,12 @@ class Mission:
             w.send(Command.START, start_at)
         self._write_info({**self.info, "started_at": start_at})
         t1 = time.monotonic()
-        limit = STALL_TIMEOUT_S + 10.0 * self.s.duration  # lockstep slower than 0.1x real time = stuck
+        # stuck: slower than 0.1x real time, unless the recorder still takes new messages (lockstep
+        # under heavy loss repairs every step and runs slower than that); then 60 s without any
+        limit = STALL_TIMEOUT_S + 10.0 * self.s.duration
         self._wait(lambda: all(w.done for w in self._mission_workers()), limit,
-                   lambda: f"the mission (not done: {not_done(self._mission_workers())})")
+                   lambda: f"the mission (not done: {not_done(self._mission_workers())})",
+                   progress=lambda: sum(self.recording.values()))
         self.timing["mission_wall_s"] = time.monotonic() - t1
         self._wait_for_recorder()
         self.killed_in_teardown, errors = stop_workers(self.workers, self.events)  # STOP, reports, exits
