@@ -110,6 +110,9 @@ def main() -> int:
         for k in range(200, 300):
             pub.publish(cdr.encode_clock(k))
         wait_for(lambda: len(remote) >= 100 and len(got) >= 100, spin)
+        # the /u publishes of on_t are queued and handed over by the bus's drain timer, which
+        # the executor may run after the last /t message: wait for it, not for a number of spins
+        wait_for(lambda: bus.delivered - handed_over >= 100, spin)
         for _ in range(20):
             spin()
         out["remote"] = {"remote": remote[:], "got": got[:], "written": bus.written,

@@ -13,6 +13,10 @@ import pytest
 from conftest import LINE3, foreign_publisher, run_cli
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
+# long enough that a follower whose /clock subscription matches late (discovery on a loaded
+# machine: one CI run's follower heard no /clock of a 2 s mission) still follows most of it
+DURATION_S = 5.0
+LAST_NS = round(DURATION_S * 1e9)
 
 FOLLOWER = textwrap.dedent("""
     import json, sys, time
@@ -43,15 +47,15 @@ def test_a_stock_node_with_use_sim_time_follows_the_lockstep_clock(ros_domain, t
     seen = tmp_path / "seen.json"
     with foreign_publisher(FOLLOWER, ros_domain, str(seen)) as domain:
         args = ["run", "--mode", "lockstep", "--config", LINE3, "--variant", "ref_pd", "--bag", tmp_path / "bag",
-                "--domain", domain, "--set", "duration=2.0", "--json"]
+                "--domain", domain, "--set", f"duration={DURATION_S}", "--json"]
         record = run_cli(args, capsys).ok().record
         deadline = time.monotonic() + 5.0
         while time.monotonic() < deadline:  # its last samples, after the clock's last tick
             got = json.loads(seen.read_text()) if seen.is_file() else {}
-            if got.get("last") == 2_000_000_000:
+            if got.get("last") == LAST_NS:
                 break
             time.sleep(0.05)
-    assert record["steps"] == 200
+    assert record["steps"] == round(DURATION_S / 0.01)
     assert got["first"] == 0  # before any /clock message, sim time is 0
-    assert got["last"] == 2_000_000_000, got  # the last step's time: 200 x 10 ms
+    assert got["last"] == LAST_NS, got  # the last step's time: steps x 10 ms
     assert not got["went_back"] and got["distinct"] >= 10, got

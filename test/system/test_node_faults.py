@@ -153,9 +153,17 @@ def test_a_respawned_uav_rejoins_a_realtime_mission(no_strays, tmp_path):
     assert back["final_task_error_m"] < 0.5 and record["recorded_pct"] == 100.0, back  # it flew back
     reports = {r["node"]: r for r in json.loads((tmp_path / "bag.run" / "result.json").read_text())["reports"]}
     assert reports["uav_4"]["took_over"]["state_step"] == 399
+    # its neighbours leave a source out once it is STALE_STEPS silent: a standby back sooner was
+    # never left out; one back later was, and was taken back (near the bound, either may happen)
+    from uav_sim.core.inbox import STALE_STEPS
+
+    silent = back["rejoin_step"] - 400
     for name in ("uav_5", "uav_6"):
         kinds = [e[2] for e in reports[name]["source_events"] if e[1] == "uav_4"]
-        assert kinds and kinds[0] == "dropped" and kinds[-1] == "restored", kinds
+        if silent < STALE_STEPS - 5:
+            assert "dropped" not in kinds, (silent, kinds)
+        elif silent > STALE_STEPS + 5 or kinds:
+            assert kinds and kinds[0] == "dropped" and kinds[-1] == "restored", (silent, kinds)
 
 
 @pytest.mark.parametrize("extra, message", [
