@@ -13,9 +13,10 @@ import pytest
 from conftest import LINE3, foreign_publisher, run_cli
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-# long enough that a follower whose /clock subscription matches late (discovery on a loaded
-# machine: one CI run's follower heard no /clock of a 2 s mission) still follows most of it
-DURATION_S = 5.0
+# long enough (about 5 s of lockstep stepping) that a follower whose /clock subscription matches late
+# (discovery: in clean-clone CI runs the follower heard no /clock of a 2 s or a 5 s mission, which
+# step in under a second) still hears the mission to its end
+DURATION_S = 30.0
 LAST_NS = round(DURATION_S * 1e9)
 
 FOLLOWER = textwrap.dedent("""
