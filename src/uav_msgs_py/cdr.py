@@ -19,7 +19,9 @@ import struct
 
 import numpy as np
 
-from uav_msgs_py.units import NS, euler_to_quaternion, quaternion_to_euler
+from uav_msgs_py.odometry_frames import ODOMETRY_VALUES, decode_values, encode_values
+from uav_msgs_py.topics import WORLD_FRAME
+from uav_msgs_py.units import NS
 
 ENCAPSULATION_LE = b"\x00\x01\x00\x00"  # CDR_LE, options 0
 _ORIGIN = 4  # alignment is relative to the end of the encapsulation header
@@ -177,20 +179,23 @@ class _VectorLayout:
         return self.sender, s1.unpack_from(data, o1), s2.unpack_from(data, o2), s3.unpack_from(data, o3)
 
 
-def decode_odometry(data: bytes | memoryview) -> tuple[bytes, np.ndarray]:
-    """nav_msgs/Odometry -> (frame_id, 12-state [p, v, (phi, theta, psi), rates])."""
+def decode_odometry(data: bytes | memoryview) -> tuple[bytes, bytes, np.ndarray]:
+    """nav_msgs/Odometry -> (frame_id, child_frame_id, 12-state [p, v, (phi, theta, psi), Euler
+    rates]), the twist read in the body frame (uav_msgs_py.odometry_frames)."""
     order = _order(data)
     u32 = _U32[order]
     o = _string_end(data, _ORIGIN + 8, u32)
-    sender = bytes(data[_ORIGIN + 12:o - 1])
-    o = _string_end(data, o, u32)  # child_frame_id
+    frame = bytes(data[_ORIGIN + 12:o - 1])
+    child_at = _align(o, 4) + 4
+    o = _string_end(data, o, u32)
+    child = bytes(data[child_at:o - 1])
     pose, o = _doubles(data, o, 7, order)
     twist, o = _doubles(data, o + 8 * 36, 6, order)  # past the pose covariance
     if o + 8 * 36 > len(data):
         raise CdrError("truncated")
-    phi, theta, psi = quaternion_to_euler(pose[3], pose[4], pose[5], pose[6])
-    return sender, np.array([pose[0], pose[1], pose[2], twist[0], twist[1], twist[2],
-                             phi, theta, psi, twist[3], twist[4], twist[5]])
+    state = np.empty(12)
+    decode_values(np.array(pose), np.array(twist), state)
+    return frame, child, state
 
 
 def odometry_pose(data: bytes | memoryview) -> tuple[float, ...]:
@@ -209,14 +214,33 @@ def decode_point(data: bytes | memoryview) -> tuple[bytes, np.ndarray]:
     return bytes(data[_ORIGIN + 12:o - 1]), np.array(values)
 
 
-DECODERS = {"sensor_msgs/msg/JointState": decode_vector, "nav_msgs/msg/Odometry": decode_odometry,
+ODOMETRY = "nav_msgs/msg/Odometry"
+_WORLD = WORLD_FRAME.encode()
+DECODERS = {"sensor_msgs/msg/JointState": decode_vector, ODOMETRY: decode_odometry,
             "geometry_msgs/msg/PointStamped": decode_point}
 
 
 def sender_of(data: bytes | memoryview, type_name: str) -> bytes:
-    """header.frame_id of a message that decodes whole as `type_name` (CdrError if it does not)."""
+    """The sender of a message that decodes whole as `type_name` (CdrError if it does not):
+    header.frame_id, or an Odometry's child_frame_id (b"" when its frame_id is not "world")."""
+    if type_name == ODOMETRY:
+        frame, child, _ = decode_odometry(data)
+        return child if frame == _WORLD else b""
     decode = DECODERS.get(type_name)
     return decode(data)[0] if decode else frame_id(data)
+
+
+def sender(data: bytes | memoryview, odometry: bool) -> bytes:
+    """The sender named in a message, without decoding its values: header.frame_id, or for an
+    Odometry its child_frame_id, b"" when the pose is not in "world" (no UAV sends that)."""
+    if not odometry:
+        return frame_id(data)
+    u32 = _U32[_order(data)]
+    o = _string_end(data, _ORIGIN + 8, u32)
+    if bytes(data[_ORIGIN + 12:o - 1]) != _WORLD:
+        return b""
+    end = _string_end(data, o, u32)
+    return bytes(data[_align(o, 4) + 4:end - 1])
 
 
 # --- writers: a buffer laid out once, then only the stamp and the values change -----------
@@ -290,23 +314,26 @@ class VectorWriter(_Writer):
 
 
 class OdometryWriter(_Writer):
-    """nav_msgs/Odometry of one UAV (frame_id = child_frame_id = sender), covariances zero."""
+    """nav_msgs/Odometry of one UAV: the pose in "world", the twist in its body frame
+    (child_frame_id = sender; uav_msgs_py.odometry_frames), covariances zero."""
 
     def __init__(self, sender: str):
         lay = Layout()
-        _header(lay, sender)
+        _header(lay, WORLD_FRAME)
         lay.string(sender)
         pose = lay.doubles(7 + 36)
         twist = lay.doubles(6 + 36)
         super().__init__(lay.buf, [(pose, 7), (twist, 6)])
+        self._values = np.empty(ODOMETRY_VALUES)
 
     def encode(self, t_ns: int, state: np.ndarray) -> bytes:
         self._stamp(t_ns)
         pose, twist = self.fields
+        v = self._values
+        encode_values(np.asarray(state, dtype=np.float64), v)
         pose[:3] = state[0:3]
-        pose[3:7] = euler_to_quaternion(float(state[6]), float(state[7]), float(state[8]))
-        twist[:3] = state[3:6]
-        twist[3:6] = state[9:12]
+        pose[3:7] = v[0:4]
+        twist[:] = v[4:10]
         return bytes(self.buf)
 
 

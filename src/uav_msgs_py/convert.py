@@ -4,7 +4,8 @@ The one module of uav_msgs_py that imports the ROS message packages: only the RO
 (and the tests that compare with rclpy) import it. The ROS-free parts live beside it and
 are re-exported here so a node needs one import: the stamp and quaternion conventions in
 uav_msgs_py.units, the readers of any binding's message objects in uav_msgs_py.fields.
-header.frame_id carries the sender's name (DESIGN.md section 3).
+header.frame_id carries the sender's name, but an Odometry's, which is "world" with the sender in
+child_frame_id (DESIGN.md section 3).
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from uav_msgs_py.fields import all_finite, correction_arrays, odometry_to_state, point_array, vector_arrays
-from uav_msgs_py.topics import CORRECTION_NAMES, XI_NAMES, ZETA_NAMES
+from uav_msgs_py.odometry_frames import ODOMETRY_VALUES, encode_values
+from uav_msgs_py.topics import CORRECTION_NAMES, WORLD_FRAME, XI_NAMES, ZETA_NAMES
 from uav_msgs_py.units import NS, dt_ns, euler_to_quaternion, quaternion_to_euler, set_stamp, stamp_ns
 
 __all__ = [  # the re-exported ROS-free helpers, then this module's own
@@ -30,22 +32,24 @@ __all__ = [  # the re-exported ROS-free helpers, then this module's own
 # --- nav_msgs/Odometry: the true 12-state -------------------------------------------------
 
 def new_odometry(sender: str) -> Odometry:
-    """An Odometry to refill every step (frame ids set once)."""
+    """An Odometry to refill every step: the pose in "world", the twist in the sender's body frame."""
     msg = Odometry()
-    msg.header.frame_id = sender
+    msg.header.frame_id = WORLD_FRAME
     msg.child_frame_id = sender
     return msg
 
 
 def fill_odometry(msg: Odometry, t_ns: int, state: np.ndarray) -> Odometry:
-    """Write the 12-state (attitude as the ZYX quaternion) and the stamp into msg."""
+    """Write the 12-state (attitude as the ZYX quaternion, body twist) and the stamp into msg."""
     set_stamp(msg.header.stamp, t_ns)
+    values = np.empty(ODOMETRY_VALUES)
+    encode_values(np.asarray(state, dtype=np.float64), values)
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
     p.x, p.y, p.z = float(state[0]), float(state[1]), float(state[2])
-    q.x, q.y, q.z, q.w = euler_to_quaternion(float(state[6]), float(state[7]), float(state[8]))
+    q.x, q.y, q.z, q.w = values[0:4].tolist()
     v, w = msg.twist.twist.linear, msg.twist.twist.angular
-    v.x, v.y, v.z = float(state[3]), float(state[4]), float(state[5])
-    w.x, w.y, w.z = float(state[9]), float(state[10]), float(state[11])
+    v.x, v.y, v.z = values[4:7].tolist()
+    w.x, w.y, w.z = values[7:10].tolist()
     return msg
 
 

@@ -17,7 +17,11 @@ from dataclasses import dataclass
 from functools import cache
 from operator import le
 
-REASONS = ("wrong_size", "non_finite", "out_of_bounds", "unexpected_sender", "future_step", "kinematic")
+from uav_msgs_py.topics import WORLD_FRAME
+
+REASONS = ("wrong_size", "non_finite", "out_of_bounds", "unexpected_sender", "wrong_frame", "future_step",
+           "kinematic")
+WORLD_BYTES = WORLD_FRAME.encode()
 
 
 @dataclass(frozen=True)
@@ -79,8 +83,14 @@ def check_state(state: Sequence[float], b: Bounds = BOUNDS) -> str | None:
 
 
 def check_sender(frame_id: str | bytes, expected: str | bytes) -> str | None:
-    """The sender named in header.frame_id must be the owner exactly (no NUL, no trailing bytes)."""
+    """The sender named in a message (header.frame_id, an Odometry's child_frame_id) must be
+    the owner exactly (no NUL, no trailing bytes)."""
     return None if frame_id == expected else "unexpected_sender"
+
+
+def check_frame(frame_id: str | bytes) -> str | None:
+    """A UAV state's pose is in the world frame (an Odometry's header.frame_id, exactly)."""
+    return None if frame_id in (WORLD_FRAME, WORLD_BYTES) else "wrong_frame"
 
 
 def check_step(step: int, newest_possible: int) -> str | None:

@@ -107,9 +107,9 @@ FLOOD = textwrap.dedent("""
         m.position, m.velocity, m.effort = [value] * n, [0.0] * n, [0.0] * n
         return m
 
-    def state(frame, k):
+    def state(frame, k, child="uav_2"):
         m = Odometry()
-        m.header.frame_id = frame
+        m.header.frame_id, m.child_frame_id = frame, child
         m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * dt_ns, 10**9)
         m.pose.pose.position.x = math.nan
         return m
@@ -119,9 +119,10 @@ FLOOD = textwrap.dedent("""
            lambda k: pub_c.publish(joint("uav_2", k, 6, math.nan)),
            lambda k: pub_c.publish(joint("uav_2", 10**6 + k, 6, 1.0)),
            lambda k: pub_c.publish(serialize_message(joint("uav_2", k, 6, 1.0))[:60]),
-           lambda k: pub_s.publish(state("uav_2", k)),
-           lambda k: pub_s.publish(state("uav_9", k)),
-           lambda k: pub_s.publish(state("uav_2", 10**6 + k))]
+           lambda k: pub_s.publish(state("world", k)),
+           lambda k: pub_s.publish(state("world", k, child="uav_9")),
+           lambda k: pub_s.publish(state("uav_2", k)),  # the pose not in world
+           lambda k: pub_s.publish(state("world", 10**6 + k))]
     print("ready", flush=True)
     period, n, t0 = 0.01, 0, time.monotonic()
     while True:  # rate messages a second, in bursts every 10 ms

@@ -47,7 +47,8 @@ def test_bag_has_every_topic_and_message(capsys, no_strays, mode):
         for conn, _, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
-            if conn.topic.endswith("/state"):
+            if conn.topic.endswith("/state"):  # nav_msgs: the pose in world, the twist in the UAV's frame
+                assert (msg.header.frame_id, msg.child_frame_id) == ("world", conn.topic.split("/")[1])
                 p = msg.pose.pose.position
                 poses[conn.topic.split("/")[1], (msg.header.stamp.sec, msg.header.stamp.nanosec)] = (p.x, p.y, p.z)
             elif conn.topic == TF:

@@ -75,6 +75,13 @@ def odometry_like(raw: bytes, x: float) -> bytes:
     return bytes(STORE.serialize_cdr(msg, ODOM))
 
 
+def odometry_framed(raw: bytes, frame_id: str, child_frame_id: str) -> bytes:
+    """A recorded Odometry with other frame ids (same values, same stamp)."""
+    msg = STORE.deserialize_cdr(raw, ODOM)
+    msg.header.frame_id, msg.child_frame_id = frame_id, child_frame_id
+    return bytes(STORE.serialize_cdr(msg, ODOM))
+
+
 def mixed_copy(clean: Path, dst: Path, extra: list[tuple[str, int, bytes]],
                drop: tuple[str, int] | Callable[[str, int], bool] | None = None) -> Path:
     """The clean bag rewritten with the project's writer, `extra` (topic, log time ns, bytes) mixed in
@@ -125,11 +132,13 @@ def bad_messages(clean: Path) -> tuple[list[tuple[str, int, bytes]], dict[str, d
         (CONS, 0, joint("uav_2", -dt_ns, six)),  # before its first
         (CONS, logged_50 + 1, joint("uav_2", k, [5.0] * 6)),  # a second message for step 50: the first wins
         (STATE, dt_ns - 1, odometry_like(state_raw, math.inf)),  # step 1, logged just before the real one
+        (STATE, dt_ns - 1, odometry_framed(state_raw, "uav_1", "uav_1")),  # the pose not in world
+        (STATE, dt_ns - 1, odometry_framed(state_raw, "world", "uav_2")),  # another UAV's state on uav_1's topic
         (REF, before, joint(LEADER_NODE, k, [0.0] * 7)),
     ]
     rejected = {CONS: {"wrong_size": 1, "non_finite": 1, "out_of_bounds": 1, "unexpected_sender": 2,
                        "future_step": 1, "before_start": 1, "duplicate_step": 1},
-                STATE: {"non_finite": 1}, REF: {"wrong_size": 1}}
+                STATE: {"non_finite": 1, "wrong_frame": 1, "unexpected_sender": 1}, REF: {"wrong_size": 1}}
     return extra, rejected
 
 
@@ -145,6 +154,55 @@ def test_a_bag_from_before_this_change_still_loads_and_rejects_nothing(clean_bag
     r = read_bag(clean_bag)
     assert r.rejected == {}
     assert all(c == r.scenario.steps + 1 for c in r.counts.values())
+
+
+def _as_before_the_body_twist(clean: Path, dst: Path) -> Path:
+    """The clean bag as the recorder wrote it before the body-twist convention: each state with
+    its sender in both frame ids and the world velocity and Euler rates in its twist, and no
+    convention in metadata.yaml's custom_data."""
+    import yaml
+
+    from uav_msgs_py.fields import odometry_to_state
+
+    def legacy(raw: bytes) -> bytes:
+        msg = STORE.deserialize_cdr(raw, ODOM)
+        s = odometry_to_state(msg)
+        msg.header.frame_id = msg.child_frame_id
+        lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
+        lin.x, lin.y, lin.z, ang.x, ang.y, ang.z = s[3:6].tolist() + s[9:12].tolist()
+        return bytes(STORE.serialize_cdr(msg, ODOM))
+
+    with AnyReader([clean], default_typestore=STORE) as reader:
+        states = [(c.topic, t, legacy(bytes(raw))) for c, t, raw in reader.messages()
+                  if c.topic.endswith("/state")]
+    out = mixed_copy(clean, dst, states, drop=lambda topic, _: topic.endswith("/state"))
+    meta = yaml.safe_load((out / "metadata.yaml").read_text())
+    meta["rosbag2_bagfile_information"]["custom_data"] = None
+    (out / "metadata.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+    return out
+
+
+def test_a_bag_with_the_world_twist_of_before_loads_with_the_same_states(clean_bag, tmp_path):
+    """Bags recorded before the body-twist convention still load: the same states, the same metrics."""
+    from uav_sim.analysis.bag_score import score_bag
+    from uav_sim.records.bagio import read_bag
+
+    old = _as_before_the_body_twist(clean_bag, tmp_path / "old")
+    a, b = read_bag(clean_bag), read_bag(old)
+    assert b.rejected == {}
+    np.testing.assert_array_equal(a.pos, b.pos)
+    np.testing.assert_allclose(a.state, b.state, rtol=0, atol=1e-12)
+    clean, before = score_bag(clean_bag), score_bag(old)
+    for key in METRIC_KEYS:
+        assert before[key] == pytest.approx(clean[key], abs=1e-12), key
+    new = yaml_custom_data(clean_bag)
+    assert new == {"uav_formation.odometry_twist": "body"}
+
+
+def yaml_custom_data(bag: Path):
+    import yaml
+
+    return yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
 
 
 def test_bad_messages_are_counted_per_topic_and_reason(mixed_bag):

@@ -57,6 +57,7 @@ def test_vector_decoding_of_rclpy_bytes():
 
 
 def test_odometry_both_ways():
+    """The pose in "world", the sender in child_frame_id; the bytes are rosbags' and rclpy's."""
     w = cdr.OdometryWriter("uav_12")
     for _ in range(3):
         s, t = _state(), int(RNG.integers(0, 10**11))
@@ -64,13 +65,23 @@ def test_odometry_both_ways():
         msg = TYPES.deserialize_cdr(data, "nav_msgs/msg/Odometry")
         assert TYPES.serialize_cdr(msg, "nav_msgs/msg/Odometry") == data
         ros = deserialize_message(data, Odometry)
-        assert ros.header.frame_id == ros.child_frame_id == "uav_12"
+        assert (ros.header.frame_id, ros.child_frame_id) == ("world", "uav_12")
         np.testing.assert_allclose(convert.odometry_to_state(ros), s, atol=1e-12)
         rclpy_bytes = serialize_message(convert.fill_odometry(convert.new_odometry("uav_12"), t, s))
-        sender, state = cdr.decode_odometry(rclpy_bytes)
-        assert sender == b"uav_12" and cdr.stamp_ns(rclpy_bytes) == t
+        assert rclpy_bytes == data  # rclpy's message filled by convert: the same bytes
+        frame, sender, state = cdr.decode_odometry(rclpy_bytes)
+        assert (frame, sender) == (b"world", b"uav_12") and cdr.stamp_ns(rclpy_bytes) == t
+        assert cdr.sender(data, odometry=True) == b"uav_12" == cdr.sender_of(data, "nav_msgs/msg/Odometry")
         np.testing.assert_allclose(state, s, atol=1e-12)
-        np.testing.assert_array_equal(cdr.decode_odometry(data)[1], convert.odometry_to_state(ros))
+        np.testing.assert_array_equal(state, convert.odometry_to_state(ros))  # every decoder: the same bits
+
+
+def test_an_odometry_not_in_world_names_no_sender():
+    ros = convert.fill_odometry(convert.new_odometry("uav_2"), 5, _state())
+    ros.header.frame_id = "uav_2"  # the convention before the body twist: the sender in both ids
+    data = serialize_message(ros)
+    assert cdr.sender(data, odometry=True) == b"" == cdr.sender_of(data, "nav_msgs/msg/Odometry")
+    assert cdr.frame_id(data) == b"uav_2"
 
 
 def test_point_and_clock():

@@ -69,3 +69,23 @@ def test_decode_input_leaves_the_step_check_to_the_reader():
     step, _, reason = decode_input(message(10 ** 6), consensus_parser(), b"uav_2", DT_NS)
     assert (step, reason) == (10 ** 6, None)  # far in the future: only the reader knows its clock
 
+
+
+def test_a_state_names_its_sender_in_child_frame_id_with_its_pose_in_world():
+    """nav_msgs/Odometry by its definition: a node takes uav_2's state only with header.frame_id
+    "world" and child_frame_id exactly uav_2 (the bag readers check the same, bag_checks)."""
+    from rclpy.serialization import serialize_message
+
+    from uav_msgs_py import convert
+    from uav_sim.ros.nodes.uav_node import _parse_state
+
+    state = np.zeros(12)
+    good = cdr.OdometryWriter("uav_2").encode(3 * DT_NS, state)
+    assert decode_input(good, _parse_state, b"uav_2", DT_NS)[2] is None
+    forged = cdr.OdometryWriter("uav_2\0x").encode(3 * DT_NS, state)  # rclpy would cut the string at the NUL
+    assert decode_input(forged, _parse_state, b"uav_2", DT_NS)[2] == "unexpected_sender"
+    for frame, child, reason in (("uav_2", "uav_2", "wrong_frame"), ("world", "uav_3", "unexpected_sender"),
+                                 ("world ", "uav_2", "wrong_frame"), ("World", "uav_2", "wrong_frame")):
+        msg = convert.fill_odometry(convert.new_odometry(child), 3 * DT_NS, state)
+        msg.header.frame_id = frame
+        assert decode_input(serialize_message(msg), _parse_state, b"uav_2", DT_NS)[2] == reason, (frame, child)

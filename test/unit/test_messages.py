@@ -45,8 +45,9 @@ def test_odometry_state_round_trip():
     state = rng.normal(size=12)
     state[6:9] = [0.3, -0.2, 1.1]
     back = convert.odometry_to_state(wire(convert.fill_odometry(convert.new_odometry("uav_1"), 0, state), Odometry))
-    assert np.array_equal(back[:6], state[:6]) and np.array_equal(back[9:], state[9:])  # exact
-    np.testing.assert_allclose(back[6:9], state[6:9], rtol=0, atol=1e-15)  # via the quaternion
+    assert np.array_equal(back[:3], state[:3])  # the position travels as it is
+    # the velocity and the rates via the body frame, the attitude via the quaternion
+    np.testing.assert_allclose(back[3:], state[3:], rtol=0, atol=1e-14)
 
 
 def test_point_round_trip():

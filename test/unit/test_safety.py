@@ -199,7 +199,8 @@ def test_the_floor_holds_with_every_link_50_ms_late():
 @pytest.mark.slow
 @pytest.mark.parametrize(("variant", "j_total"), [
     ("ref_pd", 2.344407856058581), ("proposed", 1.9129223716427983), ("no_ref", 11.034143546222587),
-    ("traditional", 1.8769470719653407), ("leader_follower", 27.8574556941811)])
+    ("traditional", 1.8769470719653407), ("leader_follower", 27.857455694181095)])  # LF: the followers read
+    # the leader UAV's state as decoded from its Odometry (odometry_frames.as_heard), as the nodes do
 def test_the_fault_free_paper_run_is_unchanged_with_the_filter_on(variant, j_total):
     s, _ = load_variant(PAPER, variant, ["safety.enabled=true"])
     assert s.safety.enabled

@@ -10,12 +10,19 @@ import numpy as np
 import pytest
 
 from conftest import CONFIG
+from uav_msgs_py.odometry_frames import as_heard
 from uav_sim.config.scenario import load_scenario
 from uav_sim.config.variants import VARIANTS, load_variant
 from uav_sim.core.agents import LeaderAgent
 from uav_sim.core.plan import uav_subscriptions
 from uav_sim.core.wiring import uav_group, uav_wiring
 from uav_sim.engine.inproc import run
+
+
+def heard(veh: np.ndarray) -> np.ndarray:
+    out = np.empty_like(veh)
+    as_heard(veh, out)
+    return out[0]
 
 
 def run_message_passing(s):
@@ -25,8 +32,8 @@ def run_message_passing(s):
     leader = LeaderAgent(s.reference, s.ref_ctrl, s.vehicle.packed(), s.dt, K)
     pos = np.zeros((K + 1, n, 3))
 
-    def published():
-        return {i: (g.xi[0].copy(), g.dxi[0].copy(), g.ddxi[0].copy(), g.zeta[0].copy(), g.veh[0].copy())
+    def published():  # the state as a neighbour decodes it from the Odometry
+        return {i: (g.xi[0].copy(), g.dxi[0].copy(), g.ddxi[0].copy(), g.zeta[0].copy(), heard(g.veh))
                 for i, g in enumerate(groups)}
 
     last = published()

@@ -14,11 +14,19 @@ from collections import deque
 
 import numpy as np
 
+from uav_msgs_py.odometry_frames import as_heard
 from uav_msgs_py.topics import LEADER_REFERENCE, uav_topic
 from uav_sim.config.scenario import Scenario
 from uav_sim.core.agents import LeaderAgent
 from uav_sim.core.local_world import EXTRAPOLATE_AFTER_STEPS, LocalWorld
 from uav_sim.core.wiring import uav_group, uav_wiring
+
+
+def _heard(veh: np.ndarray) -> np.ndarray:
+    """A UAV's state as its neighbours decode it from /uav_i/state (odometry_frames.as_heard)."""
+    out = np.empty_like(veh)
+    as_heard(veh, out)
+    return out[0]
 
 
 def run_delayed(s: Scenario, delay_steps: int, extrapolate_after: int | None = EXTRAPOLATE_AFTER_STEPS,
@@ -53,7 +61,7 @@ def run_delayed(s: Scenario, delay_steps: int, extrapolate_after: int | None = E
         for i, g in enumerate(groups):
             msgs[uav_topic(i, "consensus")] = (k, (g.xi[0].copy(), g.dxi[0].copy(), g.ddxi[0].copy()))
             msgs[uav_topic(i, "maxdist")] = (k, (g.zeta[0].copy(),))
-            msgs[uav_topic(i, "state")] = (k, (g.veh[0].copy(),))
+            msgs[uav_topic(i, "state")] = (k, (_heard(g.veh[:1]),))
             pos[k, i], r_d[k, i] = g.veh[0, :3], g.r_d[0]
         xi_c[k], dxi_c[k], ddxi_c[k] = leader.xi_c, leader.dxi_c, ddxi
         history.append(msgs)

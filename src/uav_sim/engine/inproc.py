@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uav_consensus.frames import rotation
+from uav_msgs_py.odometry_frames import as_heard
 from uav_reference_ctrl.qp import STATUS_INACTIVE
 from uav_sim.config.scenario import Scenario
 from uav_sim.core.agents import LeaderAgent, LeaderFollowerWiring, UavGroup
@@ -119,7 +120,8 @@ def run(s: Scenario, variant: str = "custom", start_positions: np.ndarray | None
         state[k], r_d[k] = group.veh, group.r_d
         rec["xi"][k], rec["dxi"][k], rec["zeta"][k] = group.xi, group.dxi, group.zeta
         w_xi[:n], w_dxi[:n], w_ddxi[:n] = group.xi, group.dxi, group.ddxi
-        w_zeta[:n], w_veh[:n] = group.zeta, group.veh
+        w_zeta[:n] = group.zeta
+        as_heard(group.veh, w_veh[:n])  # what a node decodes of /uav_i/state, bit for bit
         w_xi[n], w_dxi[n], w_ddxi[n] = leader.xi_c, leader.dxi_c, ddxi_c[k]
         xi_c[k], dxi_c[k] = leader.xi_c, leader.dxi_c
 

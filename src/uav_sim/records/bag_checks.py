@@ -27,7 +27,15 @@ from typing import Any
 from uav_msgs_py import cdr
 from uav_msgs_py.fields import correction_arrays, odometry_to_state, point_array, vector_arrays
 from uav_msgs_py.topics import LEADER_CORRECTION, LEADER_DESIRED, LEADER_REFERENCE, UAV_KINDS
-from uav_msgs_py.validation import BOUNDS, check_extent, check_sender, check_state, check_step, check_vector
+from uav_msgs_py.validation import (
+    BOUNDS,
+    check_extent,
+    check_frame,
+    check_sender,
+    check_state,
+    check_step,
+    check_vector,
+)
 
 BEFORE_START = "before_start"
 DUPLICATE_STEP = "duplicate_step"
@@ -43,10 +51,11 @@ def _within(values: Any, limit: float) -> str | None:
     return "non_finite" if not all(map(math.isfinite, vals)) else "out_of_bounds"
 
 
-def check_value(kind: str, msg: Any) -> tuple[str | None, Any]:
-    """(reason or None, the value read_bag stores) of a deserialized message of a topic kind."""
+def check_value(kind: str, msg: Any, world_twist: bool = False) -> tuple[str | None, Any]:
+    """(reason or None, the value read_bag stores) of a deserialized message of a topic kind
+    (world_twist: a state recorded before the body-twist convention, fields.odometry_to_state)."""
     if kind == "state":
-        s = odometry_to_state(msg)
+        s = odometry_to_state(msg, world_twist)
         return check_state(s), s
     if kind == "desired":
         p = point_array(msg)
@@ -61,20 +70,31 @@ def check_value(kind: str, msg: Any) -> tuple[str | None, Any]:
     return check_vector(xi, dxi, ddxi), (xi, dxi, ddxi)
 
 
+def _sender_reason(msg: Any, kind: str, owner: str, world_twist: bool) -> str | None:
+    """A state names its sender in child_frame_id, its pose in "world" (before the body-twist
+    convention: both frame ids the sender); any other message in header.frame_id."""
+    if kind != "state":
+        return check_sender(msg.header.frame_id, owner)  # exact: "uav_2\0" is not uav_2
+    frame = msg.header.frame_id
+    return check_sender(msg.child_frame_id, owner) or (check_sender(frame, owner) if world_twist
+                                                       else check_frame(frame))
+
+
 def check_message(msg: Any, kind: str, owner: str, dt_ns: int, K: int,
-                  filled: Callable[[int], bool]) -> tuple[str | None, int, Any]:
+                  filled: Callable[[int], bool], world_twist: bool = False) -> tuple[str | None, int, Any]:
     """(reason or None, step, value) of one recorded message; `filled`: is its step taken already
-    (a callable of the step, asked only once the step is known to be in range)."""
+    (a callable of the step, asked only once the step is known to be in range); world_twist:
+    the bag's states are of the convention before the body twist (check_value)."""
     stamp = msg.header.stamp
     k = (stamp.sec * 1_000_000_000 + stamp.nanosec) // dt_ns
-    reason = check_sender(msg.header.frame_id, owner)  # exact: "uav_2\0" is not uav_2
+    reason = _sender_reason(msg, kind, owner, world_twist)
     if reason is None:
         reason = check_step(k, K) or (BEFORE_START if k < 0 else None)
     if reason is None and filled(k):
         reason = DUPLICATE_STEP
     if reason is not None:
         return reason, k, None
-    reason, value = check_value(kind, msg)
+    reason, value = check_value(kind, msg, world_twist)
     return reason, k, value
 
 
@@ -105,7 +125,7 @@ def check_serialized(data: bytes, kind: str, owner: bytes, dt_ns: int, K: int,
     a few microseconds). `read`: a vector decoder (a cdr.VectorReader of the topic)."""
     try:
         k = cdr.stamp_ns(data) // dt_ns
-        if cdr.frame_id(data) != owner:
+        if cdr.sender(data, kind == "state") != owner:
             return "unexpected_sender", k
         reason = check_step(k, K) or (BEFORE_START if k < 0 else None)
         if reason is None and filled(k):
@@ -113,7 +133,7 @@ def check_serialized(data: bytes, kind: str, owner: bytes, dt_ns: int, K: int,
         if reason is not None:
             return reason, k
         if kind == "state":
-            return check_state(cdr.decode_odometry(data)[1]), k
+            return check_state(cdr.decode_odometry(data)[2]), k
         if kind == "desired":
             return _within(cdr.decode_point(data)[1], BOUNDS.position_m), k
         _, a, b, c = read(data)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from uav_msgs_py.topics import LEADER_CORRECTION, LEADER_DESIRED, LEADER_REFERENCE, uav_topic
+from uav_sim.config.reader import load_yaml
 from uav_sim.config.scenario import ConfigError, Scenario, load_scenario
 from uav_sim.core.health import Health, assess, connected_to_leader
 from uav_sim.records.bag_checks import DUPLICATE_STEP, VALUE_REASONS, check_message, kinematic_tracks
@@ -79,7 +80,8 @@ def read_bag(bag: str | Path, lost: set[int] | None = None) -> BagRecord:
     steps = _StepArrays.empty(n, K)
     where = _topic_index(n)
     tracks = kinematic_tracks(scenario, ((t, kind) for t, (kind, _) in where.items()))
-    counts, rejected, bad_values = _read_messages(bag, where, steps, int(round(scenario.dt * 1e9)), K, tracks)
+    counts, rejected, bad_values = _read_messages(bag, where, steps, int(round(scenario.dt * 1e9)), K, tracks,
+                                                  _world_twist(bag))
     skipped = {t: sum(r.values()) for t, r in rejected.items()}
     nonfinite = _only_nonfinite(bad_values, where, steps)
     missing = [t for t in where if counts.get(t, 0) + len(nonfinite.get(t, ())) < K + 1 and where[t][1] not in lost]
@@ -146,8 +148,22 @@ def _topic_index(n: int) -> dict[str, tuple[str, int | None]]:
     return where
 
 
+def _world_twist(bag: Path) -> bool:
+    """Whether the bag's states have the world twist of the bags written before the body-twist
+    convention: their metadata.yaml does not name the convention (splitbag.CUSTOM_DATA)."""
+    from uav_sim.records.splitbag import CUSTOM_DATA, ODOMETRY_TWIST_KEY
+
+    try:
+        info = load_yaml(bag / "metadata.yaml")["rosbag2_bagfile_information"]
+    except (ConfigError, KeyError, TypeError) as exc:
+        raise BagError(f"{bag}: unusable metadata.yaml ({exc})") from None
+    custom = info.get("custom_data") if isinstance(info, dict) else None
+    return not isinstance(custom, dict) or custom.get(ODOMETRY_TWIST_KEY) != CUSTOM_DATA[ODOMETRY_TWIST_KEY]
+
+
 def _read_messages(bag: Path, where: dict[str, tuple[str, int | None]], steps: _StepArrays, dt_ns: int, K: int,
-                   tracks: dict[str, Any]) -> tuple[dict[str, int], dict[str, dict[str, int]], dict[str, set[int]]]:
+                   tracks: dict[str, Any], world_twist: bool = False
+                   ) -> tuple[dict[str, int], dict[str, dict[str, int]], dict[str, set[int]]]:
     """Fill `steps` from the bag with what the nodes would accept (records.bag_checks; the kinematic check of
     `tracks`): (accepted per topic, rejected per topic and reason, steps the owner sent only non-finite or
     out-of-bounds values for)."""
@@ -176,7 +192,7 @@ def _read_messages(bag: Path, where: dict[str, tuple[str, int | None]], steps: _
                 kind, i = where[topic]
                 tracked = topic in tracks  # its duplicates and its kinematics are judged once all is read
                 taken = _never if tracked else filled[topic].__getitem__
-                reason, k, value = check_message(msg, kind, owner[topic], dt_ns, K, taken)
+                reason, k, value = check_message(msg, kind, owner[topic], dt_ns, K, taken, world_twist)
                 if reason is not None:
                     _count(rejected, topic, reason)
                     if reason in VALUE_REASONS:  # by the owner's name; a finite value may still come

@@ -153,6 +153,12 @@ class SplitBagWriter:
         write_metadata(self.bag, self.files, self.topics)
 
 
+# what a reader must know of this stack's bags (read_bag): the Odometry twist is in the body
+# frame (uav_msgs_py.odometry_frames); bags without the key have the world twist of before
+ODOMETRY_TWIST_KEY = "uav_formation.odometry_twist"
+CUSTOM_DATA = {ODOMETRY_TWIST_KEY: "body"}
+
+
 def write_metadata(bag: Path, files: list[FileSummary], topics: dict[str, Topic]) -> Path:
     """rosbag2 metadata.yaml (version 9, storage mcap) for these files."""
     counts: dict[str, int] = {}
@@ -178,7 +184,7 @@ def write_metadata(bag: Path, files: list[FileSummary], topics: dict[str, Topic]
         "files": [{"path": f.path, "starting_time": {"nanoseconds_since_epoch": f.start_ns or 0},
                    "duration": {"nanoseconds": (f.end_ns or 0) - (f.start_ns or 0)}, "message_count": f.count}
                   for f in files],
-        "custom_data": None,
+        "custom_data": dict(CUSTOM_DATA),
         "ros_distro": ROS_DISTRO,
     }
     path = bag / METADATA

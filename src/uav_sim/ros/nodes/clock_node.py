@@ -68,7 +68,7 @@ class ClockNode(Node):
         self._last_progress = time.monotonic()
         self.create_timer(0.25, self._watchdog)
         self._seen: dict[int, set[str]] = defaultdict(set)
-        self._sender_id = {t: expected_sender(t).encode() for t in watched}  # header.frame_id bytes
+        self._sender_id = {t: expected_sender(t).encode() for t in watched}  # as cdr.sender reads it
         self._watch_subs = []
         for topic in watched:
             msg_type = Odometry if topic.endswith("/state") else JointState
@@ -109,7 +109,7 @@ class ClockNode(Node):
         them) neither fill _seen nor stand in for a step that is over."""
         try:
             k = cdr.stamp_ns(data) // self.dt_ns
-            if not self.k <= k <= self.steps or cdr.frame_id(data) != self._sender_id[topic]:
+            if not self.k <= k <= self.steps or cdr.sender(data, topic.endswith("/state")) != self._sender_id[topic]:
                 return
         except cdr.CdrError:
             return  # malformed: the owner's next valid message counts

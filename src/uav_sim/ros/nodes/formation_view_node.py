@@ -44,7 +44,7 @@ class FormationViewNode(Node):
         self.handlers: dict[str, Callable[[bytes], None]] = {}
         keys = []
         for i in range(s.n):
-            keys += [self._listen(uav_topic(i, "state"), ("pos", i), lambda d: cdr.decode_odometry(d)[1][:3]),
+            keys += [self._listen(uav_topic(i, "state"), ("pos", i), lambda d: np.array(cdr.odometry_pose(d)[:3])),
                      self._listen(uav_topic(i, "desired"), ("des", i), lambda d: cdr.decode_point(d)[1])]
         keys.append(self._listen(LEADER_REFERENCE, ("ref", 0), lambda d: cdr.decode_vector(d)[1]))
         from uav_sim.ros.nodes.mission_node import STALE_STEPS

@@ -15,7 +15,10 @@ from typing import Any
 import numpy as np
 
 from uav_msgs_py import cdr
+from uav_msgs_py.topics import WORLD_FRAME
 from uav_msgs_py.validation import check_state
+
+_WORLD = WORLD_FRAME.encode()
 
 
 class Shadow:
@@ -30,11 +33,12 @@ class Shadow:
     def __call__(self, data: bytes) -> None:
         try:
             k = cdr.stamp_ns(data) // self.dt_ns
-            sender, state = cdr.decode_odometry(data)
+            frame, sender, state = cdr.decode_odometry(data)
         except cdr.CdrError:
             self.rejected += 1
             return
-        if sender != self.owner_id or check_state(state) is not None or not 0 <= k <= self.newest_possible():
+        mine = frame == _WORLD and sender == self.owner_id
+        if not mine or check_state(state) is not None or not 0 <= k <= self.newest_possible():
             self.rejected += 1
             return
         if self.step is None or k > self.step:

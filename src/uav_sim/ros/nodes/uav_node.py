@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 
 from uav_msgs_py import cdr
 from uav_msgs_py.topics import LEADER_REFERENCE, XI_NAMES, ZETA_NAMES, uav_name, uav_topic
-from uav_msgs_py.validation import check_extent, check_state, check_vector
+from uav_msgs_py.validation import check_extent, check_frame, check_state, check_vector
 from uav_sim.core.agents import UavGroup
 from uav_sim.core.local_world import LocalWorld
 from uav_sim.core.step_rules import kinematic_limits
@@ -47,8 +47,9 @@ def maxdist_parser() -> Callable[[bytes], tuple[bytes, tuple | str]]:
 
 
 def _parse_state(data: bytes) -> tuple[bytes, tuple | str]:
-    sender, s = cdr.decode_odometry(data)
-    return sender, check_state(s) or (s,)
+    """A neighbour's Odometry: its sender is child_frame_id, its pose must be in "world"."""
+    frame, sender, s = cdr.decode_odometry(data)
+    return sender, check_frame(frame) or check_state(s) or (s,)
 
 
 class UavNode(MissionNode):
