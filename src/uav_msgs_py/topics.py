@@ -54,6 +54,18 @@ ZETA_NAMES = ("d_max_x", "d_max_y", "d_max_z", "d_min_x", "d_min_y", "d_min_z")
 CORRECTION_NAMES = ("c_x", "c_y", "c_z", "c_alpha", "c_beta", "c_gamma", "qp_status")
 
 
+NAMESPACE_PATTERN = r"/?[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*"  # a ROS namespace (rcl's rules, no '~')
+
+
+def ros_name(topic: str) -> str:
+    """The name a node hands to rclpy for one of these topics: relative, so that the node's
+    namespace (`run --namespace NS`, or `--ros-args -r __ns:=NS`) puts the whole mission under
+    NS; without one it resolves to the topic itself. Everything else (bags, keys, the owner
+    check) uses the names above: a message's sender comes from its content and the topic a
+    node subscribed for, never from the resolved name."""
+    return topic.lstrip("/")
+
+
 def uav_name(i: int) -> str:
     """Node name of UAV i (0-based index -> 'uav_<i+1>')."""
     return f"uav_{i + 1}"

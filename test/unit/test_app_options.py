@@ -156,6 +156,10 @@ def test_the_worker_command_line_round_trips():
     standby = WorkerArgs(nodes=("uav_4",), standby=True)
     assert "--standby" in standby.argv() and WorkerArgs.parse(standby.argv())[0] == standby
     assert WorkerArgs.parse(paused.argv())[0] == paused
+    spaced = WorkerArgs(nodes=("uav_1",), params_file="p.yaml", namespace="/fleet_a")
+    argv = spaced.argv()
+    assert argv[argv.index("--ros-args"):] == ["--ros-args", "--params-file", "p.yaml", "-r", "__ns:=/fleet_a"]
+    assert WorkerArgs.parse(argv) == (spaced, ["--ros-args", "--params-file", "p.yaml", "-r", "__ns:=/fleet_a"])
 
 
 def test_the_lines_between_orchestrator_and_worker_round_trip():

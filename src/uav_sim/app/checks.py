@@ -23,7 +23,7 @@ if TYPE_CHECKING:
 
 # options that act on the ROS 2 graph (field -> flag): an error in process, not ignored
 GRAPH_ONLY = {"faults": "--fault", "respawn": "--respawn", "delay_ms": "--delay", "loss_pct": "--loss",
-              "rt_priority": "--rt-priority", "only": "--only", "roles": "--role"}
+              "rt_priority": "--rt-priority", "only": "--only", "roles": "--role", "namespace": "--namespace"}
 
 
 @dataclass
@@ -84,6 +84,7 @@ def check_graph(options: MissionOptions) -> MissionPlan:
     faults = check_faults(o, scenario)
     check_loss(o, part)
     check_rt_priority(o)
+    o = check_namespace(o)
     groups = node_groups(scenario, o.mode, o.nodes_per_process, part)
     check_capacity(len(groups))
     uavs = sum(name.startswith("uav_") for g in groups for name in g)
@@ -172,6 +173,21 @@ def check_loss(o: MissionOptions, part: set[str] | None) -> None:
     from uav_sim.ros.transport.netns import check_support
 
     check_support()
+
+
+def check_namespace(o: MissionOptions) -> MissionOptions:
+    """A ROS namespace (names of letters, digits and '_', each starting with a letter), made
+    absolute: /fleet_a. None and "/" are the root."""
+    import re
+
+    from uav_msgs_py.topics import NAMESPACE_PATTERN
+
+    ns = o.namespace
+    if ns is None or ns == "/":
+        return o.replace(namespace=None)
+    if len(ns) > 200 or not re.fullmatch(NAMESPACE_PATTERN, ns):
+        raise ConfigError("--namespace", "", f"not a ROS namespace (letters, digits, _ and /): {ns[:60]!r}")
+    return o.replace(namespace="/" + ns.strip("/"))
 
 
 def check_rt_priority(o: MissionOptions) -> None:

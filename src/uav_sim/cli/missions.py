@@ -24,7 +24,7 @@ def mission_options(args: argparse.Namespace, variant: str, bag: str | None) -> 
         faults=tuple(args.fault or ()), respawn=args.respawn, respawn_after_s=args.respawn_after,
         delay_ms=args.delay, loss_pct=args.loss, rt_priority=args.rt_priority, node_timeout_s=args.node_timeout,
         only=tuple(getattr(args, "only", None) or ()), roles=tuple(getattr(args, "role", None) or ()),
-        force=getattr(args, "force", False))
+        force=getattr(args, "force", False), namespace=getattr(args, "namespace", None))
 
 
 def print_notes(o: MissionOptions) -> None:

@@ -256,6 +256,9 @@ def graph_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rt-priority", type=int, metavar="P",
                    help="run the node processes under SCHED_FIFO at priority P (1..99; root or CAP_SYS_NICE): "
                         "other processes no longer delay a realtime tick")
+    p.add_argument("--namespace", metavar="NS",
+                   help="run every node and topic under the ROS namespace NS (/fleet_a/uav_1/state, ...), so "
+                        "missions can share a domain; the bag keeps the names without it")
     p.add_argument("--executor", choices=tuple(e.value for e in Executor), default=Executor.EVENTS.value,
                    help="rclpy executor of the worker processes (default events: the EventsExecutor "
                         "keeps realtime periods steady; single: rclpy's SingleThreadedExecutor)")

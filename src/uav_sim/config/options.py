@@ -107,6 +107,7 @@ class MissionOptions:
     only: tuple[str, ...] = ()  # a partial run: these nodes here ("uav_1,uav_2" allowed)
     force: bool = False  # fly a mission the CPU estimate refuses (uav_sim.ros.launch.layout.check_cpu)
     roles: tuple[str, ...] = ()  # a partial run: the nodes of these roles here
+    namespace: str | None = None  # a ROS namespace for every node and topic of the mission (/fleet_a)
 
     def __post_init__(self) -> None:
         for name, enum in _ENUMS.items():

@@ -114,7 +114,7 @@ class Mission:
         dump_scenario(self.s, self.run_dir / "scenario.yaml")
         o = self.options
         return write_params(self.s, self.run_dir, self.mode, self.bag, o.bag_split_s, o.node_timeout_s,
-                            o.delay_ms, self.rejoins)
+                            o.delay_ms, self.rejoins, o.namespace)
 
     def spawn(self, params: Path) -> None:
         o = self.options
@@ -127,7 +127,8 @@ class Mission:
             from uav_sim.ros.launch.parts import PartCoordinator
 
             self.coordinator = PartCoordinator(self.domain, env, self.part,
-                                               {p.name for p in mission_plan(self.s, self.mode)})
+                                               {p.name for p in mission_plan(self.s, self.mode)},
+                                               namespace=self.options.namespace)
         self._env, self._params = env, params
         groups = node_groups(self.s, self.mode, self.nodes_per_process, self.part)
         if len(groups) > 1 or self.part is not None:
@@ -157,7 +158,8 @@ class Mission:
     def _worker_args(self, nodes: list[str], **extra: Any) -> WorkerArgs:
         """A worker's command line; extra: its fault (kill_at, pause_at, pause_s) or rejoin_state."""
         return WorkerArgs(nodes=tuple(nodes), params_file=str(self._params), executor=self.options.executor,
-                          intra_process=self.intra_process, rt_priority=self.options.rt_priority, **extra)
+                          intra_process=self.intra_process, rt_priority=self.options.rt_priority,
+                          namespace=self.options.namespace, **extra)
 
     def _fault_args(self, nodes: list[str]) -> dict[str, Any]:
         """The fault injected into a worker's process: on a node that has it to itself."""
@@ -173,7 +175,7 @@ class Mission:
         o = self.options
         info = {"domain": self.domain, "mode": self.mode.value, "discovery": str(self.discovery),
                 "bag": str(self.bag), "executor": o.executor.value,
-                "intra_process": "on" if self.intra_process else "off",
+                "intra_process": "on" if self.intra_process else "off", "namespace": o.namespace or "/",
                 "pids": {w.name: w.proc.pid for w in self.workers},
                 "nodes": {w.name: w.nodes for w in self.workers}, "variant": o.variant, "config": str(o.config)}
         if self.part is not None:

@@ -22,7 +22,8 @@ START_MARGIN_S = 1.0
 class PartCoordinator:
     """A hidden rclpy node of the orchestrator process that talks to the other parts."""
 
-    def __init__(self, domain: int, env: dict[str, str], nodes: set[str], planned: set[str]):
+    def __init__(self, domain: int, env: dict[str, str], nodes: set[str], planned: set[str],
+                 namespace: str | None = None):
         for key in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DISCOVERY_SERVER", "FASTDDS_BUILTIN_TRANSPORTS",
                     "RMW_IMPLEMENTATION", "ROS_SUPER_CLIENT"):
             if key in env:
@@ -33,7 +34,7 @@ class PartCoordinator:
         from rclpy.executors import SingleThreadedExecutor
         from std_msgs.msg import String
 
-        from uav_msgs_py.topics import PARTS
+        from uav_msgs_py.topics import PARTS, ros_name
         from uav_sim.ros.transport.qos_profiles import profile_for
 
         self._String = String
@@ -41,10 +42,10 @@ class PartCoordinator:
         self.nodes, self.planned = set(nodes), set(planned)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node(f"_mission_part_{os.getpid()}", context=self.context,
+        self.node = rclpy.create_node(f"_mission_part_{os.getpid()}", context=self.context, namespace=namespace or "",
                                       start_parameter_services=False, enable_rosout=False)
-        self.pub = self.node.create_publisher(String, PARTS, profile_for(PARTS))
-        self.node.create_subscription(String, PARTS, self._on_message, profile_for(PARTS))
+        self.pub = self.node.create_publisher(String, ros_name(PARTS), profile_for(PARTS))
+        self.node.create_subscription(String, ros_name(PARTS), self._on_message, profile_for(PARTS))
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.seen: dict[str, dict[str, dict[str, Any]]] = {}  # part id -> state -> announcement

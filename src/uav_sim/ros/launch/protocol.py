@@ -105,6 +105,7 @@ class WorkerArgs:
     pause_at: int | None = None  # fault: SIGSTOP this process before this step ...
     pause_s: float = 1.0  # ... for this long (the orchestrator resumes it)
     standby: bool = False  # respawn: a warm standby of its one UAV node (ros.nodes.standby), until TAKEOVER
+    namespace: str | None = None  # every node's namespace (--ros-args -r __ns:=NS)
 
     def argv(self) -> list[str]:
         """The arguments after `python -m uav_sim.ros.launch.worker`."""
@@ -118,9 +119,10 @@ class WorkerArgs:
             out += ["--pause-at", str(self.pause_at), "--pause-s", str(self.pause_s)]
         if self.standby:
             out += ["--standby"]
-        if self.params_file is not None:
-            out += ["--ros-args", "--params-file", self.params_file]
-        return out
+        ros = [] if self.params_file is None else ["--params-file", self.params_file]
+        if self.namespace:
+            ros += ["-r", f"__ns:={self.namespace}"]
+        return out + (["--ros-args", *ros] if ros else [])
 
     def command(self) -> list[str]:
         """The whole command line of the worker process."""
@@ -132,10 +134,11 @@ class WorkerArgs:
         ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
         args = _parser().parse_args(argv[: len(argv) - len(ros_args)])
         params = ros_args[ros_args.index("--params-file") + 1] if "--params-file" in ros_args[:-1] else None
+        ns = next((a.split(":=", 1)[1] for a in ros_args if a.startswith("__ns:=")), None)
         return cls(nodes=tuple(n for n in args.nodes.split(",") if n), params_file=params,
                    executor=Executor(args.executor), intra_process=args.intra_process == "on",
                    rt_priority=args.rt_priority, kill_at=args.kill_at, pause_at=args.pause_at,
-                   pause_s=args.pause_s, standby=args.standby), ros_args
+                   pause_s=args.pause_s, standby=args.standby, namespace=ns), ros_args
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -159,8 +162,10 @@ def run_directory(bag: str | Path) -> Path:
 
 
 def write_params(s: Scenario, run_dir: Path, mode: Mode, bag: Path, split_s: float = 2.0,
-                 node_timeout_s: float = 2.0, delay_ms: float = 0.0, rejoins: dict[str, int] | None = None) -> Path:
-    """ROS 2 parameter file with one section per node (rejoins: node -> its respawn step)."""
+                 node_timeout_s: float = 2.0, delay_ms: float = 0.0, rejoins: dict[str, int] | None = None,
+                 namespace: str | None = None) -> Path:
+    """ROS 2 parameter file with one section per node, by its full name under `namespace`
+    (rejoins: node -> its respawn step)."""
     import yaml
 
     from uav_sim.core.plan import mission_plan
@@ -183,7 +188,7 @@ def write_params(s: Scenario, run_dir: Path, mode: Mode, bag: Path, split_s: flo
         if node.role == Role.RECORDER:
             p["bag"] = str(bag.resolve())
             p["split_s"] = float(split_s)
-        params[f"/{node.name}"] = {"ros__parameters": p}
+        params[f"{namespace or ''}/{node.name}"] = {"ros__parameters": p}
     path = run_dir / "params.yaml"
     path.write_text(yaml.safe_dump(params, sort_keys=False))
     return path

@@ -31,6 +31,7 @@ from uav_msgs_py.topics import (
     RECORDER_LAG_STEPS,
     RECORDER_PROGRESS,
     expected_sender,
+    ros_name,
     uav_topic,
 )
 from uav_sim.core.plan import expected_subscribers, mission_plan
@@ -64,7 +65,7 @@ class ClockNode(Node):
         from std_msgs.msg import String
 
         self._String = String
-        self.pub_dropped = self.create_publisher(String, DROPPED, profile_for(DROPPED))
+        self.pub_dropped = self.create_publisher(String, ros_name(DROPPED), profile_for(DROPPED))
         self._last_progress = time.monotonic()
         self.create_timer(0.25, self._watchdog)
         self._seen: dict[int, set[str]] = defaultdict(set)

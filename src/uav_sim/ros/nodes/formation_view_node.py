@@ -19,7 +19,16 @@ from visualization_msgs.msg import MarkerArray
 
 from uav_msgs_py import cdr, convert
 from uav_msgs_py.markers import FormationMarkersWriter
-from uav_msgs_py.topics import LEADER_REFERENCE, MARKER_EVERY, MARKERS, VIEW_NODE, WORLD_FRAME, uav_name, uav_topic
+from uav_msgs_py.topics import (
+    LEADER_REFERENCE,
+    MARKER_EVERY,
+    MARKERS,
+    VIEW_NODE,
+    WORLD_FRAME,
+    ros_name,
+    uav_name,
+    uav_topic,
+)
 from uav_sim.analysis.metrics import adjacent_pairs
 from uav_sim.analysis.view_steps import StepAssembler
 from uav_sim.core.plan import expected_subscribers, mission_plan
@@ -57,7 +66,7 @@ class FormationViewNode(Node):
 
             from uav_msgs_py.topics import DROPPED
 
-            self.create_subscription(String, DROPPED, self._on_dropped, profile_for(DROPPED))
+            self.create_subscription(String, ros_name(DROPPED), self._on_dropped, profile_for(DROPPED))
 
     def _on_dropped(self, msg: Any) -> None:
         from uav_sim.ros.nodes.mission_node import parse_dropped

@@ -28,7 +28,15 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from uav_msgs_py import cdr, convert
-from uav_msgs_py.topics import CLOCK, DIAGNOSTICS, DROPPED, diagnostics_phase, diagnostics_step, expected_sender
+from uav_msgs_py.topics import (
+    CLOCK,
+    DIAGNOSTICS,
+    DROPPED,
+    diagnostics_phase,
+    diagnostics_step,
+    expected_sender,
+    ros_name,
+)
 from uav_msgs_py.validation import check_sender
 from uav_sim.analysis.latency import StepLog
 from uav_sim.core.health import monitor_for, warm_up
@@ -137,7 +145,7 @@ class MissionNode(Node):
         if self.mode == "lockstep":
             self._mission_subs.append(raw_subscription(self, Clock, CLOCK, self._on_clock,
                                                        profile_for(CLOCK, self.steps)))
-            self.create_subscription(String, DROPPED, self._on_dropped, profile_for(DROPPED))
+            self.create_subscription(String, ros_name(DROPPED), self._on_dropped, profile_for(DROPPED))
         from diagnostic_msgs.msg import DiagnosticArray
 
         self.pub_diagnostics = self.output(DiagnosticArray, DIAGNOSTICS)

@@ -28,7 +28,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from uav_msgs_py import cdr, convert
 from uav_msgs_py.qos import qos_for
-from uav_msgs_py.topics import MARKERS, RECORDER_NODE, RECORDER_PROGRESS, expected_messages, recorded_through
+from uav_msgs_py.topics import MARKERS, RECORDER_NODE, RECORDER_PROGRESS, expected_messages, recorded_through, ros_name
 from uav_sim.core.plan import topic_types
 from uav_sim.records.bag_checks import VALUE_REASONS, check_serialized, kind_of
 from uav_sim.records.bag_process import PipedBagWriter
@@ -114,7 +114,7 @@ class RecorderNode(Node):
 
             from uav_msgs_py.topics import DROPPED
 
-            self.create_subscription(String, DROPPED, self._on_dropped, profile_for(DROPPED))
+            self.create_subscription(String, ros_name(DROPPED), self._on_dropped, profile_for(DROPPED))
         self._subscribe_topics()
         self.closed = False
         # lockstep: tell the clock how far the bag is, so reliable history never overflows

@@ -47,6 +47,7 @@ from typing import Any
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
+from uav_msgs_py.topics import ros_name
 from uav_sim.ros.transport.qos_profiles import reader_profile
 
 DRAIN_BUDGET_S = 0.01  # a drain this long returns to the executor (timers, stop) and resumes after
@@ -93,7 +94,7 @@ class IntraProcess:
 
     def publisher(self, node: Node, msg_type: type, topic: str, qos: QoSProfile) -> IntraProcessPublisher:
         self._timer_on(node)
-        pub = IntraProcessPublisher(self, node.create_publisher(msg_type, topic, qos), self._topics[topic])
+        pub = IntraProcessPublisher(self, node.create_publisher(msg_type, ros_name(topic), qos), self._topics[topic])
         self._publishers.append(pub)
         return pub
 
@@ -270,7 +271,7 @@ def prompt_subscription(node: Node, msg_type: type, topic: str, callback: Callba
                 return
             callback(got[0])
 
-    holder.append(node.create_subscription(msg_type, topic, on_message, reader_profile(qos), raw=True))
+    holder.append(node.create_subscription(msg_type, ros_name(topic), on_message, reader_profile(qos), raw=True))
     return holder[0]
 
 
@@ -287,7 +288,7 @@ def raw_subscription(node: Node, msg_type: type, topic: str, callback: Callback,
 def raw_publisher(node: Node, msg_type: type, topic: str, qos: QoSProfile) -> Any:
     """A publisher of serialized messages on `topic` (intra-process when enabled)."""
     if _BUS is None:
-        return node.create_publisher(msg_type, topic, qos)
+        return node.create_publisher(msg_type, ros_name(topic), qos)
     return _BUS.publisher(node, msg_type, topic, qos)
 
 
