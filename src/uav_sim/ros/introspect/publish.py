@@ -102,5 +102,20 @@ def publish(node: Any, topic: str, msg: Any, qos: Any, rate_hz: float, times: in
         if times is not None and sent >= times:
             break
         spin(max(0.0, start + sent * period - time.monotonic()))
-    spin(0.2)  # a reliable writer's last sample leaves before the node goes
+    _wait_for_acks(pub, qos)
+    spin(0.05)
     return sent
+
+
+ACK_WAIT_S = 5.0  # how long a reliable publisher waits for its readers to acknowledge before it goes
+
+
+def _wait_for_acks(pub: Any, qos: Any) -> None:
+    """A reliable writer keeps its samples until every matched reader has them: a reader that had
+    not yet matched the writer back when the samples went (discovery finishes one side first)
+    gets them repaired then, instead of losing all but the first when the process exits."""
+    from rclpy.duration import Duration
+    from rclpy.qos import ReliabilityPolicy
+
+    if qos.reliability == ReliabilityPolicy.RELIABLE:
+        pub.wait_for_all_acked(Duration(seconds=ACK_WAIT_S))
