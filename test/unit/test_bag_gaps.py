@@ -127,6 +127,20 @@ def test_a_gap_no_fault_explains_makes_the_run_unhealthy():
     assert unexplained_gaps(Health(), {"uav_4": [[400, 1423]]}, back, {}, {"uav_4"}, ["uav_4"]) == Health()
 
 
+def test_a_node_the_clock_dropped_with_no_fault_makes_the_run_unhealthy():
+    """A loaded machine or a --node-timeout too short for it: the clock drops nodes that nobody
+    faulted, the others step without their inputs, and the record says so first."""
+    from uav_sim.app.graph import unexplained_gaps
+    from uav_sim.core.health import Health
+
+    dropped = {"virtual_leader": 0, "uav_1": 0, "uav_4": 700}
+    h = unexplained_gaps(Health(), {}, [], dropped, {"uav_4"}, [], faulted={"uav_4"}, node_timeout_s=0.1)
+    assert h == Health(False, ("the clock dropped 2 node(s) with no fault injected (uav_1 at step 0, ...): it sent "
+                               "nothing within --node-timeout 0.1 s",))
+    assert unexplained_gaps(Health(), {}, [], {"uav_4": 600}, {"uav_4"}, [], faulted={"uav_4"}) == Health()
+    assert unexplained_gaps(Health(), {}, [], {"uav_2": 300}, set(), [], faulted=None) == Health()  # not asked
+
+
 def test_min_separation_counts_each_pair_at_the_steps_where_both_flew():
     from uav_sim.analysis.metrics import min_separation
 

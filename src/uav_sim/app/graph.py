@@ -104,7 +104,8 @@ def graph_record(plan: MissionPlan, out: dict[str, Any]) -> RunRecord:
         bag=str(o.bag), domain=out["domain"], tuned=str(plan.tuned_used) if plan.tuned_used else None,
         metrics={k: metrics[k] for k in metric_keys()},
         **record_fields(run_health(unexplained_gaps(metrics["health"], metrics["gaps"], reports, dropped, killed,
-                                                    respawned_nodes(out)), reports)),
+                                                    respawned_nodes(out), {f.node for f in plan.faults},
+                                                    o.node_timeout_s), reports)),
         recorded_pct=delivery["total_pct"], cpu_ms_per_step=cpu_per_step(reports, s.steps),
         bag_rejected=metrics["bag_rejected"],
         killed_in_teardown=out.get("killed_in_teardown"),
@@ -145,15 +146,24 @@ def respawned_nodes(out: dict[str, Any]) -> list[str]:
 
 
 def unexplained_gaps(offline: Health, gaps: dict[str, list], reports: list[dict], dropped: Collection[str],
-                     killed: Collection[str], respawned: Collection[str] = ()) -> Health:
+                     killed: Collection[str], respawned: Collection[str] = (), faulted: Collection[str] | None = None,
+                     node_timeout_s: float | None = None) -> Health:
     """The offline verdict, unhealthy too when a node skipped steps that no fault accounts for: it was
-    neither killed nor dropped, and did not report a rejoin after a pause; or when a respawned node
-    never rejoined."""
+    neither killed nor dropped, and did not report a rejoin after a pause; when a respawned node
+    never rejoined; or when the lockstep clock dropped a node that no fault was injected into
+    (`faulted`; None: not checked): the others then stepped without its input, and the run is
+    no longer the algorithm's (a loaded machine, a --node-timeout too short for it)."""
     from uav_sim.core.health import Health
 
     rejoined = {r.get("node") for r in reports if r.get("rejoins_after_pause")}
     odd = sorted(set(gaps) - set(dropped) - set(killed) - rejoined)
-    reasons = [f"{n} did not publish steps {gaps[n][0][0]}-{gaps[n][0][1]} and no fault explains it" for n in odd]
+    reasons = []
+    if faulted is not None and (unfaulted := sorted(set(dropped) - set(faulted))):
+        given = f"--node-timeout {node_timeout_s:g} s" if node_timeout_s is not None else "the node timeout"
+        first = unfaulted[0]
+        reasons.append(f"the clock dropped {len(unfaulted)} node(s) with no fault injected ({first} at step "
+                       f"{dropped[first]}{', ...' if len(unfaulted) > 1 else ''}): it sent nothing within {given}")
+    reasons += [f"{n} did not publish steps {gaps[n][0][0]}-{gaps[n][0][1]} and no fault explains it" for n in odd]
     reasons += failed_rejoins(reports, respawned)
     return Health(offline.healthy and not reasons, (*offline.reasons, *reasons))
 

@@ -319,8 +319,6 @@ def main(argv: list[str] | None = None) -> int:
         watchdog.daemon = True
         watchdog.start()
         executor.shutdown(timeout_sec=1.0)
-        if loop.matches is not None:
-            loop.matches.close()
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown()

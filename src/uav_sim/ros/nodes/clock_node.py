@@ -149,7 +149,7 @@ class ClockNode(Node):
     def _advance(self) -> None:
         while self.started and not self.done and self.active <= self._seen.get(self.k, set()):
             if self.k >= self.steps:
-                del self._seen[self.k]
+                self._seen.pop(self.k, None)  # none seen: every node was dropped
                 self.done = True
                 self.t_last = time.monotonic()
                 return
@@ -157,7 +157,7 @@ class ClockNode(Node):
                 return  # the recorder's next progress message resumes the stepping
             if self._waiting_for_rejoin(self.k + 1):
                 return  # rejoin_ready() resumes it
-            del self._seen[self.k]
+            self._seen.pop(self.k, None)
             self._tick(self.k + 1)
 
     def _waiting_for_rejoin(self, k: int) -> bool:
