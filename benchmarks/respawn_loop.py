@@ -1,7 +1,7 @@
 """Lockstep kill-and-respawn, N times in a row: does every run pass, with the first run's metrics to the bit?
 
     python benchmarks/respawn_loop.py [--runs 50] [--config FILE] [--fault kill:uav_4@6.0] [--set KEY=VALUE]
-                                      [--out benchmarks/results/respawn_loop.md]
+                                      [--out benchmarks/results/respawn_loop.md] [--keep-failed DIR]
 
 Each run is `uav-formation run --mode lockstep --fault kill:uav_4@6.0 --respawn --json` on the
 8-UAV circle (`uav-formation scenario new --n 8 --shape circle`, generated into a temporary
@@ -12,6 +12,8 @@ respawned (each newcomer's rejoin step, the step of its state and its final erro
 text, so two sets are equal only if every float is equal to the last bit. The table gives the
 passes, how many distinct metric sets the passes gave (1: bit-identical), the runs that
 differed from the first and in what, why the failures failed, and the wall time per run.
+--keep-failed DIR keeps a failed run's bag and run directory (its nodes' logs) under DIR for
+a diagnosis; the others go with the loop's temporary directory.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import signal
 import statistics
 import subprocess
@@ -52,12 +55,21 @@ def run_once(config: Path, fault: str, sets: list[str], workdir: Path) -> dict[s
            "--fault", fault, "--respawn", "--bag", str(bag), "--json", *(a for kv in sets for a in ("--set", kv))]
     out, rec, last_err = run_cli(cmd, timeout_s=RUN_TIMEOUT_S)
     if out["exit"] != 0 or rec is None:
-        out["error"] = last_err[:200]
+        out["error"], out["bag"] = last_err[:200], str(bag)
         return out
     from uav_sim.app.record import metric_keys
 
     out["metrics"] = json.dumps({k: rec.get(k) for k in (*metric_keys(), *COMPARED)}, sort_keys=True)
     return out
+
+
+def _keep(run: dict[str, Any], dst: Path) -> None:
+    """A failed run's bag and run directory (logs, run.json) copied to dst, and the path noted in its error."""
+    bag = Path(run["bag"])
+    for src in (bag, bag.with_name(bag.name + ".run")):
+        if src.is_dir():
+            shutil.copytree(src, dst / src.name, dirs_exist_ok=True)
+    run["error"] += f" (kept in {dst})"
 
 
 def report(runs: list[dict[str, Any]], command: str, scenario: str) -> str:
@@ -98,6 +110,7 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--fault", default="kill:uav_4@6.0", help="the kill the respawn follows (default kill:uav_4@6.0)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override of every run")
     ap.add_argument("--out", help="write the table here (benchmarks/results/respawn_loop.md)")
+    ap.add_argument("--keep-failed", metavar="DIR", help="copy a failed run's bag and logs here")
     args = ap.parse_args(argv)
     if args.runs < 1:
         ap.error("--runs must be at least 1")
@@ -124,6 +137,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             for _ in bar:
                 runs.append(run_once(config, args.fault, args.set, Path(tmp)))
+                if "error" in runs[-1] and args.keep_failed:
+                    _keep(runs[-1], Path(args.keep_failed) / f"run_{len(runs)}")
                 bar.set_postfix(passed=sum("metrics" in r for r in runs),
                                 distinct=len({r["metrics"] for r in runs if "metrics" in r}))
         except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the runs done so far are still reported, and say so
