@@ -94,6 +94,11 @@ def as_heard(states: np.ndarray, out: np.ndarray) -> None:
 
 
 def warm_up() -> None:
-    """Compile (or load) the kernels now, not in a timed step."""
+    """Compile (or load from numba's cache) every kernel now, with the signatures the codecs
+    and the engine call them with: a node does while it starts, not in a timed step."""
     s = np.zeros((1, 12))
     as_heard(s, s.copy())
+    values = np.zeros(ODOMETRY_VALUES)
+    encode_values(s[0], values)
+    decode_values(np.zeros(7), values[4:], s[0])  # a slice, as OdometryWriter's values hand it
+    decode_values(np.zeros(7), np.zeros(6), s[0])  # whole arrays, as the CDR reader's

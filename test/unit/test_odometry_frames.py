@@ -84,3 +84,22 @@ def test_straight_up_decodes_to_a_non_finite_state():
     out = np.empty(12)
     decode_values(np.concatenate([np.zeros(3), values[:4]]), values[4:], out)
     assert check_state(out) is not None
+
+
+def test_warm_up_compiles_every_kernel_in_a_fresh_process():
+    """What the nodes call while they start: afterwards no state encode or decode compiles (a
+    first run after an install compiled them at step 0 in nine processes, past the clock's
+    node timeout)."""
+    import subprocess
+    import sys
+
+    code = ("from uav_msgs_py import cdr, odometry_frames as f\n"
+            "import numpy as np\n"
+            "f.warm_up()\n"
+            "before = {k.__name__: len(k.signatures) for k in (f.as_heard, f.encode_values, f.decode_values)}\n"
+            "data = cdr.OdometryWriter('uav_1').encode(0, np.ones(12))\n"
+            "cdr.decode_odometry(data)\n"
+            "after = {k.__name__: len(k.signatures) for k in (f.as_heard, f.encode_values, f.decode_values)}\n"
+            "print(before == after and all(before.values()))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "True"

@@ -27,7 +27,7 @@ from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from uav_msgs_py import cdr, convert
+from uav_msgs_py import cdr, convert, odometry_frames
 from uav_msgs_py.topics import (
     CLOCK,
     DIAGNOSTICS,
@@ -128,6 +128,8 @@ class MissionNode(Node):
         rejoin_at = rejoin_schedule(self)
         self.health = monitor_for(self.scenario)  # uav_sim.core.health checks the subclasses feed every step
         warm_up()  # its kernels compiled or loaded now, not in the first (timed) step
+        odometry_frames.warm_up()  # the state's encode and decode too: 9 processes compiling them at
+        # step 0 of a first run after an install took more than the clock's 2 s node timeout
         # --delay: no kernel delay queue on this machine, so it is emulated here, on receipt
         self.declare_parameter("receive_delay_ms", 0.0)
         self.receive_delay_s = float(self.get_parameter("receive_delay_ms").value) / 1000.0

@@ -26,7 +26,7 @@ from typing import Any
 from rclpy.node import Node
 from rosbags.typesys import Stores, get_typestore
 
-from uav_msgs_py import cdr, convert
+from uav_msgs_py import cdr, convert, odometry_frames
 from uav_msgs_py.qos import qos_for
 from uav_msgs_py.topics import MARKERS, RECORDER_NODE, RECORDER_PROGRESS, expected_messages, recorded_through, ros_name
 from uav_sim.core.plan import topic_types
@@ -83,6 +83,7 @@ class RecorderNode(Node):
         super().__init__(name, **kwargs)
         self.scenario, self.mode, scenario_file = mission_parameters(self)
         self.dt_ns = convert.dt_ns(self.scenario.dt)
+        odometry_frames.warm_up()  # its state checks decode: compiled now, not at the first message
         self.declare_parameter("bag", "")
         self.declare_parameter("split_s", SPLIT_S)
         self.bag = Path(self.get_parameter("bag").value)
