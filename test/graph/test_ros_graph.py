@@ -51,6 +51,10 @@ def test_bag_has_every_topic_and_message(capsys, no_strays, mode):
                 assert (msg.header.frame_id, msg.child_frame_id) == ("world", conn.topic.split("/")[1])
                 p = msg.pose.pose.position
                 poses[conn.topic.split("/")[1], (msg.header.stamp.sec, msg.header.stamp.nanosec)] = (p.x, p.y, p.z)
+            elif conn.msgtype == "sensor_msgs/msg/JointState":  # a name for every value: PlotJuggler plots
+                # position[i] as <topic>/<name[i]>/position only when the lengths agree
+                assert len(msg.position) == len(msg.name) == len(set(msg.name)) > 0, conn.topic
+                assert len(msg.velocity) in (0, len(msg.name)) and len(msg.effort) in (0, len(msg.name))
             elif conn.topic == TF:
                 (tf,) = msg.transforms
                 key = (tf.header.stamp.sec, tf.header.stamp.nanosec)
