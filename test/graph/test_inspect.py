@@ -91,7 +91,7 @@ def test_echo_once_prints_one_state_message(mission):
     import yaml
 
     msg = yaml.safe_load(docs[0])
-    assert msg["header"]["frame_id"] == "uav_1"
+    assert (msg["header"]["frame_id"], msg["child_frame_id"]) == ("world", "uav_1")
     assert set(msg["pose"]["pose"]["position"]) == {"x", "y", "z"}
     field = run_cli_process(["topic", "echo", "/uav_1/consensus", "--once", "--field", "position", "--domain", domain],
                             timeout=60, cwd=tmp)

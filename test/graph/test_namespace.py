@@ -21,24 +21,33 @@ LISTENER = listener_program(
 
 
 @pytest.mark.slow
-def test_a_namespaced_run_flies_the_engine_run_and_is_heard_under_its_namespace(ros_domain, no_strays, capsys):
-    heard = no_strays.with_name("heard.json")
-    with foreign_publisher(LISTENER, ros_domain, str(heard), "/fleet_a/uav_2/state") as domain:
-        record = run_cli(["run", "--mode", "lockstep", "--config", LINE3, "--variant", "ref_pd", "--bag", no_strays,
-                          "--domain", domain, "--namespace", "fleet_a", "--json", "--set", "duration=3.0"],
-                         capsys).ok().record
-        got = heard_messages(heard, 1)
+def test_a_namespaced_lockstep_run_flies_the_engine_run(no_strays, capsys):
+    """Every input validated and taken as in the engine under /fleet_a: nothing was rejected."""
+    record = run_cli(["run", "--mode", "lockstep", "--config", LINE3, "--variant", "ref_pd", "--bag", no_strays,
+                      "--namespace", "fleet_a", "--json", "--set", "duration=3.0"], capsys).ok().record
     inproc = run_inproc(str(LINE3), "ref_pd", ["duration=3.0"], None)
-    for key in METRIC_KEYS:  # every input validated and taken as in the engine: nothing was rejected
+    for key in METRIC_KEYS:
         assert record[key] == pytest.approx(inproc[key], abs=1e-12), key
-    assert record["healthy"] is True, record["health"]
+    assert record["healthy"] is True and record["bag_rejected"] == {}, record["health"]
     info = json.loads(no_strays.with_name("bag.run").joinpath("run.json").read_text())
     assert info["namespace"] == "/fleet_a"
-    # the listener on /fleet_a/uav_2/state: nav_msgs' convention, mission steps in order
+
+
+@pytest.mark.slow
+def test_a_stock_subscriber_hears_world_framed_states_under_the_namespace(ros_domain, no_strays, capsys):
+    """Realtime, so that the listener's discovery (seconds on a loaded machine: a lockstep mission of
+    this size steps in a fraction of one) is over long before the mission is."""
+    heard = no_strays.with_name("heard.json")
+    with foreign_publisher(LISTENER, ros_domain, str(heard), "/fleet_a/uav_2/state") as domain:
+        record = run_cli(["run", "--mode", "realtime", "--config", LINE3, "--variant", "ref_pd", "--bag", no_strays,
+                          "--domain", domain, "--namespace", "fleet_a", "--json", "--set", "duration=4.0"],
+                         capsys).ok(0, 1).record
+        got = heard_messages(heard, 1)
+    assert record["bag_rejected"] == {}
     assert got, "no state heard under /fleet_a"
     assert {(frame, child) for frame, child, _ in got} == {("world", "uav_2")}
     stamps = [t for _, _, t in got]
-    assert stamps == sorted(stamps) and stamps[-1] == 3 * 10**9
+    assert stamps == sorted(stamps) and stamps[0] >= 0 and stamps[-1] <= 4 * 10**9
 
 
 @pytest.mark.parametrize("bad", ["9fleet", "fleet a", "fleet//a", "~/x", "a" * 300, "fleet-a"])
