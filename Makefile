@@ -24,7 +24,7 @@ $(STAMP): pyproject.toml constraints.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check "pip==26.3"
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[ros,dev]"
-	$(PY) -m uav_sim.engine.kernel_cache
+	$(PY) -m uav_sim.app.kernel_cache
 	@touch $(STAMP)
 
 demo: system-deps $(STAMP)

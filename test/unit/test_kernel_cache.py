@@ -1,4 +1,4 @@
-"""numba's kernel cache is filled once before a multi-process mission (engine.kernel_cache)."""
+"""numba's kernel cache is filled once before a multi-process mission (app.kernel_cache)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from uav_sim.engine import kernel_cache
+from uav_sim.app import kernel_cache
 
 
 def test_the_kernel_modules_are_found_by_their_decorators():
@@ -34,7 +34,7 @@ def test_a_module_without_an_index_or_newer_than_it_is_not_cached(tmp_path, monk
 def test_prime_leaves_the_nodes_kernels_compiled(tmp_path):
     """In a fresh process: after prime, warming up as a node does compiles nothing more."""
     code = ("from uav_sim.config.variants import load_variant\n"
-            "from uav_sim.engine import kernel_cache\n"
+            "from uav_sim.app import kernel_cache\n"
             "from uav_msgs_py import odometry_frames as f\n"
             "from uav_consensus import consensus\n"
             f"s, _ = load_variant({str(Path(__file__).parents[2] / 'config' / 'paper.yaml')!r}, 'ref_pd', [])\n"

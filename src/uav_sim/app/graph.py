@@ -25,7 +25,7 @@ def run_graph(plan: MissionPlan, cancel: threading.Event | None = None) -> RunRe
     written to result.json in the run directory too. cancel: set it to stop the mission
     (MissionStopped)."""
     from uav_msgs_py.topics import RECORDER_NODE
-    from uav_sim.engine import kernel_cache
+    from uav_sim.app import kernel_cache
     from uav_sim.ros.launch.orchestrator import run_mission
 
     if not kernel_cache.cached():  # the first run after an install: compile once, not in every worker

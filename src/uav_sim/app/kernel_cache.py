@@ -62,20 +62,21 @@ def cached() -> bool:
 
 def prime(s: Scenario, variant: str) -> None:
     """Compile (or load) what a mission's workers run: PRIME_STEPS steps of the engine on s, the
-    health checks, the Odometry codec and the formation view's kernels."""
+    health checks, the Odometry codec, the formation view's and the scoring's kernels."""
     from uav_msgs_py import odometry_frames
     from uav_msgs_py.markers import FormationMarkersWriter
+    from uav_sim.analysis.metrics import score_trajectory
     from uav_sim.core.health import warm_up
     from uav_sim.engine.inproc import run
 
-    run(dataclasses.replace(s, duration=PRIME_STEPS * s.dt), variant)
+    score_trajectory(run(dataclasses.replace(s, duration=PRIME_STEPS * s.dt), variant))  # and the scoring's
     warm_up()
     odometry_frames.warm_up()
     FormationMarkersWriter(2, [(0, 1)], "world")
 
 
 def main() -> int:
-    """`python -m uav_sim.engine.kernel_cache`: fill the cache for the paper scenario (make setup)."""
+    """`python -m uav_sim.app.kernel_cache`: fill the cache for the paper scenario (make setup)."""
     from uav_sim.config.variants import VARIANTS, load_variant
 
     config = Path(__file__).resolve().parents[3] / "config" / "paper.yaml"
