@@ -204,7 +204,7 @@ class Mission:
         node = w.respawn_of = event["node"]
         self.fault_log.append({"fault": "respawn", "worker": w.name, "nodes": [node], "wall": time.time(),
                                "state_step": event["step"], "rejoin_step": self.rejoins[node]})
-        clock = next((c for c in self.workers if CLOCK_NODE in c.nodes), None)
+        clock = self._worker_of(CLOCK_NODE)
         if clock is not None:
             self.rejoining.newcomer(w, clock)
 
@@ -268,9 +268,9 @@ class Mission:
                 f.kind == "kill" and f.node in w.nodes for f in self.faults):
             w.faulted = True
             self.fault_log.append({"fault": "kill", "worker": w.name, "nodes": w.nodes, "wall": time.time()})
-            rec = self._recorder()
-            if rec is not None:
-                rec.send(Command.LOST, *w.nodes)
+            told = {id(x): x for x in map(self._worker_of, (RECORDER_NODE, CLOCK_NODE)) if x and not x.faulted}
+            for x in told.values():  # the recorder stops waiting, the clock drops them now
+                x.send(Command.LOST, *w.nodes)
             for standby in (s for s in self.workers if s.standby_of in w.nodes and s.respawn_of is None):
                 kill = next(f for f in self.faults if f.kind == "kill" and f.node == standby.standby_of)
                 standby.send(Command.TAKEOVER, kill.step - 1)  # a respawn: from the state before the kill
@@ -284,8 +284,8 @@ class Mission:
         """Workers that step the mission (a worker of every node, all in one process, too)."""
         return [w for w in self.workers if set(w.nodes) - {RECORDER_NODE, VIEW_NODE} and not w.faulted]
 
-    def _recorder(self) -> Worker | None:
-        return next((w for w in self.workers if RECORDER_NODE in w.nodes), None)
+    def _worker_of(self, node: str) -> Worker | None:
+        return next((w for w in self.workers if node in w.nodes), None)
 
     # --- run --------------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
@@ -331,7 +331,7 @@ class Mission:
         return coord.start_at() if self.mode == Mode.REALTIME else time.time()
 
     def _wait_for_recorder(self) -> None:
-        rec, coord = self._recorder(), self.coordinator
+        rec, coord = self._worker_of(RECORDER_NODE), self.coordinator
         if rec is not None:
             try:
                 self._wait(lambda: rec.recorded, STALL_TIMEOUT_S, "the recorder to hold every message")

@@ -220,6 +220,8 @@ class WorkerLoop:
         the kill), as soon as it has heard it; after STATE_WAIT_S, from the newest it heard."""
         for r in self.recorders:
             r.drop(self.control.lost)
+        for c in self.clocks:
+            c.lost(self.control.lost)
         if self.control.takeover is None:
             return
         step, asked = self.control.takeover

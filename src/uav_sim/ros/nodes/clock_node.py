@@ -132,13 +132,25 @@ class ClockNode(Node):
         if self.k + 1 - self.recorded_k > RECORDER_LAG_STEPS and self.active <= self._seen.get(self.k, set()):
             return  # waiting for the recorder, not for a node
         missing = self.active - self._seen.get(self.k, set())
-        if not missing:
-            return
+        if missing:
+            self._drop(missing, f"sent nothing for step {self.k} in {self.node_timeout_s:.1f} s")
+
+    def lost(self, nodes: set[str]) -> None:
+        """The orchestrator saw these nodes' process die (a kill): drop them at once, at the step the
+        clock is at, instead of after node_timeout_s. Why: a neighbour that waits for a message the
+        dead process never sent is silent too, and a timeout drops it with the dead one (seen in 1
+        of 50 kill-and-respawn runs: uav_3 and uav_5 dropped with the killed uav_4, and the
+        newcomer then had no neighbour to rejoin from)."""
+        gone = {t for t in self.active if expected_sender(t) in nodes and expected_sender(t) not in self.dropped}
+        if gone and self.started and not self.done:
+            self._drop(gone, "died with its process")
+
+    def _drop(self, missing: set[str], why: str) -> None:
         for topic in sorted(missing):
             node = expected_sender(topic)
             self.dropped[node] = self.k
-            self.get_logger().error(f"{node} sent nothing for step {self.k} in {self.node_timeout_s:.1f} s: "
-                                    "dropped from the mission, which goes on without it")
+            self.get_logger().error(f"{node} {why}: dropped at step {self.k} from the mission, which goes on "
+                                    "without it")
         self.active -= missing
         # the nodes out now: not one a respawn brought back (its neighbours would drop it again)
         out = sorted(set(self.dropped) - {expected_sender(t) for t in self.active})
