@@ -183,12 +183,7 @@ def decode_odometry(data: bytes | memoryview) -> tuple[bytes, bytes, np.ndarray]
     """nav_msgs/Odometry -> (frame_id, child_frame_id, 12-state [p, v, (phi, theta, psi), Euler
     rates]), the twist read in the body frame (uav_msgs_py.odometry_frames)."""
     order = _order(data)
-    u32 = _U32[order]
-    o = _string_end(data, _ORIGIN + 8, u32)
-    frame = bytes(data[_ORIGIN + 12:o - 1])
-    child_at = _align(o, 4) + 4
-    o = _string_end(data, o, u32)
-    child = bytes(data[child_at:o - 1])
+    frame, child, o = _frame_ids(data, _U32[order])
     pose, o = _doubles(data, o, 7, order)
     twist, o = _doubles(data, o + 8 * 36, 6, order)  # past the pose covariance
     if o + 8 * 36 > len(data):
@@ -198,12 +193,18 @@ def decode_odometry(data: bytes | memoryview) -> tuple[bytes, bytes, np.ndarray]
     return frame, child, state
 
 
+def _frame_ids(data: bytes | memoryview, u32: struct.Struct) -> tuple[bytes, bytes, int]:
+    """An Odometry's (header.frame_id, child_frame_id, the offset past them)."""
+    o = _string_end(data, _ORIGIN + 8, u32)
+    child_at = _align(o, 4) + 4
+    end = _string_end(data, o, u32)
+    return bytes(data[_ORIGIN + 12:o - 1]), bytes(data[child_at:end - 1]), end
+
+
 def odometry_pose(data: bytes | memoryview) -> tuple[float, ...]:
     """nav_msgs/Odometry -> pose.pose as it is sent: (x, y, z, qx, qy, qz, qw)."""
     order = _order(data)
-    u32 = _U32[order]
-    o = _string_end(data, _string_end(data, _ORIGIN + 8, u32), u32)  # past frame_id and child_frame_id
-    return _doubles(data, o, 7, order)[0]
+    return _doubles(data, _frame_ids(data, _U32[order])[2], 7, order)[0]
 
 
 def decode_point(data: bytes | memoryview) -> tuple[bytes, np.ndarray]:
@@ -224,8 +225,8 @@ def sender_of(data: bytes | memoryview, type_name: str) -> bytes:
     """The sender of a message that decodes whole as `type_name` (CdrError if it does not):
     header.frame_id, or an Odometry's child_frame_id (b"" when its frame_id is not "world")."""
     if type_name == ODOMETRY:
-        frame, child, _ = decode_odometry(data)
-        return child if frame == _WORLD else b""
+        decode_odometry(data)  # whole, or CdrError
+        return sender(data, odometry=True)
     decode = DECODERS.get(type_name)
     return decode(data)[0] if decode else frame_id(data)
 
@@ -235,12 +236,8 @@ def sender(data: bytes | memoryview, odometry: bool) -> bytes:
     Odometry its child_frame_id, b"" when the pose is not in "world" (no UAV sends that)."""
     if not odometry:
         return frame_id(data)
-    u32 = _U32[_order(data)]
-    o = _string_end(data, _ORIGIN + 8, u32)
-    if bytes(data[_ORIGIN + 12:o - 1]) != _WORLD:
-        return b""
-    end = _string_end(data, o, u32)
-    return bytes(data[_align(o, 4) + 4:end - 1])
+    frame, child, _ = _frame_ids(data, _U32[_order(data)])
+    return child if frame == _WORLD else b""
 
 
 # --- writers: a buffer laid out once, then only the stamp and the values change -----------

@@ -70,6 +70,7 @@ class ClockNode(Node):
         self.create_timer(0.25, self._watchdog)
         self._seen: dict[int, set[str]] = defaultdict(set)
         self._sender_id = {t: expected_sender(t).encode() for t in watched}  # as cdr.sender reads it
+        self._is_state = {t: t.endswith("/state") for t in watched}  # an Odometry: its sender in child_frame_id
         self._watch_subs = []
         for topic in watched:
             msg_type = Odometry if topic.endswith("/state") else JointState
@@ -110,7 +111,7 @@ class ClockNode(Node):
         them) neither fill _seen nor stand in for a step that is over."""
         try:
             k = cdr.stamp_ns(data) // self.dt_ns
-            if not self.k <= k <= self.steps or cdr.sender(data, topic.endswith("/state")) != self._sender_id[topic]:
+            if not self.k <= k <= self.steps or cdr.sender(data, self._is_state[topic]) != self._sender_id[topic]:
                 return
         except cdr.CdrError:
             return  # malformed: the owner's next valid message counts
